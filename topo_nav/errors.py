@@ -25,3 +25,23 @@ class DegenerateInputError(TopoNavError):
 
 class DependencyNotInstalled(TopoNavError, ImportError):
     """An optional dependency is missing; the message carries the install hint."""
+
+
+class WorldSpecError(TopoNavError):
+    """A world spec string or world file is wrong.
+
+    The message names the file, the entry and the field, e.g.
+    ``worlds/office.toml: [[box]] #3: field 'size': expected 3 numbers, got 2``.
+    """
+
+
+class MapFileError(TopoNavError):
+    """A map file is missing, not a map, of another schema version, or truncated."""
+
+
+class DatabaseError(TopoNavError):
+    """An image database folder is empty, mixes image sizes, or lacks poses."""
+
+
+class RobotLost(TopoNavError):
+    """The navigator cannot tell where it is (localization below its confidence threshold)."""
