@@ -472,6 +472,7 @@ def run_study(
             "converged_fraction": float(np.mean([r.converged for r in rs])),
             "per_env_travelled": [r.travelled for r in rs],
             "per_env_curvature": [r.curvature for r in rs],
+            "per_env_final_distance": [float(r.distances[-1]) for r in rs],
         }
     for ratio, nd in zip(p.inlier_ratios, needed, strict=True):
         summary["fig7"]["min_threshold"][f"{ratio:g}"] = {
@@ -671,9 +672,12 @@ def _plot_fields(path, world, xs, ys, f_scale, f_bearing, p: StudyParams) -> Non
 
 
 def _plot_convergence(path: Path, runs: dict) -> None:
-    fig = Figure(figsize=(14, 6.5), layout="constrained")
+    ncols = 4
+    nrows = math.ceil(len(runs) / ncols)
+    fig = Figure(figsize=(14, 3.25 * nrows))
+    axs = fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False).ravel()
     for i, (m, r) in enumerate(runs.items()):
-        ax = fig.add_subplot(2, 4, i + 1)
+        ax = axs[i]
         for vals, label in (
             (r.scale_errors, "scale"),
             (r.bearing_errors, "bearing"),
@@ -681,11 +685,16 @@ def _plot_convergence(path: Path, runs: dict) -> None:
         ):
             ax.semilogy(np.maximum(vals / vals[0], 1e-12), label=label, lw=1.2)
         ax.set_title(f"Fig. 5: {m}", fontsize=9)
-        ax.set_xlabel("iteration")
-        ax.set_ylabel("error / start error")
-        ax.grid(True, which="both", lw=0.3)
-        if i == 0:
-            ax.legend(fontsize=7)
+        ax.grid(True, lw=0.3)
+        if i % ncols == 0:
+            ax.set_ylabel("error / start error")
+        if i >= len(runs) - ncols:
+            ax.set_xlabel("iteration")
+            ax.xaxis.set_tick_params(labelbottom=True)
+    axs[0].legend(fontsize=7)
+    for ax in axs[len(runs) :]:
+        ax.set_visible(False)
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.09, top=0.94, wspace=0.08, hspace=0.25)
     fig.savefig(path, dpi=100)
 
 
