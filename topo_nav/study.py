@@ -5,7 +5,8 @@ and ``study.md`` (tables, the paper's values next to ours where the paper gives 
 
 1. Fig. 4 -- trajectories of every law from one start to home, gains tuned programmatically
    (:func:`tune_gain`, a bracket-and-bisect search on the gain) so that every law takes about
-   ``target_iters`` iterations; the scale, bearing and combined error fields around home.
+   ``target_iters`` iterations in the noise-free world; the scale, bearing and combined error
+   fields around home.
 2. Fig. 5 -- normalised errors (scale, bearing, distance to home, each divided by its start
    value) against iteration, one panel per law, with the slope and R^2 of a straight-line fit of
    ``log(distance)`` (R^2 near 1: exponential convergence).
@@ -329,8 +330,9 @@ def run_study(
         out_dir: output folder, created if missing.
         seed: seeds every world and every noise draw; the same seed gives the same study.
         n_envs: random worlds of Fig. 6, >= 1.
-        noise: measurement noise of every simulated run (Figs. 4-6), or None for none; the
-            fields of Figs. 4 and 7 are noise-free.
+        noise: measurement noise of every reported run (Figs. 4-6), or None for none. Gains are
+            tuned noise-free (with noise, the iteration at which a run first comes within
+            ``tol`` is a random event); the fields of Figs. 4 and 7 are noise-free.
         progress: called as ``progress(done, total, label)`` after each step.
         params: :class:`StudyParams`, or None for the defaults.
 
@@ -359,10 +361,12 @@ def run_study(
     world = make_world(np.random.default_rng(ss_world), p.n_landmarks, p.room)
     env_seeds = ss_envs.spawn(n_envs)
     noise4_seeds = ss_noise4.spawn(len(METHODS))
-    noise6_seeds = ss_noise6.spawn(n_envs + 1)
-    sim_kw = dict(max_iters=p.max_iters, dt=p.dt, tol=p.tol, noise=noise, max_speed=p.max_speed)
+    noise6_seeds = ss_noise6.spawn(n_envs)
+    sim_kw = dict(max_iters=p.max_iters, dt=p.dt, tol=p.tol, max_speed=p.max_speed)
 
-    def simulator(w: PointWorld, method: str, distances: str, rng_seed, home=p.home):
+    def simulator(w: PointWorld, method: str, distances: str, rng_seed=None, home=p.home):
+        """``gain -> run``: noise-free without ``rng_seed`` (tuning), else with ``noise``."""
+
         def simulate(gain: float) -> HomingRun:
             return simulate_homing(
                 w,
@@ -371,19 +375,21 @@ def run_study(
                 method,
                 gain,
                 distances=distances,
-                rng=np.random.default_rng(rng_seed),
+                noise=None if rng_seed is None else noise,
+                rng=None if rng_seed is None else np.random.default_rng(rng_seed),
                 **sim_kw,
             )
 
         return simulate
 
-    # Fig. 4 / 5: every law from one start, gains tuned to similar iteration counts
+    # Fig. 4 / 5: every law from one start, gains tuned (noise-free: with noise the iteration
+    # count to reach tol is a random event) to similar iteration counts
     runs: dict[str, HomingRun] = {}
     for i, method in enumerate(METHODS):
         g0 = initial_gain(world, p.start, p.home, method, "unit", p.dt)
-        runs[method] = tune_gain(
-            simulator(world, method, "unit", noise4_seeds[i]), p.target_iters, g0
-        )
+        runs[method] = tune_gain(simulator(world, method, "unit"), p.target_iters, g0)
+        if noise.active:
+            runs[method] = simulator(world, method, "unit", noise4_seeds[i])(runs[method].gain)
         step(f"Fig. 4: tuned {method}")
     xs, ys = grid(p.room, p.grid_cells)
     f_scale, f_bearing = error_fields(world, p.home, xs, ys)
@@ -393,9 +399,7 @@ def run_study(
     tuned6 = {}
     for dist in ("unit", "true"):
         g0 = initial_gain(world, p.start, p.home, "ssvs", dist, p.dt)
-        tuned6[dist] = tune_gain(
-            simulator(world, "ssvs", dist, noise6_seeds[n_envs]), p.target_iters, g0
-        )
+        tuned6[dist] = tune_gain(simulator(world, "ssvs", dist), p.target_iters, g0)
         step(f"Fig. 6: tuned ssvs ({dist} distances)")
     env_runs: dict[str, list[HomingRun]] = {"unit": [], "true": []}
     env_worlds = []
@@ -575,7 +579,7 @@ def study_markdown(s: dict) -> str:
         f"| gain | - | - | {f6['unit']['gain']:.4g} | {f6['true']['gain']:.4g} |",
         "",
         f"Straight line {f6['straight_line']:.2f} m (the paper's geometry is not published; ours "
-        "is above). Gains tuned once, on the Fig. 4 world.",
+        "is above). Gains tuned once, noise-free, on the Fig. 4 world.",
         "",
         "## Fig. 7: the pure-rotation hypothesis, home at the room centre",
         "",
