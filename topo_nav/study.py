@@ -47,6 +47,7 @@ from topo_nav.outliers import reject_outliers
 from topo_nav.pointworld import (
     DEFAULT_HOME,
     DEFAULT_ROOM,
+    DEFAULT_SIZE_RANGE,
     DEFAULT_START,
     HomingRun,
     Noise,
@@ -428,7 +429,7 @@ def run_study(
             "home": list(p.home),
             "straight_line": straight,
             "n_landmarks": p.n_landmarks,
-            "size_range": [0.5, 1.5],
+            "size_range": list(DEFAULT_SIZE_RANGE),
         },
         "paper": PAPER,
         "fig4": {
