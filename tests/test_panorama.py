@@ -178,6 +178,23 @@ def test_dot_lands_at_predicted_column_and_row(mirrored, outer_on_top, bearing, 
     assert abs(np.sum(w * rows) / w.sum() - row_pred) <= 1.0
 
 
+@pytest.mark.parametrize(("mirrored", "outer_on_top"), [(True, True), (False, False)])
+def test_ring_from_panorama_puts_a_blob_at_the_predicted_place(mirrored, outer_on_top):
+    width, height = 720, 120
+    model = RingModel(321.0, 239.0, 50.0, 230.0, 0.4, mirrored=mirrored, outer_on_top=outer_on_top)
+    col, row = 200.0, 70.0
+    cc, rr = np.meshgrid(np.arange(width), np.arange(height))
+    blob = 250 * np.exp(-((cc - col) ** 2 + (rr - row) ** 2) / (2 * 2.0**2))
+    ring = ring_from_panorama(np.round(blob).astype(np.uint8), model, IMAGE_SIZE).astype(float)
+    bearing = math.pi - 2 * math.pi * col / width
+    dr = (model.r_outer - model.r_inner) / height
+    radius = model.r_outer - (row + 0.5) * dr if outer_on_top else model.r_inner + (row + 0.5) * dr
+    x, y = _dot_position_by_hand(model, bearing, radius)
+    yy, xx = np.mgrid[0 : IMAGE_SIZE[0], 0 : IMAGE_SIZE[1]]
+    assert np.sum(ring * xx) / ring.sum() == pytest.approx(x, abs=0.25)
+    assert np.sum(ring * yy) / ring.sum() == pytest.approx(y, abs=0.25)
+
+
 def test_mirrored_ring_shows_left_on_screen_right():
     # Straight ahead is up on screen; a mirror image puts the robot's left (+pi/2) at +x.
     model = RingModel(320.0, 240.0, 50.0, 230.0, math.pi / 2, mirrored=True)

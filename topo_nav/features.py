@@ -1,0 +1,423 @@
+"""SIFT features of a panorama and their matching.
+
+A feature carries what the homing laws need: its bearing [rad] in the project's panorama
+convention (see :mod:`topo_nav.panorama`) and its scale [px] (the SIFT key point size), plus a
+descriptor for matching.
+
+The panorama is a closed cylinder, so extraction pads it circularly: the last ``P`` and the first
+``P`` columns are concatenated to its sides, SIFT runs on the padded image, and a key point is
+kept when its unpadded column lies in ``[0, W)``. A key point within a pixel or so of the seam is
+seen twice, once in each copy; at full resolution both copies are found at the same place, but
+in coarser octaves (sizes >~ 8 px) the two copies are sampled at different phases of the image
+pyramid (W = 1014 is not a multiple of 2**octave) and their positions differ by up to a pixel or
+two, and their orientations may differ. A plain ``[0, W)`` cut would then keep both copies or
+neither, so locations straddling the seam are paired (position, size) and exactly one copy of
+each pair is kept, with all its orientations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from functools import lru_cache
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from topo_nav.errors import InputError
+from topo_nav.panorama import bearing_of_column, check_panorama
+
+__all__ = ["FeatureParams", "Features", "extract_features", "match_descriptors", "match_features"]
+
+
+# --------------------------------------------------------------------------- values
+
+
+@dataclass(frozen=True, eq=False)
+class Features:
+    """Features of one panorama (N of them), arrays aligned index by index.
+
+    The arrays are stored as read-only copies.
+
+    Attributes:
+        bearings: (N,) float64 [rad], robot-frame bearing in ``[-pi, pi)``, from the sub-pixel
+            key point column.
+        scales: (N,) float64 [px], SIFT key point size (diameter of the meaningful neighbourhood).
+        descriptors: (N, D) uint8, D = 128 for SIFT.
+        columns: (N,) float64 [px], key point column in ``[0, width)`` (pixel-centre convention).
+        rows: (N,) float64 [px], key point row, 0 = top of the panorama.
+        responses: (N,) float32, SIFT detector response (contrast of the DoG extremum).
+        width: panorama width W [px].
+        height: panorama height H [px].
+    """
+
+    bearings: NDArray[np.float64]
+    scales: NDArray[np.float64]
+    descriptors: NDArray[np.uint8]
+    columns: NDArray[np.float64]
+    rows: NDArray[np.float64]
+    responses: NDArray[np.float32]
+    width: int
+    height: int
+
+    def __post_init__(self) -> None:
+        for name, v in (("width", self.width), ("height", self.height)):
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v <= 0:
+                raise InputError(f"expected Features.{name} a positive int, got {v!r}")
+        n = None
+        for f in fields(self):
+            if f.name in ("width", "height"):
+                continue
+            value = getattr(self, f.name)
+            if f.name == "descriptors":
+                arr = np.array(value, copy=True)
+                if arr.ndim == 1 and arr.size == 0:
+                    arr = arr.reshape(0, 128)
+                if arr.ndim != 2 or arr.dtype != np.uint8:
+                    raise InputError(
+                        "expected Features.descriptors uint8 of shape (N, D), "
+                        f"got {arr.dtype} {arr.shape}"
+                    )
+            else:
+                dtype = np.float32 if f.name == "responses" else np.float64
+                arr = np.array(value, dtype=dtype, copy=True)
+                if arr.ndim != 1:
+                    raise InputError(f"expected Features.{f.name} of shape (N,), got {arr.shape}")
+            if n is None:
+                n = arr.shape[0]
+            elif arr.shape[0] != n:
+                raise InputError(
+                    f"expected Features arrays of one length N = {n} (from bearings), "
+                    f"got {f.name} of length {arr.shape[0]}"
+                )
+            arr.flags.writeable = False
+            object.__setattr__(self, f.name, arr)
+        object.__setattr__(self, "width", int(self.width))
+        object.__setattr__(self, "height", int(self.height))
+
+    def __len__(self) -> int:
+        return int(self.bearings.shape[0])
+
+    @classmethod
+    def empty(cls, width: int, height: int, descriptor_size: int = 128) -> Features:
+        """No features, for a panorama of ``width`` x ``height`` [px]."""
+        z = np.zeros(0)
+        return cls(
+            z,
+            z,
+            np.zeros((0, descriptor_size), np.uint8),
+            z,
+            z,
+            np.zeros(0, np.float32),
+            width,
+            height,
+        )
+
+    def subset(self, index: Any) -> Features:
+        """The features selected by an index array or boolean mask."""
+        return Features(
+            self.bearings[index],
+            self.scales[index],
+            self.descriptors[index],
+            self.columns[index],
+            self.rows[index],
+            self.responses[index],
+            self.width,
+            self.height,
+        )
+
+
+@dataclass(frozen=True)
+class FeatureParams:
+    """Parameters of SIFT extraction and of matching.
+
+    Defaults are OpenCV's (Lowe's) SIFT values. On the seeded textured 1014 x 172 panorama
+    ``synthetic_panorama(1014, 172, seed)`` they give about 800-950 features in ~35-45 ms
+    (``python benchmarks/bench_features.py``); a contrast threshold of 0.03 gives ~1450 and
+    0.06 ~450. A real, less textured scene gives fewer, so the threshold is not raised.
+
+    Attributes:
+        n_features: keep at most this many features, the strongest by response; 0 = all.
+        contrast_threshold: SIFT DoG contrast threshold (OpenCV scale, divided by the number of
+            octave layers inside SIFT).
+        edge_threshold: SIFT edge-response threshold (ratio of principal curvatures).
+        sigma: Gaussian sigma of the first octave [px].
+        n_octave_layers: layers per octave.
+        pad_columns: circular pad P added on each side before detection [px]. The
+            descriptor window of a key point of size s reaches about 5.3 s to each side, the
+            detector needs context of a few sigma: 64 px gives exact descriptors up to s ~ 12 px
+            (the large majority) for +13 % pixels; larger pads cost time linearly.
+        precise_upscale: OpenCV's ``enable_precise_upscale``: the doubled first octave maps pixel
+            x to 2x. Without it OpenCV's key points sit +0.25 px right of and below the true
+            position (measured on Gaussian blobs: +0.22..+0.30 px in x and y), a bearing bias
+            of 0.09 deg at W = 1014.
+        ratio: Lowe ratio test, a match is kept when best distance < ratio * second best.
+        mutual: also require the reference feature's nearest current feature to be the same one.
+    """
+
+    n_features: int = 0
+    contrast_threshold: float = 0.04
+    edge_threshold: float = 10.0
+    sigma: float = 1.6
+    n_octave_layers: int = 3
+    pad_columns: int = 64
+    precise_upscale: bool = True
+    ratio: float = 0.8
+    mutual: bool = True
+
+    def __post_init__(self) -> None:
+        if self.n_features < 0 or self.pad_columns < 0 or self.n_octave_layers < 1:
+            raise InputError(
+                "expected n_features >= 0, pad_columns >= 0, n_octave_layers >= 1, got "
+                f"{self.n_features}, {self.pad_columns}, {self.n_octave_layers}"
+            )
+        if not 0.0 < self.ratio <= 1.0:
+            raise InputError(f"expected a ratio in (0, 1], got {self.ratio}")
+        if self.sigma <= 0 or self.contrast_threshold < 0 or self.edge_threshold <= 0:
+            raise InputError(
+                "expected sigma > 0, contrast_threshold >= 0, edge_threshold > 0, got "
+                f"{self.sigma}, {self.contrast_threshold}, {self.edge_threshold}"
+            )
+
+
+# --------------------------------------------------------------------------- extraction
+
+
+@lru_cache(maxsize=8)
+def _sift(
+    n_octave_layers: int, contrast: float, edge: float, sigma: float, precise_upscale: bool
+) -> Any:
+    # nfeatures=0 here: the cap is applied after the seam is resolved, not on the padded image.
+    # CV_8U descriptors: OpenCV rounds and saturates them to 0..255 itself.
+    return cv2.SIFT_create(
+        0, n_octave_layers, contrast, edge, sigma, cv2.CV_8U, enable_precise_upscale=precise_upscale
+    )
+
+
+# Seam pairing: the two copies of one key point location lie within this distance [px] of
+# each other (measured on seeded panoramas: 0 px below size 8, <~ 0.1 * size + 0.5 px above) and
+# have about the same size. Their orientations may differ (a flat orientation histogram is
+# sampled at another phase), so whole locations are paired, not single oriented key points.
+_SEAM_BAND = 16.0
+
+
+def _seam_tolerance(size: NDArray[np.float64]) -> NDArray[np.float64]:
+    return 0.5 + 0.15 * size
+
+
+def _resolve_seam(
+    u: NDArray[np.float64], v: NDArray[np.float64], size: NDArray[np.float64], width: int
+) -> NDArray[np.bool_]:
+    """Which key points to keep: each physical key point location once.
+
+    SIFT gives one key point per (location, orientation); key points of one location share
+    exactly the same position and size. A location near the seam is found in both copies
+    (left pad side: ``u`` near 0, right: ``u`` near W). Pairs of locations across the seam are
+    matched greedily by distance; of each pair the copy inside ``[0, W)`` is kept (the left one
+    if both or neither are), with all its orientations. A location found in one copy only and
+    just outside ``[0, W)`` is kept too: its twin inside was not detected.
+
+    Args:
+        u: (K,) unpadded columns [px], all in ``[-_SEAM_BAND, width + _SEAM_BAND)``.
+        v: (K,) rows [px].
+        size: (K,) key point sizes [px].
+        width: panorama width W [px].
+
+    Returns:
+        (K,) bool keep mask.
+    """
+    inside = (u >= 0.0) & (u < width)
+    near = (u < _SEAM_BAND) | (u >= width - _SEAM_BAND)
+    if not near.any():
+        return inside
+    idx = np.flatnonzero(near)
+    locs, loc_of = np.unique(np.c_[u[idx], v[idx], size[idx]], axis=0, return_inverse=True)
+    lu, lv, ls = locs[:, 0], locs[:, 1], locs[:, 2]
+    l_inside = (lu >= 0.0) & (lu < width)
+    keep_loc = l_inside.copy()
+    left = np.flatnonzero(lu < _SEAM_BAND)
+    right = np.flatnonzero(lu >= width - _SEAM_BAND)
+    paired = np.zeros(locs.shape[0], dtype=bool)
+    if left.size and right.size:
+        dist = np.hypot(
+            (lu[right][None, :] - width) - lu[left][:, None], lv[right][None, :] - lv[left][:, None]
+        )
+        s_l, s_r = ls[left][:, None], ls[right][None, :]
+        ok = (dist < _seam_tolerance(np.maximum(s_l, s_r))) & (np.abs(np.log(s_r / s_l)) < 0.2)
+        cost = np.where(ok, dist, np.inf)
+        for flat in np.argsort(cost, axis=None):  # greedy one-to-one, closest first
+            a, b = divmod(int(flat), right.size)
+            if not np.isfinite(cost[a, b]):
+                break
+            i, j = left[a], right[b]
+            if paired[i] or paired[j]:
+                continue
+            paired[i] = paired[j] = True
+            if l_inside[i] != l_inside[j]:
+                keep_loc[i], keep_loc[j] = l_inside[i], l_inside[j]
+            else:
+                keep_loc[i], keep_loc[j] = True, False
+    tol = _seam_tolerance(ls)
+    keep_loc |= ~paired & ~l_inside & (lu >= -tol) & (lu < width + tol)
+    keep = inside.copy()
+    keep[idx] = keep_loc[loc_of.ravel()]
+    return keep
+
+
+def _to_grey(panorama: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    if panorama.ndim == 3:
+        return cv2.cvtColor(panorama, cv2.COLOR_RGB2GRAY)
+    return panorama
+
+
+def extract_features(panorama: NDArray[np.uint8], params: FeatureParams | None = None) -> Features:
+    """SIFT features of a panorama, each once, including those across the left/right seam.
+
+    Args:
+        panorama: uint8 (H, W) grey or (H, W, 3) colour (taken as RGB, converted to grey).
+        params: extraction parameters; default ``FeatureParams()``.
+
+    Returns:
+        The features, bearings in the project's convention.
+
+    Raises:
+        InputError: not a uint8 (H, W) / (H, W, 3) non-empty array.
+    """
+    check_panorama(panorama)
+    p = FeatureParams() if params is None else params
+    grey = _to_grey(panorama)
+    h, w = grey.shape
+    pad = min(p.pad_columns, w)
+    if pad > 0:
+        img = np.concatenate([grey[:, w - pad :], grey, grey[:, :pad]], axis=1)
+    else:
+        img = np.ascontiguousarray(grey)
+    # Detect only where a key point could be kept (the mask saves descriptors of pad points).
+    band = int(min(math.ceil(_SEAM_BAND) + 1, pad))
+    mask = np.zeros(img.shape, dtype=np.uint8)
+    mask[:, pad - band : pad + w + band] = 255
+    sift = _sift(
+        p.n_octave_layers, p.contrast_threshold, p.edge_threshold, p.sigma, p.precise_upscale
+    )
+    keypoints, desc = sift.detectAndCompute(img, mask)
+    if not keypoints:
+        return Features.empty(w, h)
+    arr = np.array([(k.pt[0], k.pt[1], k.size, k.angle, k.response) for k in keypoints])
+    u = arr[:, 0] - pad
+    sel = (u >= -_SEAM_BAND) & (u < w + _SEAM_BAND)
+    idx = np.flatnonzero(sel)
+    keep = (
+        _resolve_seam(u[idx], arr[idx, 1], arr[idx, 2], w)
+        if pad > 0
+        else (u[idx] >= 0) & (u[idx] < w)
+    )
+    idx = idx[keep]
+    if p.n_features and idx.size > p.n_features:
+        strongest = np.argsort(-arr[idx, 4], kind="stable")[: p.n_features]
+        idx = np.sort(idx[strongest])
+    cols = np.mod(u[idx], w)
+    cols = np.where(cols >= w, cols - w, cols)
+    d = desc[idx]
+    if d.dtype != np.uint8:
+        d = np.clip(np.rint(d), 0, 255).astype(np.uint8)
+    return Features(
+        bearings=bearing_of_column(cols, w),
+        scales=arr[idx, 2],
+        descriptors=d,
+        columns=cols,
+        rows=arr[idx, 1],
+        responses=arr[idx, 4].astype(np.float32),
+        width=w,
+        height=h,
+    )
+
+
+# --------------------------------------------------------------------------- matching
+
+
+def match_descriptors(
+    current: NDArray[np.uint8],
+    reference: NDArray[np.uint8],
+    ratio: float = 0.8,
+    mutual: bool = True,
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Nearest-neighbour matching of descriptors with Lowe's ratio test and a mutual check.
+
+    One float32 matrix of squared distances ``|a|^2 + |b|^2 - 2 a b^T`` (one BLAS product, the
+    norms folded in as two extra columns) is read in both directions: row minima for the ratio
+    test, column minima for the mutual check. For SIFT descriptors (uint8, D = 128, norm ~512)
+    every partial sum is an integer below 2**24, so the distances are exact. On 1000 x 1000 SIFT
+    descriptors this takes ~2 ms, ~5x faster than ``cv2.BFMatcher`` knnMatch alone (10 ms) and
+    ~5 % of one extraction (``python benchmarks/bench_features.py``).
+
+    Args:
+        current: (N, D) uint8 descriptors of the current view.
+        reference: (M, D) uint8 descriptors of the reference view.
+        ratio: keep i -> j when ``dist(i, j) < ratio * dist(i, second nearest)``.
+        mutual: also require ``i`` to be ``j``'s nearest current descriptor.
+
+    Returns:
+        (idx_cur, idx_ref): (K,) int64 each, pair by pair, in increasing ``idx_cur``.
+    """
+    a = np.asarray(current)
+    b = np.asarray(reference)
+    if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1]:
+        raise InputError(
+            f"expected descriptors (N, D) and (M, D) of one length D, got {a.shape} and {b.shape}"
+        )
+    n, m = a.shape[0], b.shape[0]
+    if n == 0 or m == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    d = a.shape[1]
+    # Fold the norms into the product: [a, |a|^2, 1] . [-2b, 1, |b|^2] = |a - b|^2.
+    aa = np.empty((n, d + 2), np.float32)
+    aa[:, :d] = a
+    aa[:, d] = np.einsum("ij,ij->i", aa[:, :d], aa[:, :d])
+    aa[:, d + 1] = 1.0
+    bb = np.empty((m, d + 2), np.float32)
+    bb[:, :d] = b
+    bb[:, d + 1] = np.einsum("ij,ij->i", bb[:, :d], bb[:, :d])
+    bb[:, :d] *= -2.0
+    bb[:, d] = 1.0
+    d2 = aa @ bb.T  # (N, M) squared distances
+    rows = np.arange(n)
+    j1 = np.argmin(d2, axis=1)
+    best = d2[rows, j1]
+    d2[rows, j1] = np.inf
+    second = d2.min(axis=1)  # inf when M == 1: the ratio test passes
+    d2[rows, j1] = best
+    ok = best < (ratio * ratio) * second
+    if mutual:
+        # i is j's nearest current descriptor iff no other row of column j is closer; a tie
+        # (two rows equally near) leaves j ambiguous and both are dropped by the count below.
+        ok &= best <= d2.min(axis=0)[j1]
+        counts = np.bincount(j1[ok], minlength=m)
+        ok &= counts[j1] == 1
+    idx = np.flatnonzero(ok).astype(np.int64)
+    return idx, j1[idx].astype(np.int64)
+
+
+def match_features(
+    current: Features, reference: Features, params: FeatureParams | None = None
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Match current features to reference features (ratio test + mutual check).
+
+    Args:
+        current: features of the current view.
+        reference: features of the reference (home) view.
+        params: ``ratio`` and ``mutual`` are read; default ``FeatureParams()``.
+
+    Returns:
+        (idx_cur, idx_ref): (K,) int64 each; ``current.bearings[idx_cur[k]]`` matches
+        ``reference.bearings[idx_ref[k]]``. Empty arrays when either side is empty.
+
+    Raises:
+        InputError: not Features, or descriptors of different lengths.
+    """
+    for name, f in (("current", current), ("reference", reference)):
+        if not isinstance(f, Features):
+            raise InputError(f"expected {name} as Features, got {type(f).__name__}")
+    p = FeatureParams() if params is None else params
+    return match_descriptors(current.descriptors, reference.descriptors, p.ratio, p.mutual)
