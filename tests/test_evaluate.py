@@ -1,0 +1,141 @@
+"""Tests of the homing evaluation: metrics on hand-made vector fields, then the image pipeline.
+
+The metric tests build a grid and a vector field whose errors are known by construction (the
+true direction home computed here from the geometry, independently of ``topo_nav.evaluate``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from topo_nav.errors import InputError
+from topo_nav.evaluate import aae_stats, angular_errors, returns_home
+
+SPACING = 0.3
+NX, NY = 6, 9
+ORIGIN = (1.0, -2.0)
+
+
+def grid(seed: int = 0, random_headings: bool = True, skip: tuple = ()):
+    """Cells, poses of a NX x NY grid at SPACING from ORIGIN, headings random or 0."""
+    rng = np.random.default_rng(seed)
+    cells = [(i, j) for i in range(NX) for j in range(NY) if (i, j) not in skip]
+    c = np.array(cells)
+    th = rng.uniform(-math.pi, math.pi, len(cells)) if random_headings else np.zeros(len(cells))
+    poses = np.column_stack((ORIGIN[0] + SPACING * c[:, 0], ORIGIN[1] + SPACING * c[:, 1], th))
+    return cells, c, poses
+
+
+def field_towards(poses, home_xy, rotate_deg=0.0, scale=1.0):
+    """Homing vectors in each robot frame: the true direction home turned by rotate_deg."""
+    dx = home_xy[0] - poses[:, 0]
+    dy = home_xy[1] - poses[:, 1]
+    ang = np.arctan2(dy, dx) - poses[:, 2] + math.radians(rotate_deg)
+    return scale * np.column_stack((np.cos(ang), np.sin(ang)))
+
+
+def test_perfect_field_zero_error_full_return():
+    cells, c, poses = grid()
+    home = cells.index((2, 4))
+    u = field_towards(poses, poses[home, :2], scale=3.7)
+    ae = angular_errors(u, poses, poses[home, :2])
+    others = np.arange(len(cells)) != home
+    assert np.nanmax(ae[others]) < 1e-9
+    ok = returns_home(u, poses, c, home, SPACING)
+    assert ok[others].all()
+    assert not ok[home]
+
+
+def test_rotated_field_has_that_error():
+    cells, _, poses = grid(seed=1)
+    home = cells.index((4, 1))
+    for deg in (30.0, -30.0, 170.0):
+        u = field_towards(poses, poses[home, :2], rotate_deg=deg)
+        ae = angular_errors(u, poses, poses[home, :2])
+        others = np.arange(len(cells)) != home
+        np.testing.assert_allclose(np.degrees(ae[others]), abs(deg), atol=1e-9)
+
+
+def test_heading_is_taken_into_account():
+    # vectors correct in the world frame but reported as if heading were 0: errors = |theta|
+    cells, _, poses = grid(seed=2)
+    home = cells.index((3, 3))
+    world = field_towards(poses * np.array([1, 1, 0]), poses[home, :2])
+    ae = angular_errors(world, poses, poses[home, :2])
+    expect = np.abs((poses[:, 2] + math.pi) % (2 * math.pi) - math.pi)
+    others = np.arange(len(cells)) != home
+    np.testing.assert_allclose(ae[others], expect[others], atol=1e-9)
+
+
+def test_vectors_pointing_away_never_return():
+    cells, c, poses = grid(seed=3)
+    home = cells.index((2, 4))
+    u = field_towards(poses, poses[home, :2], rotate_deg=180.0)
+    ok = returns_home(u, poses, c, home, SPACING)
+    assert not ok.any()
+
+
+def test_failed_cell_stops_its_walk_only():
+    # a far corner without a direction: its own walk fails; straight walks of the others
+    # toward home never come near it
+    cells, c, poses = grid(seed=4, random_headings=False)
+    home = cells.index((1, 1))
+    u = field_towards(poses, poses[home, :2])
+    corner = cells.index((NX - 1, NY - 1))
+    u[corner] = np.nan
+    ok = returns_home(u, poses, c, home, SPACING)
+    others = [k for k in range(len(cells)) if k not in (home, corner)]
+    assert ok[others].all()
+    assert not ok[corner]
+    u[corner] = 0.0  # a zero vector has no direction either
+    assert not returns_home(u, poses, c, home, SPACING)[corner]
+
+
+def test_walk_uses_the_nearest_cell_and_skipped_cells():
+    # cells skipped (as inside an obstacle) are stood in for by their neighbours
+    skip = ((3, 3), (3, 4), (4, 4))
+    cells, c, poses = grid(seed=5, skip=skip)
+    home = cells.index((0, 0))
+    u = field_towards(poses, poses[home, :2])
+    ok = returns_home(u, poses, c, home, SPACING)
+    assert ok[np.arange(len(cells)) != home].all()
+    # every cell pointing along world +x, away from home at (0, 0): every walk leaves the grid
+    u2 = np.column_stack((np.cos(-poses[:, 2]), np.sin(-poses[:, 2])))
+    ok2 = returns_home(u2, poses, c, home, SPACING)
+    assert not ok2.any()
+
+
+def test_step_budget_limits_the_walk():
+    cells, c, poses = grid(seed=6, random_headings=False)
+    home = cells.index((0, 0))
+    u = field_towards(poses, poses[home, :2])
+    far = cells.index((NX - 1, NY - 1))
+    dist = math.hypot(NX - 1, NY - 1)  # in spacings; needs ceil(dist - 1) steps
+    need = math.ceil(dist - 1.0)
+    assert returns_home(u, poses, c, home, SPACING, max_steps=need)[far]
+    assert not returns_home(u, poses, c, home, SPACING, max_steps=need - 1)[far]
+
+
+def test_aae_stats_known_values():
+    nan = np.nan
+    ae = np.radians(np.array([[nan, 10.0, 20.0], [30.0, nan, nan], [nan, nan, nan]]))
+    aae, st = aae_stats(ae)
+    np.testing.assert_allclose(np.degrees(aae[:2]), [15.0, 30.0])
+    assert np.isnan(aae[2])
+    assert math.degrees(st.taae) == pytest.approx(22.5)
+    assert math.degrees(st.aae_min) == pytest.approx(15.0)
+    assert math.degrees(st.aae_max) == pytest.approx(30.0)
+    assert math.degrees(st.aae_std) == pytest.approx(7.5)
+
+
+def test_metric_input_errors():
+    cells, c, poses = grid()
+    with pytest.raises(InputError, match="one pose per vector"):
+        angular_errors(np.zeros((3, 2)), poses, (0, 0))
+    with pytest.raises(InputError, match="home index"):
+        returns_home(np.zeros((len(cells), 2)), poses, c, len(cells), SPACING)
+    with pytest.raises(InputError, match="spacing"):
+        returns_home(np.zeros((len(cells), 2)), poses, c, 0, 0.0)
