@@ -133,10 +133,11 @@ class Features:
 class FeatureParams:
     """Parameters of SIFT extraction and of matching.
 
-    Defaults are OpenCV's (Lowe's) SIFT values. On the seeded textured 1014 x 172 panorama
-    ``synthetic_panorama(1014, 172, seed)`` they give about 800-950 features in ~35-45 ms
-    (``python benchmarks/bench_features.py``); a contrast threshold of 0.03 gives ~1450 and
-    0.06 ~450. A real, less textured scene gives fewer, so the threshold is not raised.
+    Defaults are OpenCV's (Lowe's) SIFT values. On the seeded textured 1014 x 172 panoramas
+    ``synthetic_panorama(1014, 172, seed)``, seeds 0-4, they give 861-1212 features in ~45 ms
+    (``python benchmarks/bench_features.py``); a contrast threshold of 0.03 gives 1356-1847 and
+    0.06 gives 407-606. A rendered or real scene is less textured than these and gives fewer, so
+    the threshold is left at the default.
 
     Attributes:
         n_features: keep at most this many features, the strongest by response; 0 = all.
@@ -145,10 +146,12 @@ class FeatureParams:
         edge_threshold: SIFT edge-response threshold (ratio of principal curvatures).
         sigma: Gaussian sigma of the first octave [px].
         n_octave_layers: layers per octave.
-        pad_columns: circular pad P added on each side before detection [px]. The
-            descriptor window of a key point of size s reaches about 5.3 s to each side, the
-            detector needs context of a few sigma: 64 px gives exact descriptors up to s ~ 12 px
-            (the large majority) for +13 % pixels; larger pads cost time linearly.
+        pad_columns: circular pad P added on each side before detection [px]. The SIFT
+            descriptor window of a key point of size s reaches ~5.3 s to each side (Gaussian
+            weighted). Measured on seeds 0-2: with P = 64 every feature within 40 px of the seam
+            has the same descriptor as when the panorama is rolled to put it in the middle;
+            with P = 32 the 90th percentile descriptor distance is 22 and 1 % fail to match.
+            P = 64 costs +13 % pixels; more costs time linearly for no gain.
         precise_upscale: OpenCV's ``enable_precise_upscale``: the doubled first octave maps pixel
             x to 2x. Without it OpenCV's key points sit +0.25 px right of and below the true
             position (measured on Gaussian blobs: +0.22..+0.30 px in x and y), a bearing bias
@@ -304,18 +307,16 @@ def extract_features(panorama: NDArray[np.uint8], params: FeatureParams | None =
     keypoints, desc = sift.detectAndCompute(img, mask)
     if not keypoints:
         return Features.empty(w, h)
-    arr = np.array([(k.pt[0], k.pt[1], k.size, k.angle, k.response) for k in keypoints])
-    u = arr[:, 0] - pad
+    pts = cv2.KeyPoint_convert(keypoints).astype(np.float64)  # (K, 2) x, y
+    size, resp = np.array([(k.size, k.response) for k in keypoints]).T  # the one Python loop
+    u = pts[:, 0] - pad
+    v = pts[:, 1]
     sel = (u >= -_SEAM_BAND) & (u < w + _SEAM_BAND)
     idx = np.flatnonzero(sel)
-    keep = (
-        _resolve_seam(u[idx], arr[idx, 1], arr[idx, 2], w)
-        if pad > 0
-        else (u[idx] >= 0) & (u[idx] < w)
-    )
+    keep = _resolve_seam(u[idx], v[idx], size[idx], w) if pad > 0 else (u[idx] >= 0) & (u[idx] < w)
     idx = idx[keep]
     if p.n_features and idx.size > p.n_features:
-        strongest = np.argsort(-arr[idx, 4], kind="stable")[: p.n_features]
+        strongest = np.argsort(-resp[idx], kind="stable")[: p.n_features]
         idx = np.sort(idx[strongest])
     cols = np.mod(u[idx], w)
     cols = np.where(cols >= w, cols - w, cols)
@@ -324,11 +325,11 @@ def extract_features(panorama: NDArray[np.uint8], params: FeatureParams | None =
         d = np.clip(np.rint(d), 0, 255).astype(np.uint8)
     return Features(
         bearings=bearing_of_column(cols, w),
-        scales=arr[idx, 2],
+        scales=size[idx],
         descriptors=d,
         columns=cols,
-        rows=arr[idx, 1],
-        responses=arr[idx, 4].astype(np.float32),
+        rows=v[idx],
+        responses=resp[idx].astype(np.float32),
         width=w,
         height=h,
     )
