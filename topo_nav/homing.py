@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from topo_nav.errors import DegenerateInputError, InputError
+from topo_nav.panorama import wrap_angle
 
 METHODS: tuple[str, ...] = ("ssvs", "ssvs_norm", "hsvs", "sovs", "bovs", "sbvs", "alv")
 """Names accepted by :func:`homing_vector`."""
@@ -126,11 +127,6 @@ def check_matches(
     return Matches(b, s, rb, rs, d, rd)
 
 
-def wrap(angle: np.ndarray) -> np.ndarray:
-    """Wrap angles to [-pi, pi) [rad]."""
-    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
-
-
 # --- interaction matrices ------------------------------------------------------------------
 
 
@@ -200,7 +196,7 @@ def _sovs(m: Matches, rotation) -> np.ndarray:
 
 def _bearing_error(m: Matches, rotation) -> np.ndarray:
     rot = 0.0 if rotation is None else rotation
-    return wrap(m.bearings - m.ref_bearings + rot)
+    return wrap_angle(m.bearings - m.ref_bearings + rot)
 
 
 def _bovs(m: Matches, rotation) -> np.ndarray:

@@ -33,8 +33,9 @@ from typing import Literal
 import numpy as np
 
 from topo_nav.errors import DegenerateInputError, InputError
-from topo_nav.homing import METHODS, homing_vector, wrap
+from topo_nav.homing import METHODS, homing_vector
 from topo_nav.outliers import reject_outliers
+from topo_nav.panorama import wrap_angle as wrap
 
 Room = tuple[float, float, float, float]
 """``(xmin, xmax, ymin, ymax)`` [m]."""

@@ -42,8 +42,9 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
 from topo_nav.errors import InputError
-from topo_nav.homing import METHODS, homing_vector, wrap
+from topo_nav.homing import METHODS, homing_vector
 from topo_nav.outliers import reject_outliers
+from topo_nav.panorama import wrap_angle as wrap
 from topo_nav.pointworld import (
     DEFAULT_HOME,
     DEFAULT_ROOM,
