@@ -5,26 +5,48 @@ shared: compare figures within a run). Matching is measured for the library's BL
 for ``cv2.BFMatcher`` (knnMatch k=2 plus the reverse match for the mutual check), the
 alternative the library did not keep.
 
-Run: ``python benchmarks/bench_features.py [--repeats N]``.
+By default everything runs on one core (BLAS and OpenCV threads set to 1, as in
+``bench_homing.py``): the figures are per-core costs, and on the shared 2-core machine a
+2-thread OpenBLAS product occasionally stalls (2 ms -> 15 ms) while another process holds a core.
+
+Run: ``python benchmarks/bench_features.py [--repeats N] [--threads N]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
-import cv2
-import numpy as np
+
+def _threads_from_argv(argv: list[str]) -> int:
+    """--threads must act before numpy and cv2 are imported (BLAS reads it at load time)."""
+    for k, arg in enumerate(argv):
+        if arg == "--threads" and k + 1 < len(argv):
+            return int(argv[k + 1])
+        if arg.startswith("--threads="):
+            return int(arg.split("=", 1)[1])
+    return 1
+
+
+THREADS = _threads_from_argv(sys.argv)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = str(THREADS)
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+cv2.setNumThreads(THREADS)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from _timing import time_it
+from _timing import time_it  # noqa: E402
 
-from topo_nav.features import FeatureParams, extract_features, match_features
-from topo_nav.panorama import RingModel, make_unwrap_tables, ring_from_panorama, unwrap
-from topo_nav.synthetic import synthetic_panorama
+from topo_nav.features import FeatureParams, extract_features, match_features  # noqa: E402
+from topo_nav.panorama import RingModel, make_unwrap_tables, ring_from_panorama, unwrap  # noqa: E402
+from topo_nav.synthetic import synthetic_panorama  # noqa: E402
 
 
 def bf_match(cur: np.ndarray, ref: np.ndarray, ratio: float = 0.8) -> tuple[np.ndarray, ...]:
@@ -48,6 +70,7 @@ def bf_match(cur: np.ndarray, ref: np.ndarray, ratio: float = 0.8) -> tuple[np.n
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--threads", type=int, default=1, help="BLAS and OpenCV threads")
     args = parser.parse_args()
     reps = args.repeats
     width, height = 1014, 172
@@ -78,7 +101,10 @@ def main() -> None:
     ring = ring_from_panorama(pano, model, (480, 640))
     tu = time_it(lambda: unwrap(ring, tables), 5 * reps)
 
-    print(f"panorama {width}x{height} (synthetic_panorama seed 0), FeatureParams() defaults")
+    print(
+        f"panorama {width}x{height} (synthetic_panorama seed 0), FeatureParams() defaults, "
+        f"{THREADS} thread(s), medians of {reps}+ calls"
+    )
     print(f"features: reference {len(f_ref)}, current {len(f_cur)}, unrelated {len(f_other)}")
     print(f"extraction (SIFT, circular pad {params.pad_columns})  median {1e3 * te:8.2f} ms")
     print(

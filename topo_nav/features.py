@@ -351,7 +351,7 @@ def match_descriptors(
     test, column minima for the mutual check. For SIFT descriptors (uint8, D = 128, norm ~512)
     every partial sum is an integer below 2**24, so the distances are exact. On 1000 x 1000 SIFT
     descriptors this takes ~2 ms, ~5x faster than ``cv2.BFMatcher`` knnMatch alone (10 ms) and
-    ~5 % of one extraction (``python benchmarks/bench_features.py``).
+    3-5 % of one extraction (``python benchmarks/bench_features.py``).
 
     Args:
         current: (N, D) uint8 descriptors of the current view.
