@@ -1,0 +1,230 @@
+"""The panoramic camera: pin-hole TinyRenderer views stitched into one cylindrical panorama.
+
+Panorama geometry (the project convention, :mod:`topo_nav.panorama`):
+
+* columns: equal angle per column, ``bearing_of_column(c, W) = wrap(pi - 2*pi*c/W)`` with ``c``
+  the OpenCV pixel-centre coordinate; column W/2 looks straight ahead, bearings grow
+  counter-clockwise (to the robot's left).
+* rows: **equal angle per row** from ``elevation_max`` at the top edge of row 0 to
+  ``elevation_min`` at the bottom edge of row H-1, so the centre of row ``r`` looks at
+  ``elevation_of_row(r) = e_max - (r + 0.5) * (e_max - e_min) / H``. The default
+  -30..+30 deg over 172 rows is 0.349 deg per row against 0.355 deg per column at W = 1014:
+  pixels are square to within 2 %.
+
+How it renders: ``n_views`` pin-hole cameras at the mount height, looking horizontally at
+bearings ``2*pi*k/n`` (k = 0..n-1), each just wide enough for its ``2*pi/n`` sector and just tall
+enough for the elevation band at the sector edges (where ``tan(e) / cos(a)`` is largest), are
+rendered with ``pybullet.ER_TINY_RENDERER`` side by side into one atlas; one ``cv2.remap`` with
+tables computed once per :class:`CameraParams` turns the atlas into the panorama. The pin-hole
+focal length is ``view_scale * W / (2*pi)`` px: 1 matches the panorama's angular resolution at
+the view centres (the sector edges are then sampled ``1/cos^2(pi/n)`` times finer), smaller is
+faster and blurrier (the remap upsamples).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import pybullet as p
+from numpy.typing import ArrayLike, NDArray
+
+from sim.worldfile import Light
+from topo_nav.errors import InputError
+from topo_nav.panorama import bearing_of_column, wrap_angle
+
+_MARGIN = 1.5  # [px] of the pin-hole views kept outside the sampled region, for interpolation
+
+
+@dataclass(frozen=True)
+class CameraParams:
+    """A panoramic camera.
+
+    Attributes:
+        width: panorama width W [px].
+        height: panorama height H [px].
+        elevation_min_deg: elevation at the bottom edge of the last row [deg].
+        elevation_max_deg: elevation at the top edge of row 0 [deg].
+        mount_height: height of the optical centre above the floor [m].
+        n_views: number of pin-hole renders around the circle (>= 3).
+        view_scale: focal length of the pin-hole views relative to the panorama's ``W/(2*pi)``.
+        near: near clipping distance [m].
+        far: far clipping distance [m].
+    """
+
+    width: int = 1014
+    height: int = 172
+    elevation_min_deg: float = -30.0
+    elevation_max_deg: float = 30.0
+    mount_height: float = 0.5
+    n_views: int = 8
+    view_scale: float = 0.9
+    near: float = 0.05
+    far: float = 60.0
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height", "n_views"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v <= 0:
+                raise InputError(f"expected CameraParams.{name} a positive int, got {v!r}")
+        if self.n_views < 3:
+            raise InputError(f"expected CameraParams.n_views >= 3, got {self.n_views}")
+        if not -89.0 < self.elevation_min_deg < self.elevation_max_deg < 89.0:
+            raise InputError(
+                "expected -89 < elevation_min_deg < elevation_max_deg < 89, got "
+                f"{self.elevation_min_deg}, {self.elevation_max_deg}"
+            )
+        for name in ("mount_height", "view_scale", "near", "far"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise InputError(f"expected CameraParams.{name} > 0, got {v!r}")
+        if self.far <= self.near:
+            raise InputError(f"expected far > near, got near={self.near}, far={self.far}")
+
+
+def elevation_of_row(row: ArrayLike, params: CameraParams) -> NDArray[np.float64]:
+    """Elevation [rad] seen by panorama row coordinate(s) (pixel-centre, 0 = top)."""
+    e_max, e_min = math.radians(params.elevation_max_deg), math.radians(params.elevation_min_deg)
+    return e_max - (np.asarray(row, dtype=np.float64) + 0.5) * (e_max - e_min) / params.height
+
+
+def row_of_elevation(elevation: ArrayLike, params: CameraParams) -> NDArray[np.float64]:
+    """Panorama row coordinate (pixel-centre) at which elevation(s) [rad] appear."""
+    e_max, e_min = math.radians(params.elevation_max_deg), math.radians(params.elevation_min_deg)
+    return (e_max - np.asarray(elevation, dtype=np.float64)) * params.height / (e_max - e_min) - 0.5
+
+
+@dataclass(frozen=True)
+class ViewLayout:
+    """The pin-hole views a panorama is stitched from.
+
+    Attributes:
+        n_views: number of views.
+        width: width of each view [px].
+        height: height of each view [px].
+        focal: focal length [px] (square pixels).
+        top: distance from the top edge of a view to its principal point [px] (the frustum is
+            vertically asymmetric when the elevation band is).
+        yaws: (n_views,) bearing of each view's optical axis in the robot frame [rad].
+    """
+
+    n_views: int
+    width: int
+    height: int
+    focal: float
+    top: float
+    yaws: tuple[float, ...]
+
+
+def view_layout(params: CameraParams) -> ViewLayout:
+    """Size the pin-hole views so that together they cover the panorama with a small margin."""
+    n = params.n_views
+    f = params.view_scale * params.width / (2 * math.pi)
+    a_max = math.pi / n
+    t_max = math.tan(math.radians(params.elevation_max_deg))
+    t_min = math.tan(math.radians(params.elevation_min_deg))
+    up = f * max(t_max, t_max / math.cos(a_max))  # highest image point needed, up > 0 above
+    down = f * min(t_min, t_min / math.cos(a_max))
+    width = 2 * math.ceil(f * math.tan(a_max) + _MARGIN)
+    top = up + _MARGIN
+    height = math.ceil(top - down + _MARGIN)
+    yaws = tuple(2 * math.pi * k / n for k in range(n))
+    return ViewLayout(n, width, height, f, top, yaws)
+
+
+def remap_tables(
+    params: CameraParams, layout: ViewLayout
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Atlas coordinates sampled by every panorama pixel.
+
+    The atlas is the ``n_views`` renders side by side, view k at columns ``k*w .. (k+1)*w-1``.
+
+    Returns:
+        (map_x, map_y): (H, W) float32 OpenCV pixel-centre coordinates into the atlas.
+    """
+    w_pano, h_pano = params.width, params.height
+    bearing = np.asarray(bearing_of_column(np.arange(w_pano, dtype=np.float64), w_pano))
+    elev = elevation_of_row(np.arange(h_pano), params)
+    sector = 2 * math.pi / layout.n_views
+    k = np.mod(np.round(bearing / sector), layout.n_views).astype(np.int64)
+    a = np.asarray(wrap_angle(bearing - np.asarray(layout.yaws)[k]))
+    f = layout.focal
+    # TinyRenderer samples view column i at viewport x = i (not i + 0.5, as OpenGL does), and
+    # after PyBullet's vertical flip row j at viewport y = h - 1 - j, i.e. at j + 1 from the top
+    # edge. Measured with thin markers (tests/test_sim_camera.py): both offsets are needed to
+    # put a marker within a tenth of a pixel of its predicted place on average.
+    x = k * layout.width + layout.width / 2 - f * np.tan(a)
+    y = layout.top - 1.0 - f * np.tan(elev)[:, None] / np.cos(a)[None, :]
+    map_x = np.broadcast_to(x[None, :], (h_pano, w_pano)).astype(np.float32)
+    return map_x, y.astype(np.float32)
+
+
+class PanoramaCamera:
+    """Renders panoramas of one PyBullet client with one :class:`CameraParams`.
+
+    The view layout, projection matrix and remap tables are computed once here.
+    """
+
+    def __init__(self, params: CameraParams) -> None:
+        self.params = params
+        self.layout = view_layout(params)
+        lay = self.layout
+        scale = params.near / lay.focal
+        self._proj = p.computeProjectionMatrix(
+            left=-lay.width / 2 * scale,
+            right=lay.width / 2 * scale,
+            bottom=(lay.top - lay.height) * scale,
+            top=lay.top * scale,
+            nearVal=params.near,
+            farVal=params.far,
+        )
+        map_x, map_y = remap_tables(params, lay)
+        self._map1, self._map2 = cv2.convertMaps(map_x, map_y, cv2.CV_16SC2)
+        self._atlas = np.zeros((lay.height, lay.n_views * lay.width, 3), dtype=np.uint8)
+
+    def render_views(self, client: int, x: float, y: float, theta: float, light: Light):
+        """Render the pin-hole views into the atlas.
+
+        Returns:
+            (h, n_views * w, 3) uint8 atlas (a buffer reused by the next call).
+        """
+        lay, z = self.layout, self.params.mount_height
+        for k, yaw in enumerate(lay.yaws):
+            phi = theta + yaw
+            view = p.computeViewMatrix(
+                cameraEyePosition=(x, y, z),
+                cameraTargetPosition=(x + math.cos(phi), y + math.sin(phi), z),
+                cameraUpVector=(0.0, 0.0, 1.0),
+            )
+            _, _, rgba, _, _ = p.getCameraImage(
+                lay.width,
+                lay.height,
+                viewMatrix=view,
+                projectionMatrix=self._proj,
+                lightDirection=light.direction,
+                lightColor=light.color,
+                lightAmbientCoeff=light.ambient,
+                lightDiffuseCoeff=light.diffuse,
+                lightSpecularCoeff=light.specular,
+                shadow=0,
+                flags=p.ER_NO_SEGMENTATION_MASK,
+                renderer=p.ER_TINY_RENDERER,
+                physicsClientId=client,
+            )
+            rgba = np.asarray(rgba, dtype=np.uint8).reshape(lay.height, lay.width, 4)
+            self._atlas[:, k * lay.width : (k + 1) * lay.width] = rgba[:, :, :3]
+        return self._atlas
+
+    def render(self, client: int, x: float, y: float, theta: float, light: Light):
+        """A panorama from the pose (x [m], y [m], theta [rad]) at the mount height.
+
+        Returns:
+            (H, W, 3) uint8 RGB, a new array.
+        """
+        atlas = self.render_views(client, x, y, theta, light)
+        return cv2.remap(
+            atlas, self._map1, self._map2, interpolation=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        )  # fmt: skip

@@ -1,0 +1,300 @@
+"""The simulated differential-drive robot (``sim/robot.urdf``) with a panoramic camera.
+
+``SimRobot`` implements :class:`topo_nav.robot.Robot`: ``panorama()``, ``set_velocity(v,
+omega)``, ``step(dt)`` and ``odometry()``. The wheels are driven through PyBullet
+``VELOCITY_CONTROL`` motors with a torque limit, so the robot really pushes against walls and
+obstacles (and stops there, wheels slipping). Odometry integrates the wheel joint angles read
+after every physics step, with optional Gaussian noise on each wheel increment.
+
+``ground_truth_pose()`` is for evaluation only; a navigator must never need it.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+from numpy.typing import NDArray
+
+from sim.camera import CameraParams
+from sim.world import World
+from topo_nav.errors import InputError
+
+URDF_PATH = Path(__file__).parent / "robot.urdf"
+
+#: Lateral friction of the wheels; Bullet multiplies it with the floor's (World.FLOOR_FRICTION).
+WHEEL_FRICTION = 2.0
+
+
+@dataclass(frozen=True)
+class RobotGeometry:
+    """Dimensions of the URDF the kinematics need.
+
+    Attributes:
+        wheel_radius: [m].
+        wheel_separation: distance between the wheel contact points [m].
+        radius: footprint radius (the farthest point of the robot from its centre) [m].
+    """
+
+    wheel_radius: float
+    wheel_separation: float
+    radius: float
+
+
+def read_geometry(urdf: Path = URDF_PATH) -> RobotGeometry:
+    """Wheel radius, wheel separation and footprint radius of the robot URDF."""
+    root = ET.parse(urdf).getroot()
+    joints = {j.get("name"): j for j in root.iter("joint")}
+    links = {lk.get("name"): lk for lk in root.iter("link")}
+    ys = []
+    for side in ("left", "right"):
+        xyz = joints[f"{side}_wheel_joint"].find("origin").get("xyz")  # type: ignore[union-attr]
+        ys.append(float(xyz.split()[1]))  # type: ignore[union-attr]
+    wheel = links["left_wheel"].find("collision/geometry/sphere")
+    r = float(wheel.get("radius"))  # type: ignore[union-attr, arg-type]
+    body = links["base_link"].find("collision/geometry/cylinder")
+    body_r = float(body.get("radius"))  # type: ignore[union-attr, arg-type]
+    radius = max(body_r, max(abs(y) for y in ys) + r)
+    return RobotGeometry(wheel_radius=r, wheel_separation=abs(ys[0] - ys[1]), radius=radius)
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Limits, motors, odometry noise and camera of the simulated robot.
+
+    Attributes:
+        max_speed: forward speed limit [m/s].
+        max_turn_rate: turn rate limit [rad/s].
+        max_wheel_speed: wheel speed limit [rad/s]; commands are scaled down together (keeping
+            the curvature) so neither wheel exceeds it.
+        max_wheel_torque: motor torque limit [N m].
+        max_wheel_accel: the motors' target speeds ramp towards the command at this rate
+            [rad/s^2] (traction-limited jumps would make the wheels slip and odometry drift).
+        odometry_noise: standard deviation of the noise added to each wheel's angle increment,
+            per square root of the increment [sqrt(rad)]; the variance grows linearly with the
+            distance a wheel turns, whatever the physics rate. 0 gives exact wheel odometry.
+        camera: the panoramic camera (its ``mount_height`` is the camera height).
+    """
+
+    max_speed: float = 0.5
+    max_turn_rate: float = 2.0
+    max_wheel_speed: float = 12.0
+    max_wheel_torque: float = 3.0
+    max_wheel_accel: float = 20.0
+    odometry_noise: float = 0.0
+    camera: CameraParams = field(default_factory=CameraParams)
+
+    def __post_init__(self) -> None:
+        for name in (
+            "max_speed", "max_turn_rate", "max_wheel_speed", "max_wheel_torque",
+            "max_wheel_accel",
+        ):  # fmt: skip
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise InputError(f"expected RobotParams.{name} > 0, got {v!r}")
+        if not (math.isfinite(self.odometry_noise) and self.odometry_noise >= 0):
+            raise InputError(f"expected RobotParams.odometry_noise >= 0, got {self.odometry_noise}")
+
+
+def wheel_speeds(
+    v: float, omega: float, geometry: RobotGeometry, params: RobotParams
+) -> tuple[float, float]:
+    """Wheel speeds (left, right) [rad/s] for a body velocity, clipped to the limits.
+
+    ``v`` is clipped to ``max_speed``, ``omega`` to ``max_turn_rate``; then both wheel speeds
+    are scaled by one factor if either exceeds ``max_wheel_speed``.
+    """
+    v = min(max(v, -params.max_speed), params.max_speed)
+    omega = min(max(omega, -params.max_turn_rate), params.max_turn_rate)
+    half = geometry.wheel_separation / 2
+    left = (v - omega * half) / geometry.wheel_radius
+    right = (v + omega * half) / geometry.wheel_radius
+    peak = max(abs(left), abs(right))
+    if peak > params.max_wheel_speed:
+        left, right = left * params.max_wheel_speed / peak, right * params.max_wheel_speed / peak
+    return left, right
+
+
+def integrate_odometry(
+    pose: tuple[float, float, float],
+    d_left: float,
+    d_right: float,
+    geometry: RobotGeometry,
+) -> tuple[float, float, float]:
+    """Dead-reckon one step from wheel angle increments (midpoint heading).
+
+    Args:
+        pose: (x [m], y [m], theta [rad]) before the step.
+        d_left, d_right: wheel angle increments [rad].
+        geometry: wheel radius and separation.
+
+    Returns:
+        the pose after the step; theta is not wrapped.
+    """
+    x, y, th = pose
+    ds = geometry.wheel_radius * (d_left + d_right) / 2
+    dth = geometry.wheel_radius * (d_right - d_left) / geometry.wheel_separation
+    mid = th + dth / 2
+    return x + ds * math.cos(mid), y + ds * math.sin(mid), th + dth
+
+
+def _finite_float(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InputError(f"expected {name} a real number, got {type(value).__name__} {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(f"expected {name} a finite number, got {value}")
+    return value
+
+
+class SimRobot:
+    """A differential-drive robot in a :class:`~sim.world.World`.
+
+    Args:
+        world: the world it drives in (its physics steps are the world's).
+        start_pose: (x [m], y [m], theta [rad]) in the world; default the world's start.
+        params: limits, motors, noise, camera.
+        seed: seed (or Generator) of the odometry noise.
+
+    The odometry frame is the start pose: ``odometry()`` starts at (0, 0, 0).
+    """
+
+    def __init__(
+        self,
+        world: World,
+        start_pose: tuple[float, float, float] | None = None,
+        params: RobotParams | None = None,
+        seed: int | np.random.Generator | None = 0,
+    ) -> None:
+        self.world = world
+        self.params = params or RobotParams()
+        self.geometry = read_geometry()
+        pose = world.spec.start if start_pose is None else start_pose
+        x, y, th = (_finite_float(v, "start_pose") for v in pose)
+        self._rng = np.random.default_rng(seed)
+        c = world.client
+        self.body = p.loadURDF(
+            str(URDF_PATH),
+            basePosition=(x, y, self.geometry.wheel_radius + 0.001),
+            baseOrientation=p.getQuaternionFromEuler((0.0, 0.0, th)),
+            physicsClientId=c,
+        )
+        names = {
+            p.getJointInfo(self.body, j, physicsClientId=c)[1].decode(): j
+            for j in range(p.getNumJoints(self.body, physicsClientId=c))
+        }
+        self._wheels = [names["left_wheel_joint"], names["right_wheel_joint"]]
+        for j in self._wheels:
+            p.changeDynamics(
+                self.body, j, lateralFriction=WHEEL_FRICTION, spinningFriction=0.001,
+                rollingFriction=0.0, frictionAnchor=True,
+                maxJointVelocity=self.params.max_wheel_speed * 1.05, physicsClientId=c,
+            )  # fmt: skip
+        for name in ("front_caster_joint", "back_caster_joint"):
+            p.changeDynamics(
+                self.body, names[name], lateralFriction=0.0, spinningFriction=0.0,
+                rollingFriction=0.0, physicsClientId=c,
+            )  # fmt: skip
+        self._command = (0.0, 0.0)
+        self._target = (0.0, 0.0)  # wheel speeds [rad/s] commanded
+        self._motor = (0.0, 0.0)  # wheel speeds [rad/s] the motors currently aim at
+        self._apply_motors(0.0, 0.0)
+        self._phi = self._wheel_angles()
+        self._odom = (0.0, 0.0, 0.0)
+        self._collided = False
+        self._static_others = set(world.body_ids["floor"])
+
+    # ------------------------------------------------------------------ Robot protocol
+
+    def panorama(self) -> NDArray[np.uint8]:
+        """The current panorama, (H, W, 3) uint8, rendered at the true pose."""
+        x, y, th = self.ground_truth_pose()
+        return self.world.render_panorama(x, y, th, camera=self.params.camera)
+
+    def set_velocity(self, v: float, omega: float) -> None:
+        """Command forward speed ``v`` [m/s] and turn rate ``omega`` [rad/s] (clipped).
+
+        Raises:
+            InputError: a non-finite or non-numeric value.
+        """
+        v = _finite_float(v, "v [m/s]")
+        omega = _finite_float(omega, "omega [rad/s]")
+        self._command = (v, omega)
+        self._target = wheel_speeds(v, omega, self.geometry, self.params)
+
+    def step(self, dt: float) -> None:
+        """Advance the world by ``dt`` [s] (> 0), driving with the last commanded velocity."""
+        dt = _finite_float(dt, "dt [s]")
+        if dt <= 0:
+            raise InputError(f"expected dt > 0 [s], got {dt}")
+        self._collided = False
+        self._ramp_motors()
+        self.world.step(dt, on_substep=self._after_physics_step)
+
+    def odometry(self) -> tuple[float, float, float]:
+        """Dead-reckoned pose (x [m], y [m], theta [rad]) in the odometry (start) frame."""
+        x, y, th = self._odom
+        return x, y, math.remainder(th, 2 * math.pi)
+
+    # ------------------------------------------------------------------ extras
+
+    def ground_truth_pose(self) -> tuple[float, float, float]:
+        """True pose (x [m], y [m], theta [rad]) in the world frame -- for evaluation only."""
+        pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
+        yaw = p.getEulerFromQuaternion(orn)[2]
+        return float(pos[0]), float(pos[1]), float(yaw)
+
+    def collided(self) -> bool:
+        """True if the robot touched anything but the floor during the last :meth:`step`."""
+        return self._collided
+
+    @property
+    def command(self) -> tuple[float, float]:
+        """The last (v, omega) passed to :meth:`set_velocity`, before clipping."""
+        return self._command
+
+    # ------------------------------------------------------------------ internals
+
+    def _apply_motors(self, left: float, right: float) -> None:
+        p.setJointMotorControlArray(
+            self.body,
+            self._wheels,
+            p.VELOCITY_CONTROL,
+            targetVelocities=[left, right],
+            forces=[self.params.max_wheel_torque] * 2,
+            physicsClientId=self.world.client,
+        )
+
+    def _ramp_motors(self) -> None:
+        if self._motor == self._target:
+            return
+        dv = self.params.max_wheel_accel * self.world.time_step
+        self._motor = tuple(  # type: ignore[assignment]
+            m + min(max(t - m, -dv), dv) for m, t in zip(self._motor, self._target, strict=True)
+        )
+        self._apply_motors(*self._motor)
+
+    def _wheel_angles(self) -> tuple[float, float]:
+        states = p.getJointStates(self.body, self._wheels, physicsClientId=self.world.client)
+        return float(states[0][0]), float(states[1][0])
+
+    def _after_physics_step(self) -> None:
+        phi = self._wheel_angles()
+        d_left, d_right = phi[0] - self._phi[0], phi[1] - self._phi[1]
+        self._phi = phi
+        sigma = self.params.odometry_noise
+        if sigma > 0:
+            noise = self._rng.normal(0.0, 1.0, size=2)
+            d_left += sigma * math.sqrt(abs(d_left)) * noise[0]
+            d_right += sigma * math.sqrt(abs(d_right)) * noise[1]
+        self._odom = integrate_odometry(self._odom, d_left, d_right, self.geometry)
+        self._ramp_motors()
+        if not self._collided:
+            for contact in p.getContactPoints(bodyA=self.body, physicsClientId=self.world.client):
+                if contact[2] not in self._static_others:
+                    self._collided = True
+                    break

@@ -1,0 +1,519 @@
+"""A PyBullet world built from a :class:`~sim.worldfile.WorldSpec`; it owns its client.
+
+``World.from_spec(spec)`` takes a bundled world's name (``office``, ``corridor_loop``,
+``two_rooms``), a path to a TOML world file, or ``random:SEED``. Each World connects its own
+``pybullet.DIRECT`` client (several can live in one process), passes ``physicsClientId`` on every
+call, and disconnects in :meth:`World.close` (or at the end of a ``with`` block).
+
+Time: the world advances in fixed physics steps of ``time_step`` (default 1/240 s). People are
+placed kinematically at every step from the pure function :func:`sim.people.person_pose`, so a
+world's state is a deterministic function of its spec and the sequence of calls.
+
+Free space: the static obstacles are rasterised on a grid (``grid_resolution``) over the floor,
+inflated by ``robot_radius`` (plus half a cell), and the largest 4-connected free component is
+the reachable space that :meth:`World.free_positions` and :meth:`World.random_route` draw from.
+People are not in the grid.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import math
+import tempfile
+import weakref
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pybullet as p
+from numpy.typing import NDArray
+
+from sim import grid as gridlib
+from sim.camera import CameraParams, PanoramaCamera
+from sim.generate import random_world_spec
+from sim.people import person_pose
+from sim.shapes import TriMesh, box_mesh, cylinder_mesh, floor_mesh
+from sim.textures import procedural_texture
+from sim.worldfile import (
+    ImageTexture,
+    Material,
+    ProceduralTexture,
+    Texture,
+    WorldSpec,
+    load_world_file,
+)
+from topo_nav.errors import InputError, WorldSpecError
+from topo_nav.panorama import make_ring_tables, remap_to_ring
+
+WORLDS_DIR = Path(__file__).parent / "worlds"
+
+#: Lateral friction of the floor (Bullet multiplies the two bodies' coefficients).
+FLOOR_FRICTION = 1.0
+
+
+def bundled_worlds() -> tuple[str, ...]:
+    """Names of the worlds shipped in ``sim/worlds``."""
+    return tuple(sorted(f.stem for f in WORLDS_DIR.glob("*.toml")))
+
+
+def resolve_spec(spec: str | Path | WorldSpec, *, seed: int | None = None) -> WorldSpec:
+    """Turn a spec string into a :class:`WorldSpec`.
+
+    Args:
+        spec: a bundled world's name, a path to a ``.toml`` world file, ``random:SEED``, or
+            ``random`` together with ``seed``; a WorldSpec is returned as it is.
+        seed: the seed of ``random``; only random worlds take one.
+
+    Raises:
+        WorldSpecError: unknown name (the message lists the bundled worlds), bad seed, or a bad
+            world file.
+    """
+    if isinstance(spec, WorldSpec):
+        if seed is not None:
+            raise WorldSpecError("a seed only applies to random worlds, got a WorldSpec")
+        return spec
+    text = str(spec)
+    if text == "random" or text.startswith("random:"):
+        if text == "random":
+            if seed is None:
+                raise WorldSpecError("world 'random' needs a seed: use random:SEED or seed=N")
+            return random_world_spec(seed)
+        raw = text.split(":", 1)[1]
+        try:
+            value = int(raw)
+        except ValueError:
+            raise WorldSpecError(f"world {text!r}: expected random:SEED with an int SEED") from None
+        if seed is not None and seed != value:
+            raise WorldSpecError(f"world {text!r}: conflicting seed={seed}")
+        return random_world_spec(value)
+    if seed is not None:
+        raise WorldSpecError(f"world {text!r}: a seed only applies to random worlds")
+    if text in bundled_worlds():
+        return load_world_file(WORLDS_DIR / f"{text}.toml")
+    path = Path(text)
+    if path.suffix.lower() == ".toml" or path.exists():
+        return load_world_file(path)
+    raise WorldSpecError(
+        f"unknown world {text!r}: expected a bundled world ({', '.join(bundled_worlds())}), "
+        "a path to a .toml world file, or random:SEED"
+    )
+
+
+def _rgba(material: Material) -> list[float]:
+    return [*material.color, 1.0]
+
+
+def _tile(texture: Texture | None) -> tuple[float, bool]:
+    if texture is None:
+        return 1.0, False
+    return texture.scale, isinstance(texture, ImageTexture) and texture.fit
+
+
+class World:
+    """A simulated indoor world with its own PyBullet client.
+
+    Args:
+        spec: what to build.
+        camera: default panoramic camera of :meth:`render_panorama`.
+        robot_radius: radius the free-space grid is inflated by [m].
+        grid_resolution: free-space grid cell [m].
+        time_step: physics step [s].
+
+    Attributes:
+        spec: the spec it was built from.
+        body_ids: {"floor" | "wall" | "box" | "cylinder" | "mesh" | "person": [body ids]}.
+    """
+
+    def __init__(
+        self,
+        spec: WorldSpec,
+        *,
+        camera: CameraParams | None = None,
+        robot_radius: float = 0.25,
+        grid_resolution: float = 0.05,
+        time_step: float = 1.0 / 240.0,
+    ) -> None:
+        if not (math.isfinite(robot_radius) and robot_radius >= 0):
+            raise InputError(f"expected robot_radius >= 0 [m], got {robot_radius}")
+        if not (math.isfinite(time_step) and time_step > 0):
+            raise InputError(f"expected time_step > 0 [s], got {time_step}")
+        self.spec = spec
+        self.camera = camera or CameraParams()
+        self.robot_radius = float(robot_radius)
+        self.time_step = float(time_step)
+        self._cameras: dict[CameraParams, PanoramaCamera] = {}
+        self._ring_tables: dict = {}
+        self._textures: dict[Texture, int] = {}
+        self._t0 = 0.0
+        self._steps = 0
+        self._requested = 0.0
+        self.body_ids: dict[str, list[int]] = {
+            k: [] for k in ("floor", "wall", "box", "cylinder", "mesh", "person")
+        }
+        self._tmp = tempfile.TemporaryDirectory(prefix="topo_nav_world_")
+        self._client = p.connect(p.DIRECT)
+        self._finalizer = weakref.finalize(self, _shutdown, self._client, self._tmp)
+        try:
+            p.setGravity(0, 0, -9.81, physicsClientId=self._client)
+            p.setTimeStep(self.time_step, physicsClientId=self._client)
+            self._build()
+        except BaseException:
+            self.close()
+            raise
+        self.occupancy = gridlib.rasterize(spec, grid_resolution)
+        self.grid = gridlib.inflate(self.occupancy, self.robot_radius + grid_resolution / 2)
+        free = ~self.grid.occupied
+        n, labels = gridlib.components(free)
+        if n == 0:
+            self._reachable = np.zeros_like(free)
+        else:
+            sizes = np.bincount(labels.ravel())[1:]
+            self._reachable = labels == (1 + int(np.argmax(sizes)))
+        self.set_time(0.0)
+
+    # ------------------------------------------------------------------ construction
+
+    @classmethod
+    def from_spec(cls, spec: str | Path | WorldSpec, *, seed: int | None = None, **kwargs) -> World:
+        """Build a world from a bundled name, a world-file path or ``random:SEED``.
+
+        Args:
+            spec: see :func:`resolve_spec`.
+            seed: the seed of ``random`` (only random worlds take one).
+            **kwargs: passed to :class:`World` (camera, robot_radius, ...).
+        """
+        return cls(resolve_spec(spec, seed=seed), **kwargs)
+
+    def _texture_id(self, texture: Texture) -> int:
+        if texture in self._textures:
+            return self._textures[texture]
+        if isinstance(texture, ProceduralTexture):
+            rgb = procedural_texture(
+                texture.kind, texture.seed, pixels=texture.pixels, colors=texture.colors
+            )
+            path = Path(self._tmp.name) / f"tex{len(self._textures):04d}.png"
+            cv2.imwrite(str(path), rgb[:, :, ::-1])
+        else:
+            path = texture.path
+        try:
+            tid = p.loadTexture(str(path), physicsClientId=self._client)
+        except p.error:
+            tid = -1
+        if tid < 0:
+            raise WorldSpecError(f"{self.spec.source}: cannot load texture image {path}")
+        self._textures[texture] = tid
+        return tid
+
+    def _body(
+        self,
+        kind: str,
+        collision: int,
+        visual: int,
+        position,
+        yaw: float,
+        material: Material,
+    ) -> int:
+        c = self._client
+        body = p.createMultiBody(
+            baseMass=0.0,
+            baseCollisionShapeIndex=collision,
+            baseVisualShapeIndex=visual,
+            basePosition=list(position),
+            baseOrientation=p.getQuaternionFromEuler((0.0, 0.0, yaw)),
+            physicsClientId=c,
+        )
+        if material.texture is not None:
+            p.changeVisualShape(
+                body, -1, textureUniqueId=self._texture_id(material.texture), physicsClientId=c
+            )
+        self.body_ids[kind].append(body)
+        return body
+
+    def _mesh_visual(self, mesh: TriMesh, material: Material) -> int:
+        return p.createVisualShape(
+            p.GEOM_MESH, rgbaColor=_rgba(material), physicsClientId=self._client,
+            **mesh.as_pybullet(),
+        )  # fmt: skip
+
+    def _build(self) -> None:
+        c, spec = self._client, self.spec
+        fl = spec.floor
+        tile, fit = _tile(fl.material.texture)
+        col = p.createCollisionShape(
+            p.GEOM_BOX,
+            halfExtents=[fl.size[0] / 2, fl.size[1] / 2, 0.05],
+            collisionFramePosition=[fl.size[0] / 2, fl.size[1] / 2, -0.05],
+            physicsClientId=c,
+        )
+        vis = self._mesh_visual(floor_mesh(fl.size, tile, fit), fl.material)
+        self.floor_id = self._body("floor", col, vis, (*fl.origin, 0.0), 0.0, fl.material)
+        p.changeDynamics(self.floor_id, -1, lateralFriction=FLOOR_FRICTION, physicsClientId=c)
+
+        for w in spec.walls:
+            a, b = np.asarray(w.start), np.asarray(w.end)
+            length = float(np.linalg.norm(b - a)) + w.thickness  # overlap at the corners
+            yaw = math.atan2(b[1] - a[1], b[0] - a[0])
+            size = (length, w.thickness, w.height)
+            col = p.createCollisionShape(
+                p.GEOM_BOX, halfExtents=[s / 2 for s in size], physicsClientId=c
+            )
+            vis = self._mesh_visual(box_mesh(size, *_tile(w.material.texture)), w.material)
+            mid = (a + b) / 2
+            self._body("wall", col, vis, (mid[0], mid[1], w.height / 2), yaw, w.material)
+
+        for bx in spec.boxes:
+            col = p.createCollisionShape(
+                p.GEOM_BOX, halfExtents=[s / 2 for s in bx.size], physicsClientId=c
+            )
+            vis = self._mesh_visual(box_mesh(bx.size, *_tile(bx.material.texture)), bx.material)
+            pos = (bx.center[0], bx.center[1], bx.z + bx.size[2] / 2)
+            self._body("box", col, vis, pos, bx.yaw, bx.material)
+
+        for cy in spec.cylinders:
+            col = p.createCollisionShape(
+                p.GEOM_CYLINDER, radius=cy.radius, height=cy.height, physicsClientId=c
+            )
+            mesh = cylinder_mesh(cy.radius, cy.height, *_tile(cy.material.texture))
+            vis = self._mesh_visual(mesh, cy.material)
+            pos = (cy.center[0], cy.center[1], cy.z + cy.height / 2)
+            self._body("cylinder", col, vis, pos, 0.0, cy.material)
+
+        for m in spec.meshes:
+            try:
+                vis = p.createVisualShape(
+                    p.GEOM_MESH, fileName=str(m.path), meshScale=list(m.scale),
+                    rgbaColor=_rgba(m.material), physicsClientId=c,
+                )  # fmt: skip
+                col = -1
+                if m.collision:
+                    col = p.createCollisionShape(
+                        p.GEOM_MESH, fileName=str(m.path), meshScale=list(m.scale),
+                        flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=c,
+                    )  # fmt: skip
+            except p.error as exc:
+                raise WorldSpecError(f"{spec.source}: cannot load mesh {m.path}: {exc}") from None
+            if vis < 0 or (m.collision and col < 0):
+                raise WorldSpecError(f"{spec.source}: cannot load mesh {m.path}")
+            self._body("mesh", col, vis, m.position, m.yaw, m.material)
+
+        for person in spec.people:
+            col = p.createCollisionShape(
+                p.GEOM_CYLINDER, radius=person.radius, height=person.height, physicsClientId=c
+            )
+            mesh = cylinder_mesh(person.radius, person.height, *_tile(person.material.texture))
+            vis = self._mesh_visual(mesh, person.material)
+            x, y = person.waypoints[0]
+            self._body("person", col, vis, (x, y, person.height / 2), 0.0, person.material)
+
+    # ------------------------------------------------------------------ lifetime
+
+    @property
+    def client(self) -> int:
+        """The PyBullet physics client id of this world."""
+        if not self._finalizer.alive:
+            raise InputError("this World is closed")
+        return self._client
+
+    @property
+    def closed(self) -> bool:
+        return not self._finalizer.alive
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client and delete the generated textures (idempotent)."""
+        self._finalizer()
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ time
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self._t0 + self._steps * self.time_step
+
+    def set_time(self, t: float) -> None:
+        """Jump to time ``t`` [s]: people move to where they are then; no physics runs."""
+        if not math.isfinite(t):
+            raise InputError(f"expected a finite time [s], got {t}")
+        self._t0, self._steps, self._requested = float(t), 0, float(t)
+        self._place_people(self._t0)
+
+    def step(self, dt: float, on_substep: Callable[[], None] | None = None) -> None:
+        """Advance ``dt`` [s] in fixed physics steps, moving the people at every step.
+
+        The number of physics steps is chosen so that the world's time stays within half a
+        step of the total time requested, whatever the sequence of ``dt``.
+
+        Args:
+            dt: duration [s], >= 0.
+            on_substep: called after every physics step (a robot reads its sensors there).
+        """
+        if not (math.isfinite(dt) and dt >= 0):
+            raise InputError(f"expected a duration dt >= 0 [s], got {dt}")
+        self._requested += dt
+        n_total = round((self._requested - self._t0) / self.time_step)
+        c = self.client
+        while self._steps < n_total:
+            self._steps += 1
+            self._place_people(self.time)
+            p.stepSimulation(physicsClientId=c)
+            if on_substep is not None:
+                on_substep()
+
+    def _place_people(self, t: float) -> None:
+        for body, person in zip(self.body_ids["person"], self.spec.people, strict=True):
+            x, y, yaw = person_pose(
+                person.waypoints, person.speed, t, mode=person.mode, offset=person.offset
+            )
+            p.resetBasePositionAndOrientation(
+                body, (x, y, person.height / 2), p.getQuaternionFromEuler((0.0, 0.0, yaw)),
+                physicsClientId=self._client,
+            )  # fmt: skip
+
+    # ------------------------------------------------------------------ rendering
+
+    def panorama_camera(self, camera: CameraParams | None = None) -> PanoramaCamera:
+        """The (cached) renderer of ``camera`` (default: the world's camera)."""
+        params = camera or self.camera
+        if params not in self._cameras:
+            self._cameras[params] = PanoramaCamera(params)
+        return self._cameras[params]
+
+    def render_panorama(
+        self, x: float, y: float, theta: float, *, camera: CameraParams | None = None
+    ) -> NDArray[np.uint8]:
+        """Panorama seen from (x [m], y [m], heading theta [rad]) at the camera's mount height.
+
+        Returns:
+            (H, W, 3) uint8 RGB in the project's panorama convention.
+        """
+        if not all(math.isfinite(v) for v in (x, y, theta)):
+            raise InputError(f"expected a finite pose (x, y, theta), got {(x, y, theta)}")
+        return self.panorama_camera(camera).render(self.client, x, y, theta, self.spec.light)
+
+    def render_ring(
+        self,
+        x: float,
+        y: float,
+        theta: float,
+        model,
+        image_size: tuple[int, int],
+        *,
+        camera: CameraParams | None = None,
+    ) -> NDArray[np.uint8]:
+        """The raw ring image a catadioptric camera with ``model`` would see from the pose.
+
+        The panorama is rendered and drawn onto the annulus of a
+        :class:`topo_nav.panorama.RingModel` (tables built once per model, size and camera), so
+        ``topo_nav.panorama.unwrap`` can be exercised end to end.
+
+        Args:
+            x, y, theta: pose [m, m, rad].
+            model: a ``topo_nav.panorama.RingModel``.
+            image_size: (rows, cols) of the ring image [px].
+            camera: panorama camera (default: the world's).
+
+        Returns:
+            (rows, cols, 3) uint8 ring image.
+        """
+        params = camera or self.camera
+        key = (model, params, tuple(image_size))
+        if key not in self._ring_tables:
+            self._ring_tables[key] = make_ring_tables(
+                model, params.width, params.height, tuple(image_size)
+            )
+        pano = self.render_panorama(x, y, theta, camera=params)
+        return remap_to_ring(pano, self._ring_tables[key])
+
+    # ------------------------------------------------------------------ free space
+
+    def is_free(self, x: float, y: float) -> bool:
+        """True when a robot of ``robot_radius`` centred at (x, y) [m] touches no static obstacle
+        (according to the inflated grid) and stands on the floor."""
+        return bool(self.grid.free_at([[x, y]])[0])
+
+    def is_reachable(self, x: float, y: float) -> bool:
+        """True when (x, y) [m] is free and in the world's main connected free space."""
+        i, j, inside = self.grid.cells([[x, y]])
+        return bool(inside[0] and self._reachable[i[0], j[0]])
+
+    def free_positions(self, n: int, rng: np.random.Generator | int | None) -> NDArray:
+        """``n`` random reachable positions, uniform over the main free component.
+
+        Args:
+            n: how many.
+            rng: a Generator or a seed.
+
+        Returns:
+            (n, 2) positions [m].
+        """
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+            raise InputError(f"expected a count n >= 0, got {n!r}")
+        rng = np.random.default_rng(rng)
+        rows, cols = np.nonzero(self._reachable)
+        if len(rows) == 0:
+            raise InputError(f"{self.spec.source}: the world has no free space")
+        pick = rng.integers(0, len(rows), size=n)
+        centers = self.grid.centers(rows[pick], cols[pick])
+        jitter = rng.uniform(-0.49, 0.49, size=(n, 2)) * self.grid.resolution
+        return centers + jitter
+
+    def plan_path(self, start, goal) -> NDArray[np.float64]:
+        """A collision-free polyline from ``start`` to ``goal`` (both (x, y) [m]).
+
+        Breadth-first search on the inflated grid, simplified by line of sight.
+
+        Returns:
+            (K, 2) waypoints [m] from start to goal.
+
+        Raises:
+            InputError: an end is not free, or the ends are not connected.
+        """
+        g = self.grid
+        pts = np.asarray([start, goal], dtype=np.float64)
+        i, j, inside = g.cells(pts)
+        free = ~g.occupied
+        if not (inside.all() and free[i, j].all()):
+            raise InputError(f"expected free start and goal, got {start} -> {goal}")
+        cells = gridlib.bfs_path(free, (int(i[0]), int(j[0])), (int(i[1]), int(j[1])))
+        if cells is None:
+            raise InputError(f"no free path from {tuple(start)} to {tuple(goal)}")
+        inner = g.centers(cells[1:-1, 0], cells[1:-1, 1]).reshape(-1, 2)
+        path = np.vstack([pts[:1], inner, pts[1:]])
+        return gridlib.simplify(g, path)
+
+    def random_route(
+        self, n_waypoints: int, rng: np.random.Generator | int | None
+    ) -> list[tuple[float, float]]:
+        """A collision-free route through ``n_waypoints`` random reachable positions.
+
+        The positions are drawn with :meth:`free_positions`, joined by :meth:`plan_path`; the
+        route is the concatenated polyline, so it passes through every drawn position (and
+        through the corners needed to get round obstacles in between).
+
+        Args:
+            n_waypoints: number of random positions visited in order (>= 2).
+            rng: a Generator or a seed.
+
+        Returns:
+            [(x, y), ...] [m]; consecutive points are joined by free straight segments.
+        """
+        if isinstance(n_waypoints, bool) or not isinstance(n_waypoints, int) or n_waypoints < 2:
+            raise InputError(f"expected n_waypoints >= 2, got {n_waypoints!r}")
+        pts = self.free_positions(n_waypoints, rng)
+        route = [pts[0]]
+        for a, b in itertools.pairwise(pts):
+            route.extend(self.plan_path(a, b)[1:])
+        return [(float(x), float(y)) for x, y in route]
+
+
+def _shutdown(client: int, tmp: tempfile.TemporaryDirectory) -> None:
+    with contextlib.suppress(p.error):
+        p.disconnect(physicsClientId=client)
+    tmp.cleanup()
