@@ -152,6 +152,7 @@ def test_missing_file_is_not_created(tmp_path):
         (b"", "not an SQLite file"),
         (b"hello, I am a text file\n" * 20, "not an SQLite file"),
         (b"SQLite format 3\x00" + b"\x00" * 20, "truncated"),
+        (b"SQLite format 3\x00" + b"\x00" * 200, "page size 0"),
     ],
 )
 def test_not_a_map_left_unchanged(tmp_path, content, message):
@@ -210,6 +211,11 @@ def test_truncated_map_left_unchanged(map_path, tmp_path, keep):
         TopoMap.open(short)
     assert str(short) in str(e.value)
     assert digest(short) == before
+
+
+def test_create_in_a_missing_folder_is_a_map_file_error(tmp_path):
+    with pytest.raises(MapFileError, match="cannot create"):
+        TopoMap.create(tmp_path / "no" / "such" / "dir.map")
 
 
 def test_create_refuses_existing_file(map_path):
@@ -274,6 +280,9 @@ def test_sigkilled_writer_leaves_a_valid_map(tmp_path):
     try:
         for line in proc.stdout:  # type: ignore[union-attr]
             reported = int(line)
+            if reported == 10:  # a reader alongside the live writer sees what was committed
+                with TopoMap.open(p, readonly=True) as live:
+                    assert len(live) >= 10
             if reported >= 25:
                 break
     finally:
@@ -281,6 +290,8 @@ def test_sigkilled_writer_leaves_a_valid_map(tmp_path):
         proc.wait(timeout=10)
     assert proc.returncode == -signal.SIGKILL
     assert reported >= 25
+    with TopoMap.open(p, readonly=True) as m:  # reads through the WAL the writer left
+        assert len(m) >= reported
     with TopoMap.open(p) as m:
         info = m.info()
         assert info["nodes"] >= reported
@@ -351,9 +362,10 @@ def test_edges_undirected_blocked_and_traversals(chain):
     assert not m.set_blocked(b, a, False).blocked
     m.record_traversal(a, b, success=True, duration=10.0)
     m.record_traversal(b, a, success=False, duration=99.0)
+    m.record_traversal(a, b, success=True)  # no clock: counted, not timed
     e = m.record_traversal(a, b, success=True, duration=20.0)
-    assert (e.traversals, e.failures) == (3, 1)
-    assert e.mean_time == pytest.approx(15.0)  # mean of the two successful ones
+    assert (e.traversals, e.failures, e.timed) == (4, 1, 2)
+    assert e.mean_time == pytest.approx(15.0)  # mean of the two timed successful ones
     info = m.info()
     assert info["edges_by_kind"] == {"route": 3, "loop_closure": 1}
 

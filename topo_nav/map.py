@@ -94,7 +94,8 @@ CREATE TABLE edges (
     kind       TEXT NOT NULL CHECK (kind IN ('route', 'loop_closure')),
     traversals INTEGER NOT NULL DEFAULT 0,
     failures   INTEGER NOT NULL DEFAULT 0,
-    mean_time  REAL,                   -- mean duration of successful traversals [s]
+    timed      INTEGER NOT NULL DEFAULT 0,  -- successful traversals with a duration
+    mean_time  REAL,                   -- mean duration of those [s]
     blocked    INTEGER NOT NULL DEFAULT 0,
     PRIMARY KEY (src, dst),
     CHECK (src < dst)                  -- undirected: each pair stored once, smaller id first
@@ -214,7 +215,8 @@ class Edge:
         kind: ``'route'`` (taught consecutively) or ``'loop_closure'``.
         traversals: attempts recorded by :meth:`TopoMap.record_traversal`.
         failures: failed attempts among them.
-        mean_time: mean duration of the successful traversals [s], or None.
+        timed: successful attempts whose duration was recorded.
+        mean_time: mean duration of the timed successful attempts [s], or None.
         blocked: True if the planner must leave the edge out.
     """
 
@@ -224,6 +226,7 @@ class Edge:
     kind: str
     traversals: int
     failures: int
+    timed: int
     mean_time: float | None
     blocked: bool
 
@@ -358,6 +361,8 @@ def _check_file(path: Path) -> None:
         raise MapFileError(f"{path}: not a topo-nav map (not an SQLite file)")
     page_size = int.from_bytes(header[16:18], "big")
     page_size = 65536 if page_size == 1 else page_size
+    if page_size < 512 or page_size & (page_size - 1):
+        raise MapFileError(f"{path}: not a valid SQLite file (page size {page_size} in its header)")
     pages = int.from_bytes(header[28:32], "big")
     size_valid = header[24:28] == header[92:96] and pages > 0
     wal = Path(str(path) + "-wal")
@@ -468,12 +473,15 @@ class TopoMap:
                 raise MapFileError(f"{p}: exists; pass overwrite=True to replace it")
             for suffix in ("", "-wal", "-shm"):
                 Path(str(p) + suffix).unlink(missing_ok=True)
-        con = sqlite3.connect(p)
-        con.execute("PRAGMA journal_mode=WAL")
-        con.executescript(_SCHEMA)
-        with con:
-            con.executemany("INSERT INTO meta(key, value) VALUES (?, ?)", rows)
-        cls._configure(con)
+        try:
+            con = sqlite3.connect(p)
+            con.execute("PRAGMA journal_mode=WAL")
+            con.executescript(_SCHEMA)
+            with con:
+                con.executemany("INSERT INTO meta(key, value) VALUES (?, ?)", rows)
+            cls._configure(con)
+        except sqlite3.Error as e:
+            raise MapFileError(f"{p}: cannot create the map ({e})") from None
         return cls(con, p, full, readonly=False)
 
     @classmethod
@@ -902,11 +910,12 @@ class TopoMap:
             kind=row[3],
             traversals=int(row[4]),
             failures=int(row[5]),
-            mean_time=None if row[6] is None else float(row[6]),
-            blocked=bool(row[7]),
+            timed=int(row[6]),
+            mean_time=None if row[7] is None else float(row[7]),
+            blocked=bool(row[8]),
         )
 
-    _EDGE_COLS = "src, dst, cost, kind, traversals, failures, mean_time, blocked"
+    _EDGE_COLS = "src, dst, cost, kind, traversals, failures, timed, mean_time, blocked"
 
     def add_edge(self, a: int, b: int, cost: float, kind: str = "route") -> Edge:
         """Connect two nodes (undirected; stored once with the smaller id as ``src``).
@@ -982,7 +991,8 @@ class TopoMap:
             a: node driven from.
             b: node driven to.
             success: whether the robot reached ``b``.
-            duration: time the attempt took [s]; folded into ``mean_time`` when successful.
+            duration: time the attempt took [s]; folded into ``mean_time`` when successful
+                (a failed attempt's duration is checked and not used).
 
         Returns:
             The updated edge.
@@ -993,16 +1003,16 @@ class TopoMap:
             duration = float(duration)
             if not math.isfinite(duration) or duration < 0:
                 raise InputError(f"expected a finite duration >= 0 [s], got {duration}")
-        mean = e.mean_time
+        mean, timed = e.mean_time, e.timed
         if success and duration is not None:
-            done = e.traversals - e.failures  # successful traversals so far
-            mean = duration if mean is None or done <= 0 else mean + (duration - mean) / (done + 1)
+            timed += 1
+            mean = duration if mean is None else mean + (duration - mean) / timed
         con = self._db(write=True)
         with con:
             con.execute(
                 "UPDATE edges SET traversals = traversals + 1, failures = failures + ?, "
-                "mean_time = ? WHERE src = ? AND dst = ?",
-                (0 if success else 1, mean, lo, hi),
+                "timed = ?, mean_time = ? WHERE src = ? AND dst = ?",
+                (0 if success else 1, timed, mean, lo, hi),
             )
         return self.edge(lo, hi)
 
