@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from topo_nav.database import load_database, read_poses, write_poses
-from topo_nav.errors import DatabaseError
+from topo_nav.errors import DatabaseError, InputError
 
 
 def _pgm(path, h=20, w=60, seed=0):
@@ -144,3 +144,127 @@ def test_current_set_must_match(tmp_path):
     assert db.current.pose(0, 1)[2] == pytest.approx(-1.0)
     assert not np.array_equal(db.image(0, 1), db.current.image(0, 1))
     assert math.isclose(db.current.spacing, db.spacing)
+
+
+# --------------------------------------------------------------------------- recorded in sim
+
+WORLD = "office"
+SMALL = {"width": 128, "height": 32}
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """A 3 x 3 grid at 0.4 m from a hand-picked origin, small panoramas, fixed heading 0.3."""
+    from sim.camera import CameraParams
+    from sim.record import record_grid
+
+    out = tmp_path_factory.mktemp("db") / "office3x3"
+    origin = _free_origin(3, 3, 0.4)
+    db = record_grid(
+        WORLD, out, nx=3, ny=3, spacing=0.4, origin=origin, heading=0.3,
+        camera=CameraParams(**SMALL),
+    )  # fmt: skip
+    return out, origin, db
+
+
+def _free_origin(nx, ny, spacing):
+    """An origin where the whole grid is free, found with the world's own free-space test."""
+    from sim.world import World
+
+    with World.from_spec(WORLD) as w:
+        for x, y in w.free_positions(200, 7):
+            if all(
+                w.is_free(x + spacing * i, y + spacing * j) for i in range(nx) for j in range(ny)
+            ):
+                return (float(x), float(y))
+    raise AssertionError("no free 3 x 3 patch found")
+
+
+def test_recorded_grid_loads_with_asked_poses(recorded):
+    out, (ox, oy), db = recorded
+    again = load_database(out)
+    assert again.cells() == db.cells()
+    assert again.cells() == [(i, j) for i in range(3) for j in range(3)]
+    assert again.spacing == pytest.approx(0.4)
+    assert again.shape == (32, 128, 3)
+    for i in range(3):
+        for j in range(3):
+            assert again.pose(i, j) == pytest.approx((ox + 0.4 * i, oy + 0.4 * j, 0.3))
+            img = again.image(i, j)
+            assert img.dtype == np.uint8 and img.std() > 5  # a rendered scene, not blank
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["grid"] == {
+        "nx": 3, "ny": 3, "spacing": 0.4, "origin": [ox, oy], "heading": 0.3,
+    }  # fmt: skip
+    assert meta["world"]["spec"] == WORLD
+    assert meta["skipped"] == [] and meta["cells"] == 9
+    assert meta["camera"]["width"] == 128 and meta["camera"]["height"] == 32
+    assert again.current is None  # no people, no lighting change: no current set
+    # neighbouring cells see different images
+    assert not np.array_equal(again.image(0, 0), again.image(2, 2))
+
+
+def test_record_refuses_a_non_empty_folder(recorded, tmp_path):
+    from sim.record import record_grid
+
+    (tmp_path / "x.txt").write_text("x")
+    with pytest.raises(InputError, match="empty or new output folder"):
+        record_grid(WORLD, tmp_path, nx=1, ny=1)
+
+
+def test_record_skips_cells_in_obstacles_random_headings_people_lighting(tmp_path):
+    from sim.camera import CameraParams
+    from sim.record import record_grid
+    from sim.world import World
+
+    # a grid across the whole floor: some cells fall in walls or furniture
+    with World.from_spec(WORLD) as w:
+        fx, fy = w.spec.floor.origin
+        sx, sy = w.spec.floor.size
+        nx, ny = 5, 4
+        sp = min(sx / (nx - 1), sy / (ny - 1))
+        origin = (fx, fy)  # corner to corner: the edge cells are on the walls
+        blocked = sorted(
+            (i, j) for i in range(nx) for j in range(ny)
+            if not w.is_free(origin[0] + sp * i, origin[1] + sp * j)
+        )  # fmt: skip
+    assert blocked, "the test needs a grid with some blocked cells"
+    db = record_grid(
+        WORLD, tmp_path / "db", nx=nx, ny=ny, spacing=sp, origin=origin,
+        random_headings=True, people=2, lighting="dim", seed=3, camera=CameraParams(**SMALL),
+    )  # fmt: skip
+    meta = db.metadata
+    assert sorted(tuple(c) for c in meta["skipped"]) == blocked
+    assert len(db) == nx * ny - len(blocked)
+    assert db.current is not None and db.current.cells() == db.cells()
+    heads = np.array([db.pose(*c)[2] for c in db.cells()])
+    cur_heads = np.array([db.current.pose(*c)[2] for c in db.cells()])
+    assert np.all((heads >= -math.pi) & (heads < math.pi)) and np.ptp(heads) > 0.5
+    assert not np.allclose(heads, cur_heads)  # each set draws its own headings
+    for c in db.cells():
+        assert db.current.pose(*c)[:2] == pytest.approx(db.pose(*c)[:2])
+    # the dim current set is darker than the snapshot set, cell by cell on average
+    snap = np.mean([db.image(*c).mean() for c in db.cells()])
+    cur = np.mean([db.current.image(*c).mean() for c in db.cells()])
+    assert cur < 0.9 * snap
+    times = meta["sets"]["current"]["times"]
+    assert min(times.values()) >= 600.0 and max(meta["sets"]["snapshot"]["times"].values()) < 600
+
+
+def test_people_move_between_the_sets(tmp_path):
+    # same poses, same light: the snapshot and current images differ only where people are
+    from sim.camera import CameraParams
+    from sim.record import record_grid
+
+    origin = _free_origin(3, 3, 0.4)
+    db = record_grid(
+        WORLD, tmp_path / "db", nx=3, ny=3, spacing=0.4, origin=origin, people=3, seed=1,
+        camera=CameraParams(**SMALL),
+    )  # fmt: skip
+    assert db.current is not None and len(db.metadata["sets"]["snapshot"]["light"]) > 0
+    differ = [c for c in db.cells() if not np.array_equal(db.image(*c), db.current.image(*c))]
+    assert len(differ) >= 3, f"people visible in too few cells: {differ}"
+    # and where they differ, only part of the panorama changes (a person, not the whole scene)
+    c = differ[0]
+    changed = np.any(db.image(*c) != db.current.image(*c), axis=2).mean()
+    assert 0.0 < changed < 0.6

@@ -6,6 +6,7 @@ true direction home computed here from the geometry, independently of ``topo_nav
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -139,3 +140,108 @@ def test_metric_input_errors():
         returns_home(np.zeros((len(cells), 2)), poses, c, len(cells), SPACING)
     with pytest.raises(InputError, match="spacing"):
         returns_home(np.zeros((len(cells), 2)), poses, c, 0, 0.0)
+
+
+# --------------------------------------------------------------------------- the image pipeline
+
+WORLD = "office"
+
+
+@pytest.fixture(scope="module")
+def small_db(tmp_path_factory):
+    """A 3 x 4 grid at 0.3 m, 512 x 96 panoramas, random headings (so the vote has work)."""
+    from sim.camera import CameraParams
+    from sim.record import record_grid
+
+    out = tmp_path_factory.mktemp("eval") / "small"
+    return record_grid(
+        WORLD, out, nx=3, ny=4, spacing=0.3, random_headings=True, seed=2,
+        camera=CameraParams(width=512, height=96),
+    )  # fmt: skip
+
+
+def test_pipeline_shapes_counts_and_report(small_db, tmp_path):
+    from topo_nav.evalplots import write_report
+    from topo_nav.evaluate import evaluate_homing
+
+    methods = ("ssvs", "hsvs", "bovs")
+    res = evaluate_homing([small_db], methods, "both", snapshots=5)
+    n = len(small_db)
+    assert res.timing.n_images == n  # one extraction per image, snapshots reused
+    assert res.timing.n_pairs == 5 * (n - 1)
+    assert res.timing.n_vectors == 5 * (n - 1) * len(methods) * 2
+    for m in methods:
+        for s in ("on", "off"):
+            f = res.field_of(small_db.name, m, s)
+            assert f.vectors.shape == (5, n, 2) and f.ae.shape == (5, n)
+            own = [f.cells.index(c) for c in f.snapshots]
+            assert np.all(np.isnan(f.vectors[np.arange(5), own]))
+            # every pair is either failed or has an angular error, never both
+            has_ae = np.isfinite(f.ae)
+            assert not np.any(has_ae & f.failed)
+            assert has_ae.sum() + f.failed.sum() == f.n_pairs == 5 * (n - 1)
+            assert f.row()["pairs"] == 5 * (n - 1)
+    # the scale laws point home better than chance (90 deg) with outlier rejection
+    assert res.field_of(small_db.name, "ssvs", "on").stats.taae < math.radians(60)
+    files = {p.name for p in write_report(res, tmp_path)}
+    assert {"table1.md", "table1.json", "aae.json"} <= files
+    assert f"fig9_vectors_{small_db.name}_on.png" in files
+    assert f"fig9_aae_{small_db.name}_off.png" in files
+    table = json.loads((tmp_path / "table1.json").read_text())
+    assert [(r["method"], r["outliers"]) for r in table["rows"]] == [
+        (m, s) for m in methods for s in ("on", "off")
+    ]
+    assert set(table["rows"][0]["databases"][small_db.name]) >= {"TAAE", "min", "max", "std", "RR"}
+
+
+def test_vote_heading_against_true_heading(small_db):
+    # With random headings BOVS needs the heading change. Given the truth it homes well; given
+    # the vote's rotation it is worse -- the vote errs by ~6 deg (median, 16 deg max) on this
+    # grid, as large as the bearing changes BOVS homes on (the paper: BOVS needs a heading
+    # "in general vague using visual compass methods") -- but far better than a rotation of
+    # the wrong sign or none, which with random headings leaves BOVS near chance (90 deg).
+    # Measured (random:3, 512 x 96): truth 20.6 deg, vote 55.5 deg.
+    from topo_nav.evaluate import evaluate_homing
+
+    vote = evaluate_homing([small_db], ("bovs",), "on", snapshots=4, heading="vote")
+    truth = evaluate_homing([small_db], ("bovs",), "on", snapshots=4, heading="truth")
+    tv = vote.field_of(small_db.name, "bovs", "on").stats.taae
+    tt = truth.field_of(small_db.name, "bovs", "on").stats.taae
+    assert tt < math.radians(35)
+    assert tt < tv < math.radians(75)
+
+
+def test_dynamic_study_needs_a_current_set(small_db):
+    from topo_nav.evaluate import dynamic_study
+
+    with pytest.raises(InputError, match="current/ set"):
+        dynamic_study(small_db)
+
+
+def test_evaluate_input_errors(small_db):
+    from topo_nav.evaluate import evaluate_homing
+
+    with pytest.raises(InputError, match="expected methods"):
+        evaluate_homing([small_db], ("nope",))
+    with pytest.raises(InputError, match="outliers"):
+        evaluate_homing([small_db], ("ssvs",), "sometimes")
+    with pytest.raises(InputError, match="not in it: 9_9"):
+        evaluate_homing([small_db], ("ssvs",), snapshots=[(9, 9)])
+
+
+@pytest.mark.slow
+def test_ssvs_with_outlier_rejection_beats_hsvs_in_office(tmp_path):
+    # The paper (Table I) finds SSVS more precise than HSVS. Measured here on a 5 x 5 grid at
+    # 0.3 m in the bundled office, 1014 x 172 panoramas, fixed heading, every cell a snapshot:
+    # SSVS (outliers on) TAAE 13.3 deg against HSVS (outliers on) 15.1 deg; RR 0.980 vs 0.977.
+    # (On random:5, 6 x 6, it does not hold: SSVS 19.5 against HSVS 18.1 deg; ssvs_norm 16.9.)
+    from sim.record import record_grid
+    from topo_nav.evaluate import evaluate_homing
+
+    db = record_grid(WORLD, tmp_path / "office5", nx=5, ny=5, spacing=0.3, seed=0)
+    res = evaluate_homing([db], ("ssvs", "hsvs"), "on")
+    ssvs = res.field_of(db.name, "ssvs", "on")
+    hsvs = res.field_of(db.name, "hsvs", "on")
+    assert ssvs.n_failed == hsvs.n_failed == 0
+    assert ssvs.stats.taae < hsvs.stats.taae
+    assert ssvs.return_ratio >= 0.95

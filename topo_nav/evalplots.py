@@ -185,6 +185,8 @@ def vector_field_figure(
             else f"{method}: no vectors",
             fontsize=9,
         )
+        ax.set_xlim(xy[:, 0].min() - f.spacing, xy[:, 0].max() + f.spacing)
+        ax.set_ylim(xy[:, 1].min() - f.spacing, xy[:, 1].max() + f.spacing)
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]", fontsize=8)
         ax.set_ylabel("y [m]", fontsize=8)

@@ -1,0 +1,368 @@
+"""Record a grid image database in a simulated world (the layout of Vardy's Bielefeld databases).
+
+:func:`record_grid` renders a panorama at every free cell of an ``nx x ny`` grid of ``spacing``
+and writes the folder :func:`topo_nav.database.load_database` reads (the format is in
+``docs/database-format.md``): ``<i>_<j>.png``, ``poses.csv`` and ``meta.json``. Cell ``(i, j)``
+is at ``origin + spacing * (i, j)``; cells that are not free for the robot (inside or too near an
+obstacle, by :meth:`sim.world.World.is_free`) are skipped and listed in ``meta.json``.
+
+Changing scenes -- a **current set** in ``current/``. When ``people > 0`` or ``lighting`` is
+given, a second image of every cell is recorded into ``current/`` (same cells and positions):
+
+- people: ``people`` walkers (textured cylinders, so that they give SIFT features, the outliers
+  the rotation vote must remove) are added to the world, each walking ping-pong along a
+  collision-free path between random free cells of the grid. Image ``k`` (cells in sorted order)
+  of the snapshot set is rendered at time ``t = k * image_interval`` and of the current set at
+  ``t = current_time + k * image_interval``, so the people stand elsewhere in every image and in
+  each snapshot/current pair. A time at which a person would come within 0.6 m of the camera is
+  pushed on by steps of 0.25 s (people give way to the robot). The times go into ``meta.json``.
+- lighting: the current set is rendered with a changed light (:func:`parse_lighting`).
+- random headings: each set draws its own headings, so a pair's heading change is random.
+
+Without people or lighting there is no current set: the snapshot images double as the current
+views, as in Vardy's databases.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.metadata
+import json
+import math
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from sim.camera import CameraParams
+from sim.people import person_pose
+from sim.world import World, resolve_spec
+from sim.worldfile import Light, Material, Person, ProceduralTexture, WorldSpec
+from topo_nav.database import CURRENT_DIR, ImageDatabase, cell_name, load_database, write_poses
+from topo_nav.errors import InputError
+
+__all__ = ["LIGHTING_PRESETS", "choose_origin", "parse_lighting", "record_grid"]
+
+Progress = Callable[[int, int, str], None]
+
+FORMAT_VERSION = 1
+IMAGE_INTERVAL = 1.5  # [s] between consecutive images of one set
+CURRENT_TIME = 600.0  # [s] time of the first current view
+_CLEAR_STEP = 0.25  # [s] a time with a person on the camera is pushed on by this
+_CLEAR_TRIES = 80
+_CAMERA_CLEARANCE = 0.6  # [m] kept between a person's surface and the camera (people give way)
+
+LIGHTING_PRESETS: dict[str, dict[str, Any]] = {
+    "dim": {"ambient": 0.35, "diffuse": 0.3},
+    "bright": {"ambient": 0.8, "diffuse": 0.5},
+    "side": {"direction": (1.0, -0.6, 0.25)},
+    "warm": {"color": (1.0, 0.82, 0.6)},
+}
+"""Named lighting changes: fields of :class:`sim.worldfile.Light` replaced in the world's light."""
+
+
+def _version() -> str:
+    try:
+        return importlib.metadata.version("topo-nav")
+    except importlib.metadata.PackageNotFoundError:
+        pyproject = Path(__file__).resolve().parents[1] / "pyproject.toml"
+        try:
+            return str(tomllib.loads(pyproject.read_text())["project"]["version"])
+        except (OSError, KeyError, tomllib.TOMLDecodeError):
+            return "unknown"
+
+
+def parse_lighting(text: str | Light, base: Light) -> Light:
+    """A changed light from a spec string.
+
+    Args:
+        text: comma-separated tokens, each a preset of :data:`LIGHTING_PRESETS` (``dim``,
+            ``bright``, ``side``, ``warm``) or ``field=value`` with field ``ambient``,
+            ``diffuse``, ``specular`` (a number) or ``direction``, ``color`` (three numbers
+            joined by ``:``), e.g. ``"dim,direction=1:0:0.3"``; or a :class:`Light` as it is.
+        base: the light the changes apply to (the world's).
+
+    Raises:
+        InputError: an unknown preset or field, or a malformed value.
+    """
+    if isinstance(text, Light):
+        return text
+    changes: dict[str, Any] = {}
+    for token in (t.strip() for t in str(text).split(",")):
+        if not token:
+            continue
+        if "=" not in token:
+            if token not in LIGHTING_PRESETS:
+                raise InputError(
+                    f"expected a lighting preset ({', '.join(LIGHTING_PRESETS)}) or field=value, "
+                    f"got {token!r}"
+                )
+            changes.update(LIGHTING_PRESETS[token])
+            continue
+        key, value = (s.strip() for s in token.split("=", 1))
+        try:
+            if key in ("ambient", "diffuse", "specular"):
+                changes[key] = float(value)
+            elif key in ("direction", "color"):
+                vec = tuple(float(v) for v in value.split(":"))
+                if len(vec) != 3:
+                    raise ValueError
+                changes[key] = vec
+            else:
+                raise InputError(
+                    "expected a lighting field ambient, diffuse, specular, direction or color, "
+                    f"got {key!r}"
+                )
+        except ValueError:
+            raise InputError(
+                f"expected lighting {key}=<number> or {key}=<x:y:z>, got {token!r}"
+            ) from None
+    if not changes:
+        raise InputError(f"expected a lighting change, got {text!r}")
+    return dataclasses.replace(base, **changes)
+
+
+def _grid_points(origin: np.ndarray, nx: int, ny: int, spacing: float) -> np.ndarray:
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    return origin + spacing * np.column_stack((i.ravel(), j.ravel()))
+
+
+def choose_origin(world: World, nx: int, ny: int, spacing: float) -> tuple[float, float]:
+    """Origin (position of cell (0, 0)) [m] of the grid placed on the most free space.
+
+    Grid centres are tried on a lattice of ``spacing / 2`` over the floor; the one with the most
+    free cells wins, ties going to the centre nearest the floor's centre.
+    """
+    floor = world.spec.floor
+    fx, fy = floor.origin
+    sx, sy = floor.size
+    half = 0.5 * spacing * np.array([nx - 1, ny - 1])
+    step = 0.5 * spacing
+    cx = np.arange(fx + step, fx + sx, step)
+    cy = np.arange(fy + step, fy + sy, step)
+    centres = np.stack(np.meshgrid(cx, cy, indexing="ij"), axis=-1).reshape(-1, 2)
+    offsets = _grid_points(-half, nx, ny, spacing)  # (nx*ny, 2) around a centre
+    pts = centres[:, None, :] + offsets[None, :, :]
+    free = world.grid.free_at(pts.reshape(-1, 2)).reshape(len(centres), -1).sum(axis=1)
+    floor_centre = np.array([fx + sx / 2, fy + sy / 2])
+    dist = np.hypot(*(centres - floor_centre).T)
+    best = np.lexsort((dist, -free))[0]
+    origin = centres[best] - half
+    return float(origin[0]), float(origin[1])
+
+
+def _make_people(
+    world: World, cells_xy: np.ndarray, n: int, rng: np.random.Generator
+) -> tuple[Person, ...]:
+    kinds = ("noise", "stripes", "checker", "bricks")
+    ends = np.asarray(cells_xy, dtype=np.float64).reshape(-1, 2)
+    if len(ends) < 4:  # a tiny grid: let the people come from elsewhere in the world too
+        ends = np.vstack([ends, world.free_positions(8, rng)])
+    people = []
+    for k in range(n):
+        path = None
+        for attempt in range(60):
+            a, b = rng.choice(len(ends), size=2, replace=False)
+            # prefer walks of a metre or more; accept shorter ones after 40 tries
+            if attempt < 40 and np.hypot(*(ends[a] - ends[b])) < 1.0:
+                continue
+            try:
+                path = world.plan_path(ends[a], ends[b])
+            except InputError:
+                continue
+            break
+        if path is None:
+            raise InputError(f"could not find a walking path for person {k} in {world.spec.name}")
+        texture = ProceduralTexture(
+            kind=kinds[int(rng.integers(len(kinds)))], seed=int(rng.integers(2**31)), scale=0.4
+        )
+        people.append(
+            Person(
+                waypoints=tuple((float(x), float(y)) for x, y in path),
+                speed=float(rng.uniform(0.5, 1.0)),
+                mode="pingpong",
+                offset=float(rng.uniform(0.0, 20.0)),
+                material=Material(color=(1.0, 1.0, 1.0), texture=texture),
+            )
+        )
+    return tuple(people)
+
+
+def _clear_time(spec: WorldSpec, x: float, y: float, t: float) -> float:
+    """The first time from ``t`` on (steps of 0.25 s) with no person on the camera at (x, y)."""
+    for k in range(_CLEAR_TRIES):
+        tk = t + k * _CLEAR_STEP
+        if all(
+            math.hypot(px - x, py - y) > person.radius + _CAMERA_CLEARANCE
+            for person in spec.people
+            for px, py, _ in [
+                person_pose(person.waypoints, person.speed, tk, mode=person.mode,
+                            offset=person.offset)
+            ]
+        ):  # fmt: skip
+            return tk
+    return t + _CLEAR_TRIES * _CLEAR_STEP
+
+
+def _write_png(path: Path, rgb: np.ndarray) -> None:
+    if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
+        raise OSError(f"could not write {path}")
+
+
+def record_grid(
+    world_spec: str | Path | WorldSpec,
+    out_dir: str | Path,
+    *,
+    nx: int = 10,
+    ny: int = 17,
+    spacing: float = 0.3,
+    origin: tuple[float, float] | None = None,
+    heading: float = 0.0,
+    random_headings: bool = False,
+    people: int = 0,
+    lighting: str | Light | None = None,
+    seed: int = 0,
+    camera: CameraParams | None = None,
+    overwrite: bool = False,
+    progress: Progress | None = None,
+) -> ImageDatabase:
+    """Render a grid image database in a world and write it to ``out_dir``.
+
+    The CLI calls it as ``topo-nav record grid --world SPEC --nx 10 --ny 17 --spacing 0.3
+    --out DIR [--random-headings] [--people N] [--lighting ...] [--seed S]``.
+
+    Args:
+        world_spec: a bundled world's name, a world file, ``random:SEED`` or a WorldSpec.
+        out_dir: the database folder; created; must be empty unless ``overwrite``.
+        nx, ny: grid cells along x and y.
+        spacing: grid spacing [m].
+        origin: position of cell (0, 0) [m]; default: the grid centred on the free area of the
+            world where most cells are free (:func:`choose_origin`).
+        heading: the fixed heading of every image [rad] (without ``random_headings``).
+        random_headings: draw every image's heading uniformly in [-pi, pi) instead.
+        people: number of walking people added to the world (they make a ``current/`` set).
+        lighting: changed light of the ``current/`` set (see :func:`parse_lighting`), or None.
+        seed: seeds the headings and the people (routes, speeds, textures).
+        camera: the panoramic camera; default ``CameraParams()`` (1014 x 172).
+        overwrite: allow a non-empty ``out_dir`` (its images, poses and meta are replaced).
+        progress: called as ``progress(done, total, label)`` after each image.
+
+    Returns:
+        The recorded database, loaded back with :func:`topo_nav.database.load_database`.
+
+    Raises:
+        InputError: bad grid sizes, spacing, people count, lighting, or a non-empty out_dir.
+        WorldSpecError: a bad world spec.
+    """
+    for name, v in (("nx", nx), ("ny", ny)):
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
+            raise InputError(f"expected {name} a positive int, got {v!r}")
+    if not (math.isfinite(spacing) and spacing > 0):
+        raise InputError(f"expected a positive spacing [m], got {spacing}")
+    if isinstance(people, bool) or not isinstance(people, int | np.integer) or people < 0:
+        raise InputError(f"expected people a count >= 0, got {people!r}")
+    if not math.isfinite(heading):
+        raise InputError(f"expected a finite heading [rad], got {heading}")
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"expected an output folder, got the file {out}")
+    if out.is_dir() and any(out.iterdir()) and not overwrite:
+        raise InputError(f"expected an empty or new output folder, got {out} with files in it")
+    cam = camera or CameraParams()
+    spec = resolve_spec(world_spec)
+    seeds = np.random.SeedSequence(seed).spawn(3)
+    rng_people, rng_snap, rng_cur = (np.random.default_rng(s) for s in seeds)
+
+    world = World(spec, camera=cam)
+    try:
+        if origin is None:
+            origin = choose_origin(world, nx, ny, spacing)
+        org = np.array([float(origin[0]), float(origin[1])])
+        all_cells = [(i, j) for i in range(nx) for j in range(ny)]
+        xy = {c: org + spacing * np.array(c, dtype=np.float64) for c in all_cells}
+        free = [c for c in all_cells if world.is_free(*xy[c])]
+        skipped = [c for c in all_cells if c not in free]
+        if not free:
+            raise InputError(
+                f"no free cell in a {nx} x {ny} grid of {spacing} m at origin {tuple(org)} in "
+                f"{spec.source}"
+            )
+        if people:
+            added = _make_people(world, np.array([xy[c] for c in free]), people, rng_people)
+            spec = dataclasses.replace(spec, people=spec.people + added)
+            world.close()
+            world = World(spec, camera=cam)
+        light_cur = None if lighting is None else parse_lighting(lighting, spec.light)
+        has_current = people > 0 or light_cur is not None
+
+        sets = [("snapshot", out, rng_snap, spec.light, 0.0)]
+        if has_current:
+            sets.append(("current", out / CURRENT_DIR, rng_cur, light_cur or spec.light,
+                         CURRENT_TIME))  # fmt: skip
+        total = len(free) * len(sets)
+        done = 0
+        set_meta: dict[str, Any] = {}
+        renderer = world.panorama_camera(cam)
+        for name, folder, rng, light, t0 in sets:
+            folder.mkdir(parents=True, exist_ok=True)
+            if random_headings:
+                headings = rng.uniform(-math.pi, math.pi, len(free))
+            else:
+                headings = np.full(len(free), float(heading))
+            poses = {}
+            times = {}
+            for k, c in enumerate(free):
+                x, y = (float(v) for v in xy[c])
+                th = float(headings[k])
+                t = t0 + k * IMAGE_INTERVAL
+                if spec.people:
+                    t = _clear_time(spec, x, y, t)
+                    world.set_time(t)
+                pano = renderer.render(world.client, x, y, th, light)
+                _write_png(folder / f"{cell_name(c)}.png", pano)
+                poses[c] = (x, y, th)
+                times[cell_name(c)] = round(t, 6)
+                done += 1
+                if progress is not None:
+                    progress(done, total, f"{name} {cell_name(c)}")
+            write_poses(folder / "poses.csv", poses)
+            set_meta[name] = {
+                "folder": "." if name == "snapshot" else CURRENT_DIR,
+                "light": dataclasses.asdict(light),
+                "times": times if spec.people else None,
+            }
+    finally:
+        world.close()
+
+    meta = {
+        "format": "topo-nav grid image database",
+        "format_version": FORMAT_VERSION,
+        "topo_nav_version": _version(),
+        "world": {
+            "spec": str(world_spec) if not isinstance(world_spec, WorldSpec) else spec.source,
+            "name": spec.name,
+            "source": spec.source,
+        },
+        "seed": int(seed),
+        "grid": {
+            "nx": int(nx),
+            "ny": int(ny),
+            "spacing": float(spacing),
+            "origin": [float(org[0]), float(org[1])],
+            "heading": None if random_headings else float(heading),
+        },
+        "camera": dataclasses.asdict(cam),
+        "options": {
+            "random_headings": bool(random_headings),
+            "people": int(people),
+            "lighting": None if lighting is None else str(lighting),
+        },
+        "cells": len(free),
+        "skipped": [list(c) for c in skipped],
+        "sets": set_meta,
+    }
+    (out / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+    return load_database(out)
