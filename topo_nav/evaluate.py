@@ -665,13 +665,15 @@ def evaluate_homing(
         )
         fields.update(out)
         timing = timing + t
+    if snapshots is None or isinstance(snapshots, int | np.integer):
+        snap_opt: Any = None if snapshots is None else int(snapshots)
+    else:
+        snap_opt = [[int(c[0]), int(c[1])] for c in snapshots]
     options = {
         "heading": heading,
         "threshold": threshold,
         "max_steps": max_steps,
-        "snapshots": None
-        if snapshots is None
-        else (snapshots if isinstance(snapshots, int) else [list(c) for c in snapshots]),
+        "snapshots": snap_opt,
     }
     return EvalResult(tuple(labels), methods, settings, fields, timing, options)
 
