@@ -35,6 +35,11 @@ from sim.worldfile import Light
 from topo_nav.errors import InputError
 from topo_nav.panorama import bearing_of_column, wrap_angle
 
+# TinyRenderer divides by the camera-space depth of every vertex: a vertex exactly in the
+# camera plane (depth 0, e.g. a floor-mesh corner right below a camera at round coordinates
+# looking along an axis) gives NaN screen coordinates and a rasterisation loop of seconds. The
+# eye is nudged by a few micrometres in a direction no round-number geometry lines up with.
+_EYE_NUDGE = (3.1e-6, 1.7e-6)  # [m]
 _MARGIN = 1.5  # [px] of the pin-hole views kept outside the sampled region, for interpolation
 
 
@@ -191,6 +196,7 @@ class PanoramaCamera:
             (h, n_views * w, 3) uint8 atlas (a buffer reused by the next call).
         """
         lay, z = self.layout, self.params.mount_height
+        x, y = x + _EYE_NUDGE[0], y + _EYE_NUDGE[1]
         for k, yaw in enumerate(lay.yaws):
             phi = theta + yaw
             view = p.computeViewMatrix(

@@ -1,0 +1,195 @@
+"""The panoramic camera: markers at known bearings / elevations land where the convention says.
+
+Expected columns and rows come from the convention formulas written out here, not from the
+camera's remap tables: column = ((pi - b) * W / (2*pi)) mod W, and equal angle per row from
+elevation_max at the top edge to elevation_min at the bottom edge.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from sim.camera import CameraParams, remap_tables, view_layout
+from sim.world import World
+from sim.worldfile import Box, Cylinder, Floor, Material, WorldSpec
+from topo_nav.errors import InputError
+from topo_nav.panorama import RingModel, make_unwrap_tables, unwrap
+
+W, H = 512, 64
+CAM = CameraParams(width=W, height=H, elevation_min_deg=-40.0, elevation_max_deg=40.0)
+POSE = (5.0, 5.0, 0.4)  # camera pose in the world [m, m, rad]
+DIST = 3.0  # marker distance [m]
+
+
+def expected_column(bearing: float) -> float:
+    return ((math.pi - bearing) * W / (2 * math.pi)) % W
+
+
+def expected_row(elevation: float) -> float:
+    e_max, e_min = math.radians(CAM.elevation_max_deg), math.radians(CAM.elevation_min_deg)
+    return (e_max - elevation) / (e_max - e_min) * H - 0.5
+
+
+@pytest.fixture(scope="module")
+def marker_world():
+    """A grey floor, nothing else but a red pole (cylinder) and a red plate (thin box)."""
+    red = Material(color=(1.0, 0.0, 0.0))
+    spec = WorldSpec(
+        name="markers",
+        source="test",
+        floor=Floor(size=(10.0, 10.0), material=Material(color=(0.3, 0.3, 0.3))),
+        cylinders=(Cylinder(center=(50.0, 50.0), radius=0.04, height=3.0, material=red),),
+        boxes=(Box(center=(60.0, 60.0), size=(0.01, 0.3, 1.0), material=red),),
+    )
+    with World(spec, camera=CAM) as world:
+        yield world
+
+
+def _redness(image: np.ndarray) -> np.ndarray:
+    im = image.astype(np.float64)
+    return np.clip(im[:, :, 0] - 0.5 * (im[:, :, 1] + im[:, :, 2]), 0.0, None)
+
+
+def _place(world: World, kind: str, bearing: float, z: float = 0.0, yaw: float = 0.0) -> None:
+    x, y, th = POSE
+    mx, my = x + DIST * math.cos(th + bearing), y + DIST * math.sin(th + bearing)
+    body = world.body_ids[kind][0]
+    p.resetBasePositionAndOrientation(
+        body, (mx, my, z), p.getQuaternionFromEuler((0, 0, yaw)), physicsClientId=world.client
+    )
+
+
+def _circular_centroid(profile: np.ndarray) -> float:
+    """Centroid of a periodic profile around its peak, in columns [0, W)."""
+    k = int(np.argmax(profile))
+    offsets = np.arange(-6, 7)
+    idx = (k + offsets) % len(profile)
+    weights = profile[idx]
+    return (k + float((weights * offsets).sum() / weights.sum())) % len(profile)
+
+
+# bearings: ahead, the seam (straight back, both sides), the boundaries between the 8 pin-hole
+# views (odd multiples of pi/8), the centres of views, and a few arbitrary ones
+BEARINGS = [
+    0.0,
+    math.pi - 0.003,
+    -math.pi + 0.004,
+    math.pi - 2 * math.pi / W * 0.5,
+    math.pi / 8,
+    -math.pi / 8,
+    3 * math.pi / 8 + 0.002,
+    -5 * math.pi / 8,
+    7 * math.pi / 8,
+    math.pi / 4,
+    1.0,
+    -2.2,
+]
+
+
+@pytest.mark.parametrize("bearing", BEARINGS)
+def test_pole_at_known_bearing_appears_at_predicted_column(marker_world, bearing):
+    _place(marker_world, "cylinder", bearing, z=1.5)
+    red = _redness(marker_world.render_panorama(*POSE))
+    profile = red[H // 4 : 3 * H // 4].sum(axis=0)  # rows around the horizon
+    assert profile.max() > 0, "marker not visible"
+    col = _circular_centroid(profile)
+    err = (col - expected_column(bearing) + W / 2) % W - W / 2
+    assert abs(err) <= 1.0, (
+        f"bearing {bearing:.4f}: column {col:.2f}, expected {expected_column(bearing):.2f}"
+    )
+
+
+def test_no_systematic_column_bias(marker_world):
+    # Each marker is within one column; on average they must also be centred (a half-pixel
+    # convention slip between the renderer and the remap shows up here).
+    errors = []
+    for bearing in BEARINGS:
+        _place(marker_world, "cylinder", bearing, z=1.5)
+        red = _redness(marker_world.render_panorama(*POSE))
+        col = _circular_centroid(red[H // 4 : 3 * H // 4].sum(axis=0))
+        errors.append((col - expected_column(bearing) + W / 2) % W - W / 2)
+    assert abs(np.mean(errors)) <= 0.25, errors
+
+
+@pytest.mark.parametrize(
+    ("bearing", "elevation"),
+    [(0.0, 0.3), (math.pi / 8, 0.5), (-2.0, 0.15), (math.pi - 0.01, 0.6), (1.2, -0.08)],
+)
+def test_plate_top_edge_appears_at_predicted_row(marker_world, bearing, elevation):
+    # A plate facing the camera whose top edge is at the given elevation.
+    height = 1.0
+    top = CAM.mount_height + DIST * math.tan(elevation)
+    _place(marker_world, "box", bearing, z=top - height / 2, yaw=POSE[2] + bearing)
+    red = _redness(marker_world.render_panorama(*POSE))
+    c = round(expected_column(bearing)) % W
+    prof = red[:, [(c - 1) % W, c, (c + 1) % W]].mean(axis=1)
+    half = prof.max() / 2
+    inside = np.nonzero(prof > half)[0]
+    r1 = int(inside.min())
+    assert r1 > 0, "plate reaches the top of the panorama"
+    edge = r1 - 1 + (half - prof[r1 - 1]) / (prof[r1] - prof[r1 - 1])  # half-crossing [rows]
+    edge_centre = edge + 0.5  # the crossing sits half a row above the first covered centre
+    assert abs(edge_centre - 0.5 - expected_row(elevation)) <= 1.0
+
+
+def test_default_size_and_dtype(marker_world):
+    pano = marker_world.render_panorama(*POSE, camera=CameraParams())
+    assert pano.shape == (172, 1014, 3)
+    assert pano.dtype == np.uint8
+
+
+def test_rotating_the_camera_rolls_the_panorama(marker_world):
+    # Turning counter-clockwise by 2*pi*k/W equals np.roll(pano, k, axis=1) (the convention).
+    _place(marker_world, "cylinder", 0.7, z=1.5)
+    k = 37
+    a = marker_world.render_panorama(*POSE)
+    b = marker_world.render_panorama(POSE[0], POSE[1], POSE[2] + 2 * math.pi * k / W)
+    # content moves k columns right: b looks like np.roll(a, k, axis=1)
+    shift = _circular_centroid(_redness(b).sum(axis=0)) - _circular_centroid(
+        _redness(a).sum(axis=0)
+    )
+    assert abs((shift - k + W / 2) % W - W / 2) <= 1.0
+
+
+def test_remap_tables_stay_inside_their_view():
+    for params in (CameraParams(), CAM, CameraParams(n_views=5, view_scale=0.6, height=90)):
+        lay = view_layout(params)
+        mx, my = remap_tables(params, lay)
+        assert mx.shape == my.shape == (params.height, params.width)
+        xin = np.mod(mx, lay.width)
+        # bilinear interpolation must not read across a view boundary or off the image
+        assert xin.min() >= 0.0 and xin.max() <= lay.width - 1
+        assert my.min() >= 0.0 and my.max() <= lay.height - 1
+
+
+def test_ring_image_unwraps_back_to_the_panorama(marker_world):
+    _place(marker_world, "cylinder", -0.5, z=1.5)
+    model = RingModel(cx=159.5, cy=159.5, r_inner=40.0, r_outer=150.0)
+    ring = marker_world.render_ring(*POSE, model, (320, 320))
+    assert ring.shape == (320, 320, 3)
+    back = unwrap(ring, make_unwrap_tables(model, W, H, (320, 320)))
+    pano = marker_world.render_panorama(*POSE)
+    col_back = _circular_centroid(_redness(back).sum(axis=0))
+    col_pano = _circular_centroid(_redness(pano).sum(axis=0))
+    assert abs((col_back - col_pano + W / 2) % W - W / 2) <= 1.5
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"width": 0},
+        {"height": -3},
+        {"n_views": 2},
+        {"elevation_min_deg": 10.0, "elevation_max_deg": 5.0},
+        {"mount_height": 0.0},
+        {"view_scale": float("nan")},
+        {"near": 1.0, "far": 0.5},
+    ],
+)
+def test_bad_camera_params_raise(kwargs):
+    with pytest.raises(InputError):
+        CameraParams(**kwargs)

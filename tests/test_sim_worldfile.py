@@ -1,0 +1,207 @@
+"""World files: the documented example parses; bad input names the file, the entry, the field."""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from sim.textures import KINDS, procedural_texture
+from sim.world import World, bundled_worlds, resolve_spec
+from sim.worldfile import ImageTexture, ProceduralTexture, load_world_file, parse_world
+from topo_nav.errors import WorldSpecError
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "world-format.md"
+
+MINIMAL = """
+[floor]
+size = [4.0, 3.0]
+"""
+
+
+def _doc_example() -> str:
+    text = DOC.read_text(encoding="utf-8")
+    blocks = re.findall(r"```toml\n(.*?)```", text, flags=re.S)
+    assert blocks, "docs/world-format.md has no ```toml example"
+    return blocks[0]
+
+
+def _write(tmp_path: Path, body: str, name: str = "w.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(MINIMAL + body, encoding="utf-8")
+    return path
+
+
+def test_documented_example_parses_into_the_described_values():
+    data = tomllib.loads(_doc_example())
+    spec = parse_world(data, "docs/world-format.md", DOC.parent)
+    assert spec.name == "example"
+    assert spec.start == pytest.approx((1.0, 1.0, math.radians(45.0)))
+    assert spec.places == {"home": (1.0, 1.0), "far_corner": (4.8, 3.6)}
+    assert spec.floor.size == (6.0, 5.0)
+    assert len(spec.walls) == 4 and spec.walls[3].height == 2.0 and spec.walls[0].height == 2.4
+    assert spec.walls[1].thickness == 0.15
+    assert spec.walls[2].material.texture is None and spec.walls[2].material.color == (
+        0.8,
+        0.75,
+        0.6,
+    )
+    tex = spec.walls[0].material.texture
+    assert isinstance(tex, ProceduralTexture) and (tex.kind, tex.seed, tex.scale) == (
+        "bricks",
+        2,
+        1.5,
+    )
+    assert spec.boxes[0].yaw == pytest.approx(math.radians(20.0))
+    assert spec.boxes[1].z == 1.2
+    assert spec.cylinders[0].radius == 0.2
+    assert spec.meshes[0].scale == (0.8, 0.8, 0.8) and spec.meshes[0].path.name == "planter.obj"
+    assert spec.people[0].mode == "pingpong" and spec.people[0].waypoints == (
+        (1.5, 4.0),
+        (4.5, 4.0),
+    )
+    assert spec.light.color == (1.0, 1.0, 0.95)
+
+
+def test_documented_example_builds_a_world():
+    spec = parse_world(tomllib.loads(_doc_example()), "docs/world-format.md", DOC.parent)
+    with World(spec) as world:
+        assert len(world.body_ids["wall"]) == 4
+        assert len(world.body_ids["mesh"]) == 1 and len(world.body_ids["person"]) == 1
+        assert world.is_reachable(*spec.places["home"])
+
+
+def test_image_texture_path_is_relative_to_the_file(tmp_path):
+    import cv2
+
+    (tmp_path / "tex").mkdir()
+    cv2.imwrite(str(tmp_path / "tex" / "a.png"), procedural_texture("noise", 1, pixels=32))
+    path = _write(tmp_path, '[[box]]\ncenter = [1, 1]\nsize = [1, 1, 1]\ntexture = "tex/a.png"\n')
+    spec = load_world_file(path)
+    tex = spec.boxes[0].material.texture
+    assert isinstance(tex, ImageTexture) and tex.path == (tmp_path / "tex" / "a.png").resolve()
+    with World(spec) as world:  # loads the image into PyBullet
+        assert world.body_ids["box"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_procedural_textures_are_seeded(kind):
+    a = procedural_texture(kind, 5, pixels=64)
+    assert a.shape == (64, 64, 3) and a.dtype.name == "uint8"
+    assert (a == procedural_texture(kind, 5, pixels=64)).all()
+    assert (a != procedural_texture(kind, 6, pixels=64)).any()
+    assert a.std() > 5  # has texture, not a flat colour
+
+
+# ------------------------------------------------------------------ bad input
+
+
+def test_unknown_world_name_lists_the_bundled_ones():
+    with pytest.raises(WorldSpecError) as err:
+        resolve_spec("ofice")
+    msg = str(err.value)
+    assert "ofice" in msg
+    for name in ("office", "corridor_loop", "two_rooms"):
+        assert name in msg
+    assert set(bundled_worlds()) >= {"office", "corridor_loop", "two_rooms"}
+
+
+@pytest.mark.parametrize("spec", ["random:abc", "random"])
+def test_bad_random_specs(spec):
+    with pytest.raises(WorldSpecError, match="random"):
+        resolve_spec(spec)
+
+
+def test_seed_only_for_random_worlds():
+    with pytest.raises(WorldSpecError, match="seed"):
+        resolve_spec("office", seed=3)
+    with pytest.raises(WorldSpecError, match="conflicting"):
+        resolve_spec("random:3", seed=4)
+    assert resolve_spec("random", seed=3) == resolve_spec("random:3")
+
+
+def test_missing_texture_file_names_the_file(tmp_path):
+    path = _write(tmp_path, '[[wall]]\nfrom = [0, 0]\nto = [1, 0]\ntexture = "brick.png"\n')
+    with pytest.raises(WorldSpecError) as err:
+        load_world_file(path)
+    msg = str(err.value)
+    assert str(path) in msg and "[[wall]] #1" in msg and str(tmp_path / "brick.png") in msg
+
+
+def test_missing_mesh_file_names_the_file(tmp_path):
+    path = _write(tmp_path, '[[mesh]]\nfile = "chair.obj"\nposition = [1, 1, 0]\n')
+    with pytest.raises(WorldSpecError) as err:
+        load_world_file(path)
+    msg = str(err.value)
+    assert str(path) in msg and "[[mesh]] #1" in msg and "field 'file'" in msg
+    assert str(tmp_path / "chair.obj") in msg
+
+
+def test_missing_world_file(tmp_path):
+    with pytest.raises(WorldSpecError, match="not found"):
+        resolve_spec(str(tmp_path / "nope.toml"))
+
+
+BOX = "[[box]]\ncenter = [1, 1]\nsize = [1, 1, 1]\n"
+
+
+@pytest.mark.parametrize(
+    ("body", "entry", "field", "words"),
+    [
+        (BOX * 2 + "[[box]]\ncenter = [1, 1]\nsize = [1, 1]\n", "[[box]] #3", "size",
+         "expected 3 numbers, got 2"),
+        ("[[cylinder]]\ncenter = [1, 1]\nradus = 0.2\nheight = 1\n", "[[cylinder]] #1", "radus",
+         "unknown field"),
+        ("[[cylinder]]\ncenter = [1, 1]\nheight = 1\n", "[[cylinder]] #1", "radius", "missing"),
+        ('[[wall]]\nfrom = [0, 0]\nto = [1, "a"]\n', "[[wall]] #1", "to", "expected 2 numbers"),
+        ("[[wall]]\nfrom = [0, 0]\nto = [0, 0]\n", "[[wall]] #1", "to", "non-zero length"),
+        ("[[wall]]\nfrom = [0, 0]\nto = [2, 0]\nheight = -1\n", "[[wall]] #1", "height", "> 0"),
+        ("[[box]]\ncenter = [1, 1]\nsize = [1, 1, 1]\ncolor = [1, 2, 0]\n", "[[box]] #1", "color",
+         "[0, 1]"),
+        ("[[box]]\ncenter = [1, 1]\nsize = [1, 1, 1]\ntexture = { procedural = \"marble\" }\n",
+         "[[box]] #1", "procedural", "expected one of"),
+        ("[[box]]\ncenter = [1, 1]\nsize = [1, 1, 1]\ntexture = { seed = 3 }\n", "[[box]] #1",
+         "texture", "exactly one of"),
+        ("[[person]]\nwaypoints = [[0, 0]]\n", "[[person]] #1", "waypoints", "at least 2"),
+        ('[[person]]\nwaypoints = [[0, 0], [1, 1]]\nmode = "bounce"\n', "[[person]] #1", "mode",
+         "expected one of"),
+        ("[[person]]\nwaypoints = [[0, 0], [1, 1, 2]]\n", "[[person]] #1", "waypoints", "point 2"),
+        ("[[mesh]]\nfile = 3\nposition = [0, 0, 0]\n", "[[mesh]] #1", "file", "expected a string"),
+        ("[start]\nx = 1\ny = true\n", "[start]", "y", "expected a number"),
+        ("[light]\nambient = -0.5\n", "[light]", "ambient", ">= 0"),
+    ],
+)  # fmt: skip
+def test_malformed_entries_name_file_entry_and_field(tmp_path, body, entry, field, words):
+    path = _write(tmp_path, body)
+    with pytest.raises(WorldSpecError) as err:
+        load_world_file(path)
+    msg = str(err.value)
+    assert msg.startswith(str(path)), msg
+    assert entry in msg, msg
+    assert f"field '{field}'" in msg, msg
+    assert words in msg, msg
+
+
+def test_missing_floor_and_bad_toml(tmp_path):
+    path = tmp_path / "nofloor.toml"
+    path.write_text('name = "x"\n', encoding="utf-8")
+    with pytest.raises(WorldSpecError, match=r"field 'floor': missing"):
+        load_world_file(path)
+    path.write_text("[floor\nsize = 3\n", encoding="utf-8")
+    with pytest.raises(WorldSpecError, match="not valid TOML"):
+        load_world_file(path)
+    path.write_text(MINIMAL + "[box]\ncenter = [1, 1]\n", encoding="utf-8")
+    with pytest.raises(WorldSpecError, match=r"array of tables \[\[box\]\]"):
+        load_world_file(path)
+
+
+def test_bad_mesh_contents_name_the_file(tmp_path):
+    (tmp_path / "bad.obj").write_text("this is not an obj\n", encoding="utf-8")
+    path = _write(tmp_path, '[[mesh]]\nfile = "bad.obj"\nposition = [1, 1, 0]\n')
+    spec = load_world_file(path)
+    with pytest.raises(WorldSpecError, match=r"bad\.obj"):
+        World(spec)
