@@ -128,9 +128,10 @@ def footprints(spec: WorldSpec, clearance: float = CLEARANCE) -> tuple[list, lis
 def rasterize(spec: WorldSpec, resolution: float = 0.05, clearance: float = CLEARANCE):
     """Occupancy grid of a world's static obstacles over its floor rectangle.
 
-    A cell is occupied when an obstacle footprint covers its centre; the floor border cells are
-    occupied too, so nothing plans off the floor. Inflate the result by the robot radius plus
-    half a cell to be safe against the discretisation.
+    Conservative: a cell is occupied when an obstacle footprint covers its centre or passes
+    within about half a cell of it (polygon edges are drawn as lines, discs are grown by half a
+    cell), so thin obstacles are never lost. The floor border cells are occupied too, so nothing
+    plans off the floor. Inflate the result by the robot radius plus half a cell.
 
     Args:
         spec: the world.
@@ -154,6 +155,7 @@ def rasterize(spec: WorldSpec, resolution: float = 0.05, clearance: float = CLEA
         yy = oy + (np.arange(rows) + 0.5) * resolution
         xx = ox + (np.arange(cols) + 0.5) * resolution
         for cx, cy, r in circles:
+            r = r + resolution / 2
             i0, i1 = np.searchsorted(yy, [cy - r, cy + r])
             j0, j1 = np.searchsorted(xx, [cx - r, cx + r])
             sub = (xx[None, j0:j1] - cx) ** 2 + (yy[i0:i1, None] - cy) ** 2 <= r * r
@@ -169,7 +171,7 @@ def inflate(grid: OccupancyGrid, radius: float) -> OccupancyGrid:
     if k <= 0:
         return grid
     yy, xx = np.mgrid[-k : k + 1, -k : k + 1]
-    disc = ((xx * xx + yy * yy) * grid.resolution**2 <= radius * radius).astype(np.uint8)
+    disc = ((xx * xx + yy * yy) * grid.resolution**2 <= radius * radius + 1e-12).astype(np.uint8)
     grown = cv2.dilate(grid.occupied.astype(np.uint8), disc, borderValue=1)
     return OccupancyGrid(grown.astype(bool), grid.origin, grid.resolution)
 
