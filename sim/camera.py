@@ -55,6 +55,10 @@ class CameraParams:
         mount_height: height of the optical centre above the floor [m].
         n_views: number of pin-hole renders around the circle (>= 3).
         view_scale: focal length of the pin-hole views relative to the panorama's ``W/(2*pi)``.
+            The default 0.75 (with 8 views) was chosen with ``benchmarks/bench_render.py``:
+            render time is about proportional to the pixels rendered (0.75 renders 129 k px,
+            0.9 renders 184 k px for 1.4x the time and +1 dB PSNR against a supersampled
+            reference); more than 8 views saves little.
         near: near clipping distance [m].
         far: far clipping distance [m].
     """
@@ -65,7 +69,7 @@ class CameraParams:
     elevation_max_deg: float = 30.0
     mount_height: float = 0.5
     n_views: int = 8
-    view_scale: float = 0.9
+    view_scale: float = 0.75
     near: float = 0.05
     far: float = 60.0
 

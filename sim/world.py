@@ -116,7 +116,9 @@ class World:
 
     Args:
         spec: what to build.
-        camera: default panoramic camera of :meth:`render_panorama`.
+        camera: default panoramic camera of :meth:`render_panorama`. The floor mesh is cut
+            finely enough for it; a camera mounted lower or looking further down than this
+            one may show dark wedges on the floor right below it.
         robot_radius: radius the free-space grid is inflated by [m].
         grid_resolution: free-space grid cell [m].
         time_step: physics step [s].
@@ -247,7 +249,11 @@ class World:
             collisionFramePosition=[fl.size[0] / 2, fl.size[1] / 2, -0.05],
             physicsClientId=c,
         )
-        vis = self._mesh_visual(floor_mesh(fl.size, tile, fit), fl.material)
+        # Floor triangles under the camera that cross its image plane are shaded wrongly by
+        # TinyRenderer; cells small enough keep them below the camera's lowest elevation.
+        reach = self.camera.mount_height / math.tan(math.radians(-self.camera.elevation_min_deg))
+        cell = min(0.5, 0.9 * reach / math.sqrt(2)) if self.camera.elevation_min_deg < 0 else 0.5
+        vis = self._mesh_visual(floor_mesh(fl.size, tile, fit, cell=cell), fl.material)
         self.floor_id = self._body("floor", col, vis, (*fl.origin, 0.0), 0.0, fl.material)
         p.changeDynamics(self.floor_id, -1, lateralFriction=FLOOR_FRICTION, physicsClientId=c)
 
