@@ -155,22 +155,18 @@ def _clutter_item(rng, room, pool, wall_height):
     return Box(center=(cx, cy), size=size, yaw=yaw, material=_material(rng, pool))
 
 
-def random_world_spec(seed: int, params: RandomWorldParams = RandomWorldParams()) -> WorldSpec:
-    """A random indoor world whose free space (inflated by the robot radius) is connected.
+@dataclass(frozen=True)
+class _Layout:
+    spec: WorldSpec  # floor, walls, light
+    rooms: list[tuple[float, float, float, float]]  # (x0, y0, x1, y1) of the room cells
+    corridors: list[tuple[float, float]]  # centres of the corridor cells
+    door_zones: list[tuple[float, float]]  # points in front of and behind every door
+    pool: list[ProceduralTexture]
+    cells: tuple[int, int]  # (columns, rows)
 
-    Args:
-        seed: the seed; the same seed gives the same world.
-        params: layout knobs.
 
-    Returns:
-        The spec, named ``random:SEED``, with a start pose and places ``room1``, ``room2``, ...
-        at free cells near the room centres.
-    """
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-        raise InputError(f"expected an int seed, got {seed!r}")
-    rng = np.random.default_rng(int(seed))
-    label = f"random:{seed}"
-
+def _structure(rng: np.random.Generator, params: RandomWorldParams, label: str) -> _Layout:
+    """Cells, corridors, walls and doors (no clutter)."""
     widths, col_corr = _layout_sizes(
         rng, params.columns, params.room_size, params.corridor_width, params.corridor_prob, True
     )
@@ -255,15 +251,50 @@ def random_world_spec(seed: int, params: RandomWorldParams = RandomWorldParams()
         ambient=float(rng.uniform(0.5, 0.7)),
         diffuse=float(rng.uniform(0.3, 0.45)),
     )
-    spec = WorldSpec(name=label, source=label, floor=floor, walls=tuple(walls), light=light)
-    n_comp, doors_clear = _free_components(spec, params, door_zones)
-    if n_comp != 1 or not doors_clear:  # cannot happen with the margins above; be loud if it does
-        raise AssertionError(f"{label}: structural layout is not connected ({n_comp} components)")
-
     rooms = [
         (float(xs[i]), float(ys[j]), float(xs[i + 1]), float(ys[j + 1]))
         for j in range(nr) for i in range(nc) if not (row_corr[j] or col_corr[i])
     ]  # fmt: skip
+    corridors = [
+        (float(xs[i] + xs[i + 1]) / 2, float(ys[j] + ys[j + 1]) / 2)
+        for j in range(nr) for i in range(nc) if row_corr[j] or col_corr[i]
+    ]  # fmt: skip
+    spec = WorldSpec(name=label, source=label, floor=floor, walls=tuple(walls), light=light)
+    return _Layout(spec, rooms, corridors, door_zones, pool, (nc, nr))
+
+
+def random_world_spec(seed: int, params: RandomWorldParams = RandomWorldParams()) -> WorldSpec:
+    """A random indoor world whose free space (inflated by the robot radius) is connected.
+
+    The walls and doors are regenerated (from the same generator, so still deterministic) if
+    their free space is not one component with every door approach free -- the door margins
+    make that rare (never in seeds 0-199) -- and each clutter item is kept only if it keeps it so.
+
+    Args:
+        seed: the seed; the same seed gives the same world.
+        params: layout knobs.
+
+    Returns:
+        The spec, named ``random:SEED``, with a start pose and places ``room1``, ``room2``, ...
+        (and ``corridor1``, ...) at free cells nearest the cell centres.
+
+    Raises:
+        InputError: a non-int seed, or no connected layout in 20 attempts.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise InputError(f"expected an int seed, got {seed!r}")
+    rng = np.random.default_rng(int(seed))
+    label = f"random:{seed}"
+    for _ in range(20):
+        layout = _structure(rng, params, label)
+        n_comp, doors_clear = _free_components(layout.spec, params, layout.door_zones)
+        if n_comp == 1 and doors_clear:
+            break
+    else:
+        raise InputError(f"{label}: no connected layout in 20 attempts with {params}")
+    spec, rooms, door_zones, pool = layout.spec, layout.rooms, layout.door_zones, layout.pool
+    nc, nr = layout.cells
+
     boxes: list[Box] = []
     cylinders: list[Cylinder] = []
     for room in rooms:
@@ -291,21 +322,19 @@ def random_world_spec(seed: int, params: RandomWorldParams = RandomWorldParams()
     places: dict[str, tuple[float, float]] = {}
     for k, (x0, y0, x1, y1) in enumerate(rooms, start=1):
         places[f"room{k}"] = nearest_free((x0 + x1) / 2, (y0 + y1) / 2)
-    corridor_cells = [
-        ((xs[i] + xs[i + 1]) / 2, (ys[j] + ys[j + 1]) / 2)
-        for j in range(nr) for i in range(nc) if row_corr[j] or col_corr[i]
-    ]  # fmt: skip
-    for k, (x, y) in enumerate(corridor_cells, start=1):
+    for k, (x, y) in enumerate(layout.corridors, start=1):
         places[f"corridor{k}"] = nearest_free(x, y)
     k0 = int(rng.integers(len(free_xy)))
     start = (float(free_xy[k0, 0]), float(free_xy[k0, 1]), float(rng.uniform(-math.pi, math.pi)))
 
-    people = []
-    for _ in range(params.n_people):
+    people: list[Person] = []
+    for _ in range(20 * params.n_people):
+        if len(people) == params.n_people:
+            break
         a, b = rng.integers(len(free_xy), size=2)
         ca, cb = (int(rows[a]), int(cols[a])), (int(rows[b]), int(cols[b]))
         path = gridlib.bfs_path(free, ca, cb)
-        if path is None or len(path) < 2:
+        if path is None or len(path) < 20:  # at least a metre of walk
             continue
         pts = gridlib.simplify(inflated, inflated.centers(path[:, 0], path[:, 1]))
         people.append(
