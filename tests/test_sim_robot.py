@@ -163,10 +163,10 @@ def test_driving_into_a_wall_stops_the_robot(make_robot):
         touched |= robot.collided()
     x, _y, _ = robot.ground_truth_pose()
     face = WALL_X - 0.05
-    radius = read_geometry().radius
+    front = 0.2  # the body cylinder's radius: the robot's front (the wheels stick out sideways)
     assert touched and robot.collided()  # still pressing against it
-    assert x <= face - radius + 0.01  # it did not pass through
-    assert x >= face - radius - 0.05  # it got there
+    assert x <= face - front + 0.005  # it did not pass through (5 mm of contact softness)
+    assert x >= face - front - 0.03  # it got there
     assert robot.odometry()[0] > 2.0  # the wheels kept turning (slipping)
 
 
