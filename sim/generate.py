@@ -239,7 +239,7 @@ def _structure(rng: np.random.Generator, params: RandomWorldParams, label: str) 
                 add_wall((xs[i], ys[j]), (xs[i + 1], ys[j]), state.get(e) == "door")
 
     floor_tex = ProceduralTexture(
-        kind=str(rng.choice(["noise", "checker"])),
+        kind="noise",  # a checker floor aliases the rotation vote (4-fold symmetric matches)
         seed=int(rng.integers(1 << 30)),
         scale=float(rng.uniform(1.0, 2.0)),
     )

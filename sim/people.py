@@ -7,6 +7,9 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
+from sim.worldfile import Material, Person, ProceduralTexture
+from topo_nav.errors import InputError
+
 
 def person_pose(
     waypoints: ArrayLike, speed: float, t: float, *, mode: str = "pingpong", offset: float = 0.0
@@ -48,3 +51,57 @@ def person_pose(
     frac = min(max(frac, 0.0), 1.0)
     p = pts[k] + frac * seg[k]
     return float(p[0]), float(p[1]), math.atan2(seg[k, 1], seg[k, 0])
+
+
+def random_people(
+    world, n: int, rng: np.random.Generator, ends: ArrayLike | None = None
+) -> tuple[Person, ...]:
+    """``n`` people walking back and forth between random free places of ``world``.
+
+    Args:
+        world: a :class:`sim.world.World` (its free space and path planner are used).
+        n: how many people.
+        rng: the Generator (same seed, same people).
+        ends: (K, 2) candidate end points of the walks [m]; default 16 random free positions.
+            With fewer than 4, random free positions are added.
+
+    Returns:
+        Person specs with textured bodies, speeds 0.5-1.0 m/s, ping-pong walks of ~1 m or more.
+
+    Raises:
+        InputError: no walking path could be found for a person.
+    """
+    kinds = ("noise", "stripes", "checker", "bricks")
+    if ends is None:
+        ends = world.free_positions(16, rng)
+    ends = np.asarray(ends, dtype=np.float64).reshape(-1, 2)
+    if len(ends) < 4:  # a tiny grid: let the people come from elsewhere in the world too
+        ends = np.vstack([ends, world.free_positions(8, rng)])
+    people = []
+    for k in range(n):
+        path = None
+        for attempt in range(60):
+            a, b = rng.choice(len(ends), size=2, replace=False)
+            # prefer walks of a metre or more; accept shorter ones after 40 tries
+            if attempt < 40 and np.hypot(*(ends[a] - ends[b])) < 1.0:
+                continue
+            try:
+                path = world.plan_path(ends[a], ends[b])
+            except InputError:
+                continue
+            break
+        if path is None:
+            raise InputError(f"could not find a walking path for person {k} in {world.spec.name}")
+        texture = ProceduralTexture(
+            kind=kinds[int(rng.integers(len(kinds)))], seed=int(rng.integers(2**31)), scale=0.4
+        )
+        people.append(
+            Person(
+                waypoints=tuple((float(x), float(y)) for x, y in path),
+                speed=float(rng.uniform(0.5, 1.0)),
+                mode="pingpong",
+                offset=float(rng.uniform(0.0, 20.0)),
+                material=Material(color=(1.0, 1.0, 1.0), texture=texture),
+            )
+        )
+    return tuple(people)

@@ -38,9 +38,9 @@ import cv2
 import numpy as np
 
 from sim.camera import CameraParams
-from sim.people import person_pose
+from sim.people import person_pose, random_people
 from sim.world import World, resolve_spec
-from sim.worldfile import Light, Material, Person, ProceduralTexture, WorldSpec
+from sim.worldfile import Light, WorldSpec
 from topo_nav.database import CURRENT_DIR, ImageDatabase, cell_name, load_database, write_poses
 from topo_nav.errors import InputError
 
@@ -154,43 +154,6 @@ def choose_origin(world: World, nx: int, ny: int, spacing: float) -> tuple[float
     return float(origin[0]), float(origin[1])
 
 
-def _make_people(
-    world: World, cells_xy: np.ndarray, n: int, rng: np.random.Generator
-) -> tuple[Person, ...]:
-    kinds = ("noise", "stripes", "checker", "bricks")
-    ends = np.asarray(cells_xy, dtype=np.float64).reshape(-1, 2)
-    if len(ends) < 4:  # a tiny grid: let the people come from elsewhere in the world too
-        ends = np.vstack([ends, world.free_positions(8, rng)])
-    people = []
-    for k in range(n):
-        path = None
-        for attempt in range(60):
-            a, b = rng.choice(len(ends), size=2, replace=False)
-            # prefer walks of a metre or more; accept shorter ones after 40 tries
-            if attempt < 40 and np.hypot(*(ends[a] - ends[b])) < 1.0:
-                continue
-            try:
-                path = world.plan_path(ends[a], ends[b])
-            except InputError:
-                continue
-            break
-        if path is None:
-            raise InputError(f"could not find a walking path for person {k} in {world.spec.name}")
-        texture = ProceduralTexture(
-            kind=kinds[int(rng.integers(len(kinds)))], seed=int(rng.integers(2**31)), scale=0.4
-        )
-        people.append(
-            Person(
-                waypoints=tuple((float(x), float(y)) for x, y in path),
-                speed=float(rng.uniform(0.5, 1.0)),
-                mode="pingpong",
-                offset=float(rng.uniform(0.0, 20.0)),
-                material=Material(color=(1.0, 1.0, 1.0), texture=texture),
-            )
-        )
-    return tuple(people)
-
-
 def _clear_time(spec: WorldSpec, x: float, y: float, t: float) -> float:
     """The first time from ``t`` on (steps of 0.25 s) with no person on the camera at (x, y)."""
     for k in range(_CLEAR_TRIES):
@@ -291,7 +254,7 @@ def record_grid(
                 f"{spec.source}"
             )
         if people:
-            added = _make_people(world, np.array([xy[c] for c in free]), people, rng_people)
+            added = random_people(world, people, rng_people, ends=np.array([xy[c] for c in free]))
             spec = dataclasses.replace(spec, people=spec.people + added)
             world.close()
             world = World(spec, camera=cam)

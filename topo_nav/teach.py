@@ -1,0 +1,212 @@
+"""Teach: build the topological map incrementally from a stream of panoramas.
+
+While a route is driven (by a person with a joystick, or a scripted driver in simulation), every
+panorama is compared with the last keyframe (:func:`topo_nav.keyframe.compare_views`). A new
+keyframe node is written when the view has changed enough:
+
+- the scale-error measure ``error`` (length of the mean normalised SSVS vector) against the last
+  keyframe exceeds ``keyframe_error``, or
+- fewer than ``keyframe_inliers`` matches survive the rotation vote,
+
+and an edge joins it to the previous node, its cost the odometry distance driven between them
+(or 1 per edge without odometry). Both thresholds were chosen by measurement in the bundled
+worlds (``docs/teach.md``): they keep the next keyframe well inside the range where the homing
+vector of the previous one points home and enough features match to home on it.
+
+Loop closure: each new node is localized by appearance (:class:`topo_nav.localize.Localizer`)
+among the nodes it is not already near -- the nodes of other routes and the nodes of its own
+route more than ``closure_min_route_distance`` back -- and joined to the best one by a
+``loop_closure`` edge when it is confirmed by at least ``closure_min_inliers`` inliers.
+Routes that cross or share a corridor so become one graph.
+
+Every node is written in its own transaction (``TopoMap.add_node``): a teach killed at any moment
+leaves a valid map of the nodes written so far.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from topo_nav.errors import InputError
+from topo_nav.features import Features, extract_features
+from topo_nav.keyframe import CompareParams, ViewComparison, compare_views
+from topo_nav.localize import LocalizeParams, Localizer, global_descriptor
+from topo_nav.map import TopoMap, keep_strongest
+
+Pose = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class TeachParams:
+    """When to write a keyframe and when to close a loop.
+
+    Attributes:
+        keyframe_error: new keyframe when the scale-error measure against the last one exceeds
+            this (dimensionless; ~0.1 per 0.25 m at 2-4 m from the walls).
+        keyframe_inliers: new keyframe when fewer inliers than this remain.
+        closure_min_inliers: inliers a loop closure needs.
+        closure_min_route_distance: nodes of the same route closer than this along the route
+            (odometry) are not loop-closure candidates [m]; without odometry, 1 m per edge.
+        closure_cost: cost of a loop-closure edge [m] (the two nodes look alike, so they are
+            near; the true distance is unknown).
+        compare: how views are compared.
+    """
+
+    keyframe_error: float = 0.12
+    keyframe_inliers: int = 45
+    closure_min_inliers: int = 40
+    closure_min_route_distance: float = 3.0
+    closure_cost: float = 0.3
+    compare: CompareParams = field(default_factory=CompareParams)
+
+    def __post_init__(self) -> None:
+        if not self.keyframe_error > 0:
+            raise InputError(f"expected keyframe_error > 0, got {self.keyframe_error}")
+        if self.keyframe_inliers <= self.compare.min_inliers:
+            raise InputError(
+                f"expected keyframe_inliers > compare.min_inliers ({self.compare.min_inliers}), "
+                f"got {self.keyframe_inliers}"
+            )
+
+
+@dataclass(frozen=True)
+class TeachEvent:
+    """What one observed panorama did to the map.
+
+    Attributes:
+        node: id of the node written, or None.
+        comparison: the view against the last keyframe (None for a route's first view).
+        closures: ids of nodes a loop-closure edge was added to.
+    """
+
+    node: int | None
+    comparison: ViewComparison | None
+    closures: tuple[int, ...] = ()
+
+
+class Teacher:
+    """Writes keyframes and edges into a :class:`TopoMap` as panoramas come in.
+
+    Args:
+        topomap: an open, writable map (new or with earlier routes: ``--append``).
+        params: keyframe and loop-closure thresholds.
+    """
+
+    def __init__(self, topomap: TopoMap, params: TeachParams | None = None) -> None:
+        self.map = topomap
+        self.params = params or TeachParams()
+        self._features_per_node = topomap.params.max_features
+        # every node's global descriptor, kept in memory for loop-closure queries
+        ids, desc = topomap.descriptors()
+        self._descriptors: dict[int, np.ndarray] = dict(zip(ids.tolist(), desc, strict=True))
+        self._features: dict[int, Features] = {}
+        self.route: int | None = None
+        self._route_nodes: list[tuple[int, float]] = []  # (node, distance along the route [m])
+        self._along = 0.0
+        self._last: tuple[int, Features] | None = None
+        self._odom_since = 0.0
+        self._last_odom: Pose | None = None
+
+    # ------------------------------------------------------------------ routes
+
+    def start_route(self) -> int:
+        """Begin a new route; returns its id (one more than the largest in the map)."""
+        routes = [n.route for n in self.map.nodes() if n.route is not None]
+        self.route = (max(routes) + 1) if routes else 0
+        self._route_nodes = []
+        self._along = 0.0
+        self._last = None
+        self._odom_since = 0.0
+        self._last_odom = None
+        return self.route
+
+    def observe(
+        self,
+        panorama: np.ndarray,
+        odom_pose: Pose | None = None,
+        gt_pose: Pose | None = None,
+        *,
+        force: bool = False,
+        label: str | None = None,
+    ) -> TeachEvent:
+        """Take one panorama of the route; write a keyframe if the view changed enough.
+
+        Args:
+            panorama: (H, W) or (H, W, 3) uint8.
+            odom_pose: odometry pose (x [m], y [m], theta [rad]), if the robot has odometry.
+            gt_pose: ground-truth pose, simulation only; stored for evaluation, never used here.
+            force: write a keyframe whatever the change (a route's last view, a labelled place).
+            label: name of the node, if one is written.
+        """
+        if self.route is None:
+            self.start_route()
+        self._accumulate(odom_pose)
+        # all of the current view's features against the stored (strongest-only) keyframe: the
+        # same comparison the navigator will make when it homes on that keyframe
+        full = extract_features(panorama, self.params.compare.features)
+        comparison = None
+        if self._last is not None:
+            comparison = compare_views(full, self._last[1], self.params.compare)
+            changed = (
+                comparison.inliers < self.params.keyframe_inliers
+                or comparison.error > self.params.keyframe_error
+            )
+            if not (changed or force):
+                return TeachEvent(None, comparison)
+        feats = keep_strongest(full, self._features_per_node)
+        descriptor = global_descriptor(panorama)
+        node = self.map.add_node(
+            feats,
+            thumbnail=panorama,
+            descriptor=descriptor,
+            odom_pose=odom_pose,
+            gt_pose=gt_pose,
+            label=label,
+            route=self.route,
+        )
+        if self._last is not None:
+            cost = self._odom_since if self._last_odom is not None else 1.0
+            self.map.add_edge(self._last[0], node, max(cost, 1e-3), kind="route")
+            self._along += cost
+        closures = self._close_loops(node, descriptor, full)
+        self._descriptors[node] = descriptor
+        self._features[node] = feats
+        self._route_nodes.append((node, self._along))
+        self._last = (node, feats)
+        self._odom_since = 0.0
+        return TeachEvent(node, comparison, closures)
+
+    def _accumulate(self, odom_pose: Pose | None) -> None:
+        if odom_pose is not None and self._last_odom is not None:
+            self._odom_since += math.hypot(
+                odom_pose[0] - self._last_odom[0], odom_pose[1] - self._last_odom[1]
+            )
+        if odom_pose is not None:
+            self._last_odom = odom_pose
+
+    def _keyframe(self, node: int) -> Features:
+        if node not in self._features:
+            self._features[node] = self.map.node(node).features
+        return self._features[node]
+
+    def _close_loops(self, node: int, descriptor: np.ndarray, feats: Features) -> tuple[int, ...]:
+        near = self._along - self.params.closure_min_route_distance
+        recent = {n for n, at in self._route_nodes if at > near} | {node}
+        among = [n for n in self._descriptors if n not in recent]
+        if not among:
+            return ()
+        localizer = Localizer(
+            among,
+            np.stack([self._descriptors[n] for n in among]),
+            self._keyframe,
+            graph=self.map.graph(),
+            params=LocalizeParams(min_inliers=self.params.closure_min_inliers),
+        )
+        loc = localizer.localize(features=feats, descriptor=descriptor)
+        if not loc.localized or loc.node is None:
+            return ()
+        self.map.add_edge(node, loc.node, self.params.closure_cost, kind="loop_closure")
+        return (loc.node,)
