@@ -28,9 +28,9 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-import pybullet as p
 from numpy.typing import ArrayLike, NDArray
 
+from sim._bullet import p
 from sim.worldfile import Light
 from topo_nav.errors import InputError
 from topo_nav.panorama import bearing_of_column, wrap_angle

@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pybullet as p
 from numpy.typing import NDArray
 
+from sim._bullet import p
 from sim.camera import CameraParams
 from sim.world import World
 from topo_nav.errors import InputError

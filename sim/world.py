@@ -27,10 +27,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pybullet as p
 from numpy.typing import NDArray
 
 from sim import grid as gridlib
+from sim._bullet import p
 from sim.camera import CameraParams, PanoramaCamera
 from sim.generate import random_world_spec
 from sim.people import person_pose
