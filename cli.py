@@ -53,7 +53,7 @@ def main() -> None:
 
 
 def _fail(err: TopoNavError) -> typer.Exit:
-    _err.print(f"[bold red]error:[/] {escape(str(err))}", highlight=False)
+    _err.print(f"[bold red]error:[/] {escape(str(err))}", highlight=False, soft_wrap=True)
     return typer.Exit(EXIT_LIBRARY_ERROR)
 
 
