@@ -15,38 +15,20 @@ Run: ``python benchmarks/bench_features.py [--repeats N] [--threads N]``.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
-
-def _threads_from_argv(argv: list[str]) -> int:
-    """--threads must act before numpy and cv2 are imported (BLAS reads it at load time)."""
-    for k, arg in enumerate(argv):
-        if arg == "--threads" and k + 1 < len(argv):
-            return int(argv[k + 1])
-        if arg.startswith("--threads="):
-            return int(arg.split("=", 1)[1])
-    return 1
-
-
-THREADS = _threads_from_argv(sys.argv)
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ[_var] = str(THREADS)
-
-import cv2  # noqa: E402
-import numpy as np  # noqa: E402
-
-cv2.setNumThreads(THREADS)
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+# _timing first: it sets the BLAS and OpenCV thread counts before numpy loads
+from _timing import THREADS, time_it
 
-from _timing import time_it  # noqa: E402
+# isort: split
+import cv2
+import numpy as np
 
-from topo_nav.features import FeatureParams, extract_features, match_features  # noqa: E402
-from topo_nav.panorama import RingModel, make_unwrap_tables, ring_from_panorama, unwrap  # noqa: E402
-from topo_nav.synthetic import synthetic_panorama  # noqa: E402
+from topo_nav.features import FeatureParams, extract_features, match_features
+from topo_nav.panorama import RingModel, make_unwrap_tables, ring_from_panorama, unwrap
+from topo_nav.synthetic import synthetic_panorama
 
 
 def bf_match(cur: np.ndarray, ref: np.ndarray, ratio: float = 0.8) -> tuple[np.ndarray, ...]:

@@ -14,30 +14,21 @@ Run: ``python benchmarks/bench_homing.py`` (add ``--json`` for machine-readable 
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
-# One core for everything: the figures are per-core costs, and BLAS threads spinning after the
-# matcher's matrix product would otherwise steal the core OpenCV's SIFT threads run on.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
-
-import cv2  # noqa: E402
-import numpy as np  # noqa: E402
-
-cv2.setNumThreads(1)
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+# _timing first: it sets the BLAS and OpenCV thread counts before numpy loads
+from _timing import time_it
 
-from _timing import time_it  # noqa: E402
+# isort: split
+import numpy as np
 
-from topo_nav.features import extract_features, match_features  # noqa: E402
-from topo_nav.homing import check_matches, homing_vector, homing_vector_of  # noqa: E402
-from topo_nav.outliers import reject_outliers  # noqa: E402
-from topo_nav.synthetic import synthetic_panorama  # noqa: E402
+from topo_nav.features import extract_features, match_features
+from topo_nav.homing import check_matches, homing_vector, homing_vector_of
+from topo_nav.outliers import reject_outliers
+from topo_nav.synthetic import synthetic_panorama
 
 
 def bench_laws(sizes=(100, 1000, 10000)) -> list[dict]:

@@ -31,46 +31,28 @@ Run: ``python benchmarks/bench_map.py [--nodes N] [--repeats N] [--threads N] [-
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-
-def _threads_from_argv(argv: list[str]) -> int:
-    """--threads must act before numpy and cv2 are imported (BLAS reads it at load time)."""
-    for k, arg in enumerate(argv):
-        if arg == "--threads" and k + 1 < len(argv):
-            return int(argv[k + 1])
-        if arg.startswith("--threads="):
-            return int(arg.split("=", 1)[1])
-    return 1
-
-
-THREADS = _threads_from_argv(sys.argv)
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ[_var] = str(THREADS)
-
-import cv2  # noqa: E402
-import networkx as nx  # noqa: E402
-import numpy as np  # noqa: E402
-
-cv2.setNumThreads(THREADS)
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+# _timing first: it sets the BLAS and OpenCV thread counts before numpy loads
+from _timing import THREADS, time_it
 
-from _timing import time_it  # noqa: E402
+# isort: split
+import cv2
+import networkx as nx
+import numpy as np
 
-from topo_nav.features import Features, extract_features, match_features  # noqa: E402
-from topo_nav.homing import homing_vector  # noqa: E402
-from topo_nav.localize import LocalizeParams, Localizer, global_descriptor  # noqa: E402
-from topo_nav.map import MapParams, TopoMap, keep_strongest, make_thumbnail  # noqa: E402
-from topo_nav.outliers import reject_outliers  # noqa: E402
-from topo_nav.plan import plan_path  # noqa: E402
-from topo_nav.pointworld import Noise, make_world, observe  # noqa: E402
-from topo_nav.synthetic import synthetic_panorama  # noqa: E402
+from topo_nav.features import Features, extract_features, match_features
+from topo_nav.homing import homing_vector
+from topo_nav.localize import LocalizeParams, Localizer, global_descriptor
+from topo_nav.map import MapParams, TopoMap, keep_strongest, make_thumbnail
+from topo_nav.outliers import reject_outliers
+from topo_nav.plan import plan_path
+from topo_nav.pointworld import Noise, make_world, observe
+from topo_nav.synthetic import synthetic_panorama
 
 W, H = 1014, 172
 
