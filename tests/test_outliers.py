@@ -74,3 +74,17 @@ def test_bad_and_degenerate_input():
         reject_outliers([np.nan], [0.0])
     with pytest.raises(InputError, match="threshold"):
         reject_outliers([0.0], [0.0], threshold=0.0)
+
+
+def test_compass_is_the_inlier_mean_not_the_histogram_peak():
+    # Two equal clusters 0.1 rad apart around the true rotation (parallax on either side): the
+    # histogram peak sits on one cluster, the circular mean of the inliers on the truth.
+    ref = np.linspace(-np.pi, np.pi, 200, endpoint=False)
+    offsets = np.where(np.arange(200) % 2 == 0, -0.05, 0.05)
+    now = wrapped(ref - 0.4 + offsets)
+    _, by_mean = reject_outliers(now, ref)
+    _, by_peak = reject_outliers(now, ref, refine="peak")
+    assert by_mean == pytest.approx(0.4, abs=1e-9)
+    assert abs(by_peak - 0.4) == pytest.approx(0.05, abs=0.01)
+    with pytest.raises(InputError, match="refine"):
+        reject_outliers(now, ref, refine="median")

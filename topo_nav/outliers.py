@@ -7,10 +7,16 @@ a static, distant landmark ``wrap(beta_i - beta*_i) ~= -delta_theta`` for every 
 2. ``d_i`` is voted into a circular histogram of ``bin_width`` bins, smoothed circularly with a
    ``[1, 2, 1]`` kernel; the fullest bin is the peak.
 3. The peak is refined by the circular mean of the votes within ``refine_window`` of it, giving
-   ``rho``. (Not the mean of all inliers: a 1 rad threshold admits parallax of nearby features,
-   which would bias the compass; the narrow window keeps it to the peak's own votes.)
+   ``rho``.
 4. Inliers: ``|wrap(d_i - rho)| < threshold``; the paper uses 1.0 rad.
-5. ``rotation = -rho``: the heading change since the home view [rad], counter-clockwise positive.
+5. ``rotation = -rho'``: the heading change since the home view [rad], counter-clockwise
+   positive, where ``rho'`` is ``rho`` refined once more by the circular mean of the inliers
+   (``refine="inliers"``, the paper's choice) or left at the peak (``refine="peak"``).
+
+Measured on the office and two_rooms grid databases (150 random snapshot/current pairs each,
+true heading change known): median compass error 9.3 and 9.5 deg with the inlier mean against
+9.9 and 12.9 deg at the peak. The peak is the more robust of the two when many wrong matches
+fall inside the threshold by chance (they pull the mean, not the mode).
 
 Features on moving objects form their own peaks or background and drop out.
 """
@@ -53,6 +59,7 @@ def reject_outliers(
     *,
     bin_width: float = np.deg2rad(2.0),
     refine_window: float | None = None,
+    refine: str = "inliers",
 ) -> OutlierResult:
     """Vote the bearing differences for one rotation; flag matches that disagree.
 
@@ -62,6 +69,7 @@ def reject_outliers(
         threshold: inlier half-width around the voted rotation [rad], in (0, pi].
         bin_width: histogram bin width [rad].
         refine_window: half-width of the peak refinement [rad]; default 1.5 bins.
+        refine: ``"inliers"`` (the compass is the circular mean of the inliers) or ``"peak"``.
 
     Returns:
         :class:`OutlierResult` ``(inliers, rotation)``.
@@ -80,6 +88,8 @@ def reject_outliers(
         raise InputError(f"expected a threshold in (0, pi] rad, got {threshold}")
     if not 0.0 < bin_width <= np.pi:
         raise InputError(f"expected a bin width in (0, pi] rad, got {bin_width}")
+    if refine not in ("inliers", "peak"):
+        raise InputError(f"expected refine 'inliers' or 'peak', got {refine!r}")
     if b.size == 0:
         raise DegenerateInputError("rotation vote needs at least 1 match, got 0")
 
@@ -96,4 +106,6 @@ def reject_outliers(
     # the peak bin always holds votes after smoothing ties; fall back to it if the window is empty
     rho = peak + float(np.angle(np.mean(np.exp(1j * wrap(d[near] - peak))))) if near.any() else peak
     inliers = np.abs(wrap(d - rho)) < threshold
+    if refine == "inliers" and inliers.any():
+        rho = rho + float(np.angle(np.mean(np.exp(1j * wrap(d[inliers] - rho)))))
     return OutlierResult(inliers=inliers, rotation=float(wrap(-rho)))
