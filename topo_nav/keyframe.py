@@ -34,16 +34,26 @@ class CompareParams:
         outlier_threshold: rotation-vote inlier threshold [rad] (the paper's 1.0).
         min_inliers: fewer inliers than this and the comparison is not ``usable``.
         features: SIFT and matching parameters.
+        steer_method: the law whose *direction* (unit vector) steers the navigator. HSVS (the
+            sign of each scale change) by default: measured in the bundled office and
+            corridor_loop worlds (16 keyframes, 0.2 m off the route, 0-0.2 m before the node),
+            its lateral component had the right sign in 91-94 % of views, SSVS with
+            normalised weights in 72-75 %, constant-weight SSVS in 81-84 %
+            (``docs/teach.md``).
     """
 
     method: str = "ssvs_norm"
     outlier_threshold: float = 1.0
     min_inliers: int = 12
     features: FeatureParams = field(default_factory=FeatureParams)
+    steer_method: str = "hsvs"
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise InputError(f"expected a method in {', '.join(METHODS)}, got {self.method!r}")
+        for name in ("method", "steer_method"):
+            if getattr(self, name) not in METHODS:
+                raise InputError(
+                    f"expected {name} in {', '.join(METHODS)}, got {getattr(self, name)!r}"
+                )
         if self.min_inliers < 2:
             raise InputError(f"expected min_inliers >= 2, got {self.min_inliers}")
 
@@ -60,6 +70,8 @@ class ViewComparison:
         u: (2,) mean homing vector in the robot frame (x forward, y left); zeros if not usable.
         error: |u|, the scale-free distance measure (see the module docstring).
         usable: enough inliers to trust ``u`` and ``rotation``.
+        direction: (2,) unit vector toward the keyframe by ``steer_method`` in the robot frame;
+            zeros if not usable.
     """
 
     matches: int
@@ -69,6 +81,7 @@ class ViewComparison:
     u: np.ndarray
     error: float
     usable: bool
+    direction: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
 
 def compare_views(
@@ -101,4 +114,7 @@ def compare_views(
         current.bearings[i], current.scales[i], keyframe.bearings[j], keyframe.scales[j]
     )
     u = homing_vector_of(p.method, m, rotation) / n
-    return ViewComparison(len(inl), n, n / denom, rotation, u, float(np.hypot(*u)), True)
+    d = u if p.steer_method == p.method else homing_vector_of(p.steer_method, m, rotation)
+    norm = float(np.hypot(*d))
+    d = d / norm if norm > 0 else np.zeros(2)
+    return ViewComparison(len(inl), n, n / denom, rotation, u, float(np.hypot(*u)), True, d)

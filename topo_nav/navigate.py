@@ -35,12 +35,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from topo_nav.drive import DriveParams, drive_command
+from topo_nav.drive import DriveParams
 from topo_nav.errors import DegenerateInputError, InputError
 from topo_nav.features import Features, extract_features
 from topo_nav.keyframe import CompareParams, ViewComparison, compare_views
 from topo_nav.localize import LocalizeParams, Localizer, global_descriptor
 from topo_nav.map import TopoMap
+from topo_nav.panorama import wrap_angle
 from topo_nav.plan import plan_path
 from topo_nav.robot import Robot
 
@@ -51,6 +52,21 @@ class NavParams:
 
     Attributes:
         dt: control period [s].
+        cruise: forward speed between nodes [m/s].
+        approach_gain: at the goal, speed per unit of the along-route error [m/s].
+        min_speed: least forward speed of the goal approach [m/s].
+        k_heading: turn rate per radian of heading error against the desired heading [1/s].
+        k_lateral: desired heading off the taught heading per unit of lateral error [rad].
+        max_approach: largest angle to the taught heading the lateral correction asks [rad].
+        turn_in_place: above this heading error the robot only turns [rad].
+        smoothing: weight of the newest (along, lateral) in their running mean (1 = none).
+        lateral_clip: one cycle's lateral error is clipped to +-this before the running mean
+            (a single bad homing vector must not steer).
+        pass_along: an intermediate node is passed when the along-route error is below this.
+        pass_cycles: ... or when the next node has had more inliers for this many cycles.
+        min_node_cycles: cycles on a node before its along-route error can pass it.
+        goal_along: the goal is reached when the along-route error is below this.
+        coast_cycles: cycles a lost robot keeps creeping on its last heading before stopping.
         pass_error: intermediate node reached below this scale-error measure.
         goal_error: goal reached below this.
         settle_error: at the goal, a stalled error below this counts as reached.
@@ -68,7 +84,21 @@ class NavParams:
     """
 
     dt: float = 0.2
-    pass_error: float = 0.05
+    cruise: float = 0.25
+    approach_gain: float = 2.5
+    min_speed: float = 0.05
+    k_heading: float = 1.5
+    k_lateral: float = 0.6
+    max_approach: float = math.radians(25.0)
+    turn_in_place: float = math.radians(60.0)
+    smoothing: float = 0.3
+    lateral_clip: float = 1.0
+    pass_along: float = 0.0
+    pass_cycles: int = 2
+    min_node_cycles: int = 3
+    goal_along: float = 0.0
+    coast_cycles: int = 3
+    pass_error: float = 0.03
     goal_error: float = 0.012
     settle_error: float = 0.03
     settle_cycles: int = 15
@@ -89,6 +119,52 @@ class NavParams:
                 "expected dt > 0 and pass_error > goal_error > 0, got "
                 f"dt={self.dt}, pass_error={self.pass_error}, goal_error={self.goal_error}"
             )
+
+
+def route_frame(u: np.ndarray, rotation: float, backward: bool = False) -> tuple[float, float]:
+    """The homing vector in the keyframe's travel frame: (along, lateral).
+
+    The robot's heading is ``rotation`` (visual compass, ``theta - theta_keyframe``) off the
+    keyframe's; the travel direction is the keyframe's heading, or its opposite when the edge is
+    driven ``backward``. ``along`` > 0: the keyframe is still ahead along the route; ``lateral``
+    > 0: it lies to the left of the route through the robot (the robot must move left).
+
+    Args:
+        u: (2,) homing vector in the robot frame (x forward, y left).
+        rotation: heading change since the keyframe [rad].
+        backward: the route is driven against its taught direction.
+    """
+    rel = rotation - (math.pi if backward else 0.0)
+    c, s = math.cos(rel), math.sin(rel)
+    return float(c * u[0] - s * u[1]), float(s * u[0] + c * u[1])
+
+
+def follow_command(
+    heading: float, lateral: float, speed: float, params: NavParams
+) -> tuple[float, float]:
+    """Teach-and-repeat steering: hold the taught heading, correct the lateral error.
+
+    The desired heading is the travel direction turned toward the route by
+    ``clip(k_lateral * lateral, +-max_approach)``; the turn rate is ``k_heading`` times the
+    heading error to it; the robot drives at ``speed * cos(error)`` and turns on the spot while
+    the error exceeds ``turn_in_place``.
+
+    Args:
+        heading: robot heading relative to the travel direction [rad] (compass).
+        lateral: lateral error in the travel frame (:func:`route_frame`), > 0 = move left.
+        speed: forward speed wanted [m/s].
+        params: gains and limits.
+
+    Returns:
+        ``(v [m/s], omega [rad/s])``.
+    """
+    p = params
+    desired = float(np.clip(p.k_lateral * lateral, -p.max_approach, p.max_approach))
+    err = float(wrap_angle(desired - heading))
+    omega = float(np.clip(p.k_heading * err, -p.drive.omega_max, p.drive.omega_max))
+    if abs(err) > p.turn_in_place:
+        return 0.0, omega
+    return max(0.0, speed * math.cos(err)), omega
 
 
 @dataclass(frozen=True)
@@ -151,6 +227,35 @@ class _Lost(Exception):
 
 class _EdgeFailed(Exception):
     """Internal: an edge exceeded its budget or the robot collided on it."""
+
+
+class _Track:
+    """Running means of the along-route and lateral errors against the node homed on."""
+
+    def __init__(self) -> None:
+        self.along = math.inf
+        self.lateral = 0.0
+        self.cycles = 0
+        self.ahead = 0  # consecutive cycles the next node matched better
+
+    def next_node(self) -> _Track:
+        """The track of the next node: the lateral error carries over (same route)."""
+        t = _Track()
+        t.lateral = self.lateral
+        return t
+
+    def update(
+        self, cmp: ViewComparison, backward: bool, weight: float, clip: float
+    ) -> tuple[float, float]:
+        along, lateral = route_frame(cmp.direction, cmp.rotation, backward)
+        lateral = float(np.clip(lateral, -clip, clip))
+        if self.cycles == 0:
+            self.along = along
+        else:
+            self.along += weight * (along - self.along)
+        self.lateral += weight * (lateral - self.lateral)
+        self.cycles += 1
+        return self.along, self.lateral
 
 
 class Navigator:
@@ -233,34 +338,39 @@ class Navigator:
     # ------------------------------------------------------------------ homing
 
     def _home(self, path: list[int], k: int, blocked: set) -> int:
-        """Home along ``path`` from index ``k`` to its last node; returns the index reached."""
+        """Follow ``path`` from index ``k`` to its last node; returns the index reached."""
         p = self.params
         lost = 0
         edge_start, edge_budget = self.t, self._budget(path, k)
+        track = _Track()
+        last_cmd = (0.0, 0.0)
         while True:
             if self._out_of_time():
                 raise _EdgeFailed("out of time")
-            target = path[k]
             _, feats = self._look()
-            cmp = compare_views(feats, self.keyframe(target), p.compare)
+            cmp = compare_views(feats, self.keyframe(path[k]), p.compare)
+            if k < len(path) - 1:
+                nxt = compare_views(feats, self.keyframe(path[k + 1]), p.compare)
+                if self._passed(cmp, nxt, track, self._backward(path, k)):
+                    # node k is behind: home on k + 1 from this very view
+                    self.visited.append(path[k])
+                    k, cmp, track = k + 1, nxt, track.next_node()
+                    edge_start, edge_budget = self.t, self._budget(path, k)
+            target, last = path[k], k == len(path) - 1
             if not cmp.usable:
                 lost += 1
                 if lost >= p.lost_cycles:
                     raise _Lost(f"{cmp.inliers} inliers to node {target}")
-                self._act("lost", target, cmp, 0.0, 0.0)
+                # keep the last heading briefly, slowly: a person or a blur passes
+                v = 0.5 * last_cmd[0] if lost <= p.coast_cycles else 0.0
+                self._act("lost", target, cmp, v, 0.0)
                 continue
             lost = 0
-            last = k == len(path) - 1
-            if not last:
-                nxt = compare_views(feats, self.keyframe(path[k + 1]), p.compare)
-                if cmp.error < p.pass_error or (nxt.usable and nxt.error < cmp.error):
-                    self.visited.append(target)
-                    k += 1
-                    edge_start, edge_budget = self.t, self._budget(path, k)
-                    if k == len(path) - 1:
-                        return k
-                    continue
-            elif cmp.error < p.goal_error:
+            backward = self._backward(path, k)
+            along, lateral = track.update(cmp, backward, p.smoothing, p.lateral_clip)
+            if last and track.cycles >= p.min_node_cycles and (
+                along < p.goal_along or cmp.error < p.goal_error
+            ):
                 return k
             if self.t - edge_start > edge_budget or self._collided():
                 edge = (path[k - 1], path[k]) if k > 0 else None
@@ -269,10 +379,49 @@ class Navigator:
                 raise _EdgeFailed(
                     f"edge {edge} " + ("collided" if self._collided() else "over its time budget")
                 )
-            v, omega = drive_command(cmp.u, p.drive)
+            heading = float(wrap_angle(cmp.rotation - (math.pi if backward else 0.0)))
+            speed = p.cruise
+            if last:
+                speed = float(np.clip(p.approach_gain * cmp.error, p.min_speed, p.cruise))
+            v, omega = follow_command(heading, lateral, speed, p)
+            last_cmd = (v, omega)
             self._act("follow" if not last else "converge", target, cmp, v, omega)
             if last and self._settled(cmp.error):
                 return k
+
+    def _passed(
+        self, cmp: ViewComparison, nxt: ViewComparison, track: _Track, backward: bool
+    ) -> bool:
+        """The arrival criterion of an intermediate node (see the module docstring)."""
+        p = self.params
+        if not nxt.usable:
+            track.ahead = 0
+            return False
+        if not cmp.usable:
+            return True
+        track.ahead = track.ahead + 1 if nxt.inliers > cmp.inliers else 0
+        if track.ahead >= p.pass_cycles:
+            return True
+        return track.cycles >= p.min_node_cycles and track.along < p.pass_along
+
+    def _backward(self, path: list[int], k: int) -> bool:
+        """Whether ``path[k]`` is passed against the direction it was taught in.
+
+        A route edge joins a node to the next one taught (higher id); going from the higher to
+        the lower id is going backward, and the keyframe's heading is then opposite to the
+        travel direction. Decided by the path's edge out of ``path[k]`` (into it for the last
+        node); a loop-closure edge says nothing, so the other neighbour edge decides; with
+        neither, forward.
+        """
+        pairs = []
+        if k + 1 < len(path):
+            pairs.append((path[k], path[k + 1]))
+        if k > 0:
+            pairs.append((path[k - 1], path[k]))
+        for a, b in pairs:
+            if self.graph.edges[a, b].get("kind") == "route":
+                return b < a
+        return False
 
     def _settled(self, error: float) -> bool:
         p = self.params
