@@ -1,0 +1,57 @@
+"""`topo-nav record grid` and `eval homing` end to end on a tiny grid, and their input errors."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from cli import EXIT_LIBRARY_ERROR, app
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def db(tmp_path_factory):
+    out = tmp_path_factory.mktemp("db") / "office3x3"
+    r = runner.invoke(app, ["record", "grid", "--world", "two_rooms", "--nx", "3", "--ny", "3",
+                            "--spacing", "0.4", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    return out
+
+
+def test_record_grid_writes_the_layout(db):
+    names = sorted(p.name for p in db.iterdir())
+    assert "poses.csv" in names and "meta.json" in names
+    pngs = [n for n in names if n.endswith(".png")]
+    meta = json.loads((db / "meta.json").read_text())
+    assert len(pngs) + len(meta.get("skipped", [])) == 9
+    grid = meta["grid"]
+    assert grid["nx"] == 3 and grid["ny"] == 3 and grid["spacing"] == pytest.approx(0.4)
+
+
+def test_eval_homing_json_has_table_one(db, tmp_path):
+    r = runner.invoke(app, ["eval", "homing", str(db), "--methods", "ssvs,hsvs",
+                            "--outliers", "both", "--out", str(tmp_path), "--json"])
+    assert r.exit_code == 0, r.output
+    table = json.loads(r.stdout)
+    text = json.dumps(table)
+    assert "ssvs" in text and "hsvs" in text and "TAAE" in text.upper()
+    assert (tmp_path / "table1.md").exists() and (tmp_path / "table1.json").exists()
+
+
+def test_bad_input(db, tmp_path):
+    r = runner.invoke(app, ["record", "grid", "--world", "nowhere", "--out", str(tmp_path / "x")])
+    assert r.exit_code == EXIT_LIBRARY_ERROR
+    assert "office" in r.output and "two_rooms" in r.output  # the bundled worlds are listed
+    before = sorted(p.name for p in db.iterdir())
+    r = runner.invoke(app, ["record", "grid", "--world", "office", "--out", str(db)])
+    assert r.exit_code == EXIT_LIBRARY_ERROR  # a non-empty folder is not overwritten
+    assert sorted(p.name for p in db.iterdir()) == before
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    r = runner.invoke(app, ["eval", "homing", str(empty), "--out", str(tmp_path / "o")])
+    assert r.exit_code == EXIT_LIBRARY_ERROR and "empty" in r.output
+    r = runner.invoke(app, ["eval", "homing", str(db), "--methods", "nope"])
+    assert r.exit_code == EXIT_LIBRARY_ERROR and "nope" in r.output
