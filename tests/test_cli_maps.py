@@ -142,3 +142,31 @@ def test_teach_refuses_to_overwrite_a_map(taught, log_dir):
     r = runner.invoke(app, ["teach", "--map", str(map_path), "--from-images", str(log_dir)])
     assert r.exit_code == EXIT_LIBRARY_ERROR
     assert _digest(map_path) == before
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    dst.write_bytes(src.read_bytes())
+    return dst
+
+
+def test_other_schema_version_and_truncated_maps_exit_2_unchanged(taught, tmp_path):
+    import sqlite3
+
+    map_path, _ = taught
+    TopoMap.open(map_path).close()  # fold the WAL into the file before copying it
+    other = _copy(map_path, tmp_path / "v99.db")
+    con = sqlite3.connect(other)
+    con.execute("UPDATE meta SET value = '99' WHERE key = 'schema_version'")
+    con.commit()
+    con.close()
+    half = tmp_path / "half.db"
+    data = map_path.read_bytes()
+    half.write_bytes(data[: len(data) // 2])
+    for bad, words in ((other, "schema version 99"), (half, "truncated")):
+        before = _digest(bad)
+        for args in (["map", "info", str(bad)], ["goto", "1", "--map", str(bad)]):
+            r = runner.invoke(app, args)
+            assert r.exit_code == EXIT_LIBRARY_ERROR, (args, r.output)
+            assert words in r.output, r.output
+        assert _digest(bad) == before
+
