@@ -434,3 +434,64 @@ def _write_trajectory(path: Path, rows: list[tuple]) -> None:
         w.writerow(TRAJECTORY_COLUMNS)
         w.writerows(rows)
     tmp.replace(path)
+
+
+# --------------------------------------------------------------------------- regression cases
+
+
+@dataclass(frozen=True)
+class RouteCase:
+    """One teach-and-repeat regression case: teach one or more routes, then go somewhere.
+
+    Route ``i`` is taught with labels ``S{i}`` (start) and ``E{i}`` (end); routes after the
+    first are appended, so loop closure must join them for a goal on a later route.
+
+    Attributes:
+        name: case name (test id).
+        world: world spec.
+        routes: route specs (``"x,y;x,y"`` or ``"random:N"``), taught in order.
+        target: label (or node id) to go to; default the last route's end.
+        start_offset: (lateral [m], turn [rad]) off the first node's recorded pose: the robot
+            starts that far to the left of it (to the right if that is not free) and turned.
+        people: moving people during the goto run.
+        seed: seed of the random routes, the odometry noise and the people.
+    """
+
+    name: str
+    world: str
+    routes: tuple[str, ...]
+    target: str | None = None
+    start_offset: tuple[float, float] = (0.0, 0.0)
+    people: int = 0
+    seed: int = 0
+
+
+def run_case(
+    case: RouteCase,
+    workdir: str | Path,
+    nav: NavParams | None = None,
+    teach: TeachParams | None = None,
+) -> tuple[tuple[TeachResult, ...], GotoResult]:
+    """Teach the case's routes into ``workdir/<name>.db`` (a fresh map) and run the goto."""
+    map_path = Path(workdir) / f"{case.name}.db"
+    for suffix in ("", "-wal", "-shm"):
+        Path(str(map_path) + suffix).unlink(missing_ok=True)
+    taught = tuple(
+        teach_route(case.world, route, map_path, append=i > 0, label_start=f"S{i}",
+                    label_end=f"E{i}", seed=case.seed + i, params=teach)
+        for i, route in enumerate(case.routes)
+    )  # fmt: skip
+    start = None
+    lateral, turn = case.start_offset
+    if lateral or turn:
+        with TopoMap.open(map_path, readonly=True) as m:
+            x, y, th = m.nodes()[0].gt_pose
+        with World.from_spec(case.world) as world:
+            for side in (1.0, -1.0):
+                sx, sy = x - side * lateral * math.sin(th), y + side * lateral * math.cos(th)
+                if world.is_free(sx, sy):
+                    break
+        start = (sx, sy, float(wrap_angle(th + turn)))
+    target = case.target or f"E{len(case.routes) - 1}"
+    opts = GotoOptions(start=start, people=case.people, seed=case.seed, nav=nav or NavParams())
+    return taught, goto(map_path, target, options=opts)

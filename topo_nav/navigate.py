@@ -1,29 +1,41 @@
-"""Repeat: go to a node of the map, homing from keyframe to keyframe with SSVS.
+"""Repeat: go to a node of the map, following the taught route from keyframe to keyframe.
 
 The navigator sees only what a real robot has: the panorama (``Robot.panorama``) and nothing of
 the simulator. Each control cycle:
 
-    panorama -> extract_features -> compare_views(current, keyframe of the target node)
-             -> (u, rotation) -> drive_command -> robot.set_velocity -> robot.step(dt)
+    panorama -> extract_features -> compare_views(current, keyframes k and k + 1 of the path)
+             -> compass rotation + direction to k -> follow_command -> robot.set_velocity
+             -> robot.step(dt)
+
+Steering is classic teach and repeat: a keyframe was taken with the robot heading along the
+route, so the visual compass (the rotation vote's heading change against the keyframe, accurate
+to a few degrees) says how far the robot is turned off the route; the robot holds the taught
+heading, turned toward the route by the smoothed lateral component of the direction to the
+keyframe (:func:`route_frame`, :func:`follow_command`). A single-view homing vector is too
+noisy to steer by (~25-35 deg per view at 0.15-0.45 m, ``docs/teach.md``); its running mean
+only corrects the lateral drift.
 
 States and switches:
 
 - **localize**: appearance-only localization (:class:`~topo_nav.localize.Localizer`) gives the
   start node; :func:`~topo_nav.plan.plan_path` plans to the goal, leaving out blocked edges.
-- **follow**: home on the path's nodes in turn. The robot switches from node ``k`` to ``k + 1``
-  (the *arrival criterion* of an intermediate node) as soon as either
-  (a) the scale-error measure ``error`` against node ``k`` falls below ``pass_error``, or
-  (b) node ``k + 1`` is usable and its ``error`` is already below node ``k``'s -- the robot is
-  past ``k``, so there is no need to turn back to it.
-- **converge** (the goal node): home until ``error < goal_error``, or until ``error`` has not
-  improved for ``settle_cycles`` cycles while below ``settle_error`` (the noise floor).
-- **align**: turn on the spot by the visual compass (the rotation vote's heading change) until
-  ``|rotation| < heading_tolerance``.
+- **follow**: along the path's nodes in turn; :func:`node_passed` is the arrival criterion of an
+  intermediate node (the next node matches better, or the along-route direction to the current
+  one has turned backward). An edge is driven backward (against its taught direction) with the
+  keyframe heading turned by pi; across a loop-closure edge the robot moves to the other
+  route's node at once (the two views are of one place).
+- **converge** (the goal node): slow down with the scale-error measure, stop when the smoothed
+  along-route direction to the goal turns backward (the goal is abeam), when ``error <
+  goal_error``, or when ``error`` has not improved for ``settle_cycles`` cycles while below
+  ``settle_error``.
+- **align**: turn on the spot by the visual compass until ``|rotation| < heading_tolerance``.
 
-Recovery: fewer than ``min_inliers`` for ``lost_cycles`` cycles -> stop, re-localize, re-plan;
-an edge that takes longer than its budget (``edge_time_per_m`` x cost + ``edge_time_min``) or
-on which the robot bumps into something (when the robot reports ``collided()``) is marked
-blocked for this run, then re-localize and re-plan. At most ``max_replans`` re-plans.
+Recovery: fewer than ``min_inliers`` -> creep on for ``coast_cycles`` cycles, then stop; after
+``lost_cycles`` cycles re-localize and re-plan. An edge that takes longer than its budget
+(``edge_time_per_m`` x cost + ``edge_time_min``) or on which the robot bumps into something
+(when the robot reports ``collided()``; it then backs off ``back_off`` metres) is blocked for
+this run, then re-localize and re-plan; when every way is blocked the blocks are cleared (the
+obstacle may have moved). At most ``max_replans`` re-plans.
 """
 
 from __future__ import annotations
@@ -77,6 +89,7 @@ class NavParams:
         edge_time_per_m: time budget of an edge per metre of its cost [s/m].
         edge_time_min: least time budget of an edge [s].
         max_replans: re-plans before giving up.
+        back_off: distance reversed after a collision, before re-localizing [m].
         max_time: total time budget [s] (robot time: sum of dt).
         compare: how views are compared with keyframes (law, vote threshold, min inliers).
         localize: localization thresholds.
@@ -108,6 +121,7 @@ class NavParams:
     edge_time_per_m: float = 20.0
     edge_time_min: float = 30.0
     max_replans: int = 6
+    back_off: float = 0.3
     max_time: float = 900.0
     compare: CompareParams = field(default_factory=CompareParams)
     localize: LocalizeParams = field(default_factory=LocalizeParams)
@@ -173,7 +187,7 @@ class Cycle:
 
     Attributes:
         t: robot time since the start [s].
-        phase: 'localize' | 'follow' | 'converge' | 'align' | 'lost'.
+        phase: 'localize' | 'follow' | 'converge' | 'align' | 'lost' | 'back_off'.
         target: node homed on.
         matches, inliers: of the current view against the target's keyframe.
         error: scale-error measure against the target.
@@ -227,6 +241,45 @@ class _Lost(Exception):
 
 class _EdgeFailed(Exception):
     """Internal: an edge exceeded its budget or the robot collided on it."""
+
+
+def node_passed(
+    current: ViewComparison,
+    nxt: ViewComparison,
+    along: float,
+    cycles: int,
+    ahead: int,
+    params: NavParams,
+) -> tuple[bool, int]:
+    """The arrival criterion of an intermediate node: is node ``k`` behind, home on ``k + 1``?
+
+    Node ``k`` is passed when the next node's view is usable and
+
+    - the view against ``k`` is no longer usable (too few inliers), or
+    - the next node has had more inliers than ``k`` for ``pass_cycles`` cycles in a row (the
+      robot is nearer to it: inliers fall off with the distance to a keyframe), or
+    - after ``min_node_cycles`` cycles on ``k``, the smoothed along-route component of the
+      direction to ``k`` is below ``pass_along`` (``k`` is abeam or behind).
+
+    Args:
+        current: the view against node ``k``.
+        nxt: the view against node ``k + 1``.
+        along: smoothed along-route component toward ``k`` (:func:`route_frame`).
+        cycles: control cycles spent homing on ``k``.
+        ahead: consecutive earlier cycles in which ``k + 1`` had more inliers.
+        params: thresholds.
+
+    Returns:
+        ``(passed, ahead)`` with the updated count.
+    """
+    if not nxt.usable:
+        return False, 0
+    if not current.usable:
+        return True, 0
+    ahead = ahead + 1 if nxt.inliers > current.inliers else 0
+    if ahead >= params.pass_cycles:
+        return True, ahead
+    return cycles >= params.min_node_cycles and along < params.pass_along, ahead
 
 
 class _Track:
@@ -351,7 +404,11 @@ class Navigator:
             cmp = compare_views(feats, self.keyframe(path[k]), p.compare)
             if k < len(path) - 1:
                 nxt = compare_views(feats, self.keyframe(path[k + 1]), p.compare)
-                if self._passed(cmp, nxt, track, self._backward(path, k)):
+                passed, track.ahead = node_passed(cmp, nxt, track.along, track.cycles,
+                                                  track.ahead, p)
+                # a loop closure joins two views of one place: on to the other route at once
+                closure = self.graph.edges[path[k], path[k + 1]].get("kind") == "loop_closure"
+                if passed or (closure and nxt.usable):
                     # node k is behind: home on k + 1 from this very view
                     self.visited.append(path[k])
                     k, cmp, track = k + 1, nxt, track.next_node()
@@ -373,7 +430,13 @@ class Navigator:
             ):
                 return k
             if self.t - edge_start > edge_budget or self._collided():
-                edge = (path[k - 1], path[k]) if k > 0 else None
+                # on the way from path[k - 1] to path[k]; before the first node is passed, the
+                # robot is already heading out along the first edge
+                edge = None
+                if k > 0:
+                    edge = (path[k - 1], path[k])
+                elif len(path) > 1:
+                    edge = (path[0], path[1])
                 if edge is not None:
                     blocked.add(edge)
                 raise _EdgeFailed(
@@ -388,21 +451,6 @@ class Navigator:
             self._act("follow" if not last else "converge", target, cmp, v, omega)
             if last and self._settled(cmp.error):
                 return k
-
-    def _passed(
-        self, cmp: ViewComparison, nxt: ViewComparison, track: _Track, backward: bool
-    ) -> bool:
-        """The arrival criterion of an intermediate node (see the module docstring)."""
-        p = self.params
-        if not nxt.usable:
-            track.ahead = 0
-            return False
-        if not cmp.usable:
-            return True
-        track.ahead = track.ahead + 1 if nxt.inliers > cmp.inliers else 0
-        if track.ahead >= p.pass_cycles:
-            return True
-        return track.cycles >= p.min_node_cycles and track.along < p.pass_along
 
     def _backward(self, path: list[int], k: int) -> bool:
         """Whether ``path[k]`` is passed against the direction it was taught in.
@@ -442,6 +490,14 @@ class Navigator:
         check = getattr(self.robot, "collided", None)
         return bool(check()) if callable(check) else False
 
+    def _back_off(self) -> None:
+        """After a bump: reverse ``back_off`` metres slowly, then stop."""
+        p = self.params
+        speed = 0.15
+        for _ in range(max(1, round(p.back_off / (speed * p.dt)))):
+            self._act("back_off", None, None, -speed, 0.0)
+        self.robot.set_velocity(0.0, 0.0)
+
     def _align(self, goal: int) -> bool:
         p = self.params
         for _ in range(int(4 * math.pi / (p.align_gain * p.heading_tolerance * p.dt)) + 20):
@@ -480,8 +536,12 @@ class Navigator:
             try:
                 path = plan_path(self.graph, node, goal_id, blocked=blocked)
             except DegenerateInputError as exc:
-                reason = f"no path: {exc}"
-                break
+                if not blocked:
+                    reason = f"no path: {exc}"
+                    break
+                # every way round is blocked: the blockage may have moved (a person); try again
+                blocked.clear()
+                path = plan_path(self.graph, node, goal_id)
             self._best, self._since = math.inf, 0
             try:
                 self._home(path, 0, blocked)
@@ -491,6 +551,8 @@ class Navigator:
                 break
             except (_Lost, _EdgeFailed) as exc:
                 self.robot.set_velocity(0.0, 0.0)
+                if self._collided():
+                    self._back_off()
                 replans += 1
                 reason = str(exc)
                 if replans > p.max_replans or self._out_of_time():

@@ -1,0 +1,208 @@
+"""Navigator: steering and arrival functions, and whole runs through a robot that has no pose.
+
+The runs use a *cell world* without a simulator: every place of a small map has its own seeded
+synthetic panorama; the robot (exact unicycle kinematics inside) sees the panorama of the place
+nearest to it, rolled by its heading (the project convention: turning counter-clockwise by d is
+``np.roll(pano, d * W / 2pi, axis=1)``). So the compass is exact, other places' views do not
+match at all, and a node is reached when the robot enters its cell. The navigator only gets
+``panorama``, ``set_velocity``, ``step`` and ``collided``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from topo_nav.features import extract_features
+from topo_nav.keyframe import ViewComparison
+from topo_nav.localize import global_descriptor
+from topo_nav.map import TopoMap, keep_strongest
+from topo_nav.navigate import Navigator, NavParams, follow_command, node_passed, route_frame
+from topo_nav.robot import FakeRobot
+from topo_nav.synthetic import synthetic_panorama
+
+W, H = 360, 64
+P = NavParams()
+
+
+# --------------------------------------------------------------------------- pure functions
+
+
+def _view(inliers: int, usable: bool = True) -> ViewComparison:
+    return ViewComparison(inliers, inliers, 0.5, 0.0, np.zeros(2), 0.0, usable)
+
+
+def test_route_frame_known_answers():
+    # keyframe straight ahead, robot aligned: all along
+    assert route_frame(np.array([1.0, 0.0]), 0.0) == pytest.approx((1.0, 0.0))
+    # robot turned 90 deg left of the keyframe heading: the keyframe ahead along the route is to
+    # its right (-y in the robot frame)
+    assert route_frame(np.array([0.0, -1.0]), math.pi / 2) == pytest.approx((1.0, 0.0), abs=1e-12)
+    # driving the edge backward: a keyframe "behind" the taught heading is ahead of travel
+    assert route_frame(np.array([1.0, 0.0]), math.pi, backward=True) == pytest.approx(
+        (1.0, 0.0), abs=1e-12
+    )
+    # keyframe to the left of the route: lateral > 0
+    along, lateral = route_frame(np.array([1.0, 1.0]) / math.sqrt(2), 0.0)
+    assert along > 0 and lateral == pytest.approx(math.sqrt(0.5))
+
+
+def test_follow_command_holds_heading_and_corrects_laterally():
+    v, omega = follow_command(0.0, 0.0, 0.25, P)
+    assert (v, omega) == pytest.approx((0.25, 0.0))
+    # turned right of the route (heading < 0): turn left
+    assert follow_command(-0.3, 0.0, 0.25, P)[1] > 0
+    # route to the left (lateral > 0), aligned: turn left, by at most max_approach * k_heading
+    v, omega = follow_command(0.0, 1.0, 0.25, P)
+    assert omega == pytest.approx(P.k_heading * P.max_approach) and 0 < v < 0.25
+    # far off the heading: turn on the spot
+    v, omega = follow_command(2.0, 0.0, 0.25, P)
+    assert v == 0.0 and omega < 0
+
+
+def test_node_passed_rules():
+    # next node unusable: never pass
+    assert node_passed(_view(80), _view(5, False), -1.0, 10, 5, P) == (False, 0)
+    # current lost, next usable: pass
+    assert node_passed(_view(5, False), _view(40), 1.0, 0, 0, P)[0]
+    # next has more inliers: pass after pass_cycles consecutive cycles
+    ahead = 0
+    for k in range(P.pass_cycles):
+        passed, ahead = node_passed(_view(50), _view(60), 1.0, 0, ahead, P)
+        assert passed == (k == P.pass_cycles - 1)
+    # along-route component negative: pass only after min_node_cycles
+    assert not node_passed(_view(60), _view(50), -0.5, P.min_node_cycles - 1, 0, P)[0]
+    assert node_passed(_view(60), _view(50), -0.5, P.min_node_cycles, 0, P)[0]
+
+
+# --------------------------------------------------------------------------- the cell world
+
+# places: (x, y); route 0 goes 1 -> 2 -> 3 east; route 1 is a detour from place 0 round to
+# place 2 (north, east, south), its first and last nodes at the same places as nodes 1 and 3.
+PLACES = [(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (0.0, 1.0), (0.0, 2.0), (1.0, 2.0), (2.0, 2.0),
+          (2.0, 1.0)]  # fmt: skip
+# (place, taught heading [rad]) per node, in teaching order; node ids are 1..10
+E, N, S = 0.0, math.pi / 2, -math.pi / 2
+NODES = [(0, E), (1, E), (2, E), (0, N), (3, N), (4, E), (5, E), (6, S), (7, S), (2, S)]
+ROUTE = [0, 0, 0, 1, 1, 1, 1, 1, 1, 1]
+
+
+def _base(place: int) -> np.ndarray:
+    return synthetic_panorama(W, H, seed=100 + place)
+
+
+def _render(x: float, y: float, theta: float) -> np.ndarray:
+    return np.roll(_base(_place(x, y)), round(theta * W / (2 * math.pi)), axis=1)
+
+
+@pytest.fixture(scope="module")
+def cell_map(tmp_path_factory):
+    path = tmp_path_factory.mktemp("nav") / "cells.db"
+    with TopoMap.create(path, {"world": "cells"}) as m:
+        ids = []
+        for (place, heading), route in zip(NODES, ROUTE, strict=True):
+            pano = _render(*PLACES[place], heading)
+            ids.append(
+                m.add_node(
+                    keep_strongest(extract_features(pano), 200),
+                    thumbnail=pano,
+                    descriptor=global_descriptor(pano),
+                    gt_pose=(*PLACES[place], heading),
+                    route=route,
+                    label={2: "G"}.get(len(ids)),
+                )
+            )
+        for a, b in itertools.pairwise(ids):
+            if ROUTE[a - 1] == ROUTE[b - 1]:
+                m.add_edge(a, b, 1.0, kind="route")
+        m.add_edge(1, 4, 0.3, kind="loop_closure")
+        m.add_edge(3, 10, 0.3, kind="loop_closure")
+    return path
+
+
+class PoselessRobot:
+    """Panorama, velocity, time and a bumper: nothing that tells where it is."""
+
+    def __init__(self, pose, wall=None, blind=None):
+        self._fake = FakeRobot(_render, pose, max_speed=0.5, max_turn_rate=2.0)
+        self._wall = wall  # (x0, x1, half width): a box across route 0 between x0 and x1
+        self._blind = blind  # (t0, t1): robot time during which the camera sees noise
+        self._rng = np.random.default_rng(0)
+
+    def panorama(self):
+        t = self._fake.time
+        if self._blind and self._blind[0] <= t < self._blind[1]:
+            return self._rng.integers(0, 256, (H, W), dtype=np.uint8)
+        return self._fake.panorama()
+
+    def set_velocity(self, v, omega):
+        self._fake.set_velocity(v, omega)
+
+    def step(self, dt):
+        self._fake.step(dt)
+
+    def collided(self):
+        if self._wall is None:
+            return False
+        x, y, _ = self._fake.ground_truth_pose()
+        return self._wall[0] < x < self._wall[1] and abs(y) < self._wall[2]
+
+    def where(self):  # for the test's judgement only, never given to the navigator
+        return self._fake.ground_truth_pose()
+
+
+def _place(x: float, y: float) -> int:
+    return int(np.argmin([math.hypot(x - px, y - py) for px, py in PLACES]))
+
+
+def _go(cell_map, robot, goal="G", **params):
+    with TopoMap.open(cell_map, readonly=True) as m:
+        nav = Navigator(m, robot, NavParams(max_time=200.0, **params))
+        return nav.goto(goal)
+
+
+def test_robot_exposes_no_pose():
+    r = PoselessRobot((0.0, 0.0, 0.0))
+    assert not any(hasattr(r, name) for name in ("odometry", "ground_truth_pose", "pose"))
+
+
+def test_goto_along_a_route_without_any_pose(cell_map):
+    robot = PoselessRobot((0.0, 0.05, 0.4))
+    res = _go(cell_map, robot)
+    x, y, th = robot.where()
+    assert res.reached, res.reason
+    assert res.replans == 0 and res.start_node == 1
+    assert res.visited == (1, 2, 3)
+    assert _place(x, y) == 2  # inside the goal's cell
+    assert abs(math.remainder(th - E, 2 * math.pi)) < math.radians(3.5)  # aligned by compass
+
+
+def test_blocked_edge_replans_round_the_other_route(cell_map):
+    robot = PoselessRobot((0.0, 0.0, 0.0), wall=(0.4, 1.6, 0.3))
+    res = _go(cell_map, robot)
+    x, y, th = robot.where()
+    assert res.reached, res.reason
+    # the bump re-plans once; crossing a cell corner may lose the view once more on the detour
+    assert 1 <= res.replans <= 2
+    assert (1, 2) in res.blocked and 2 not in res.visited
+    assert {4, 5, 6, 10} <= set(res.visited)  # went round by route 1
+    assert _place(x, y) == 2
+    assert abs(math.remainder(th - E, 2 * math.pi)) < math.radians(3.5)
+
+
+def test_lost_view_relocalizes_and_arrives(cell_map):
+    robot = PoselessRobot((0.0, 0.0, 0.0), blind=(1.0, 4.0))
+    res = _go(cell_map, robot)
+    x, y, _ = robot.where()
+    assert res.reached, res.reason
+    assert res.replans >= 1
+    assert _place(x, y) == 2
+
+
+def test_not_localized_in_an_unknown_place(cell_map):
+    robot = PoselessRobot((0.0, 0.0, 0.0), blind=(0.0, 1e9))
+    res = _go(cell_map, robot)
+    assert not res.reached and res.reason == "not localized" and res.start_node is None
