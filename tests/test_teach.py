@@ -1,0 +1,155 @@
+"""Teacher: keyframes when the view changes, odometry-cost edges, loop closure, kill safety."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from topo_nav.errors import MapFileError
+from topo_nav.map import TopoMap
+from topo_nav.synthetic import synthetic_panorama
+from topo_nav.teach import Teacher, TeachParams
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_still_or_turning_views_add_no_keyframe(tmp_path):
+    pano = synthetic_panorama(360, 64, seed=5)
+    with TopoMap.create(tmp_path / "m.db") as m:
+        t = Teacher(m)
+        first = t.observe(pano, (0.0, 0.0, 0.0), force=True, label="start")
+        assert first.node is not None
+        for k in (0, 7, -40, 90):  # the same place, turned by k columns
+            ev = t.observe(np.roll(pano, k, axis=1), (0.0, 0.0, 0.0))
+            assert ev.node is None
+            assert ev.comparison.usable and ev.comparison.error < 0.02
+            assert ev.comparison.rotation == pytest.approx(2 * math.pi * k / 360, abs=0.02)
+        # an unrelated view: too few inliers, a keyframe
+        ev = t.observe(synthetic_panorama(360, 64, seed=6), (0.5, 0.0, 0.0))
+        assert ev.node is not None
+        assert len(m) == 2
+        assert m.node(first.node).info.label == "start"
+
+
+def test_threshold_validation():
+    with pytest.raises(ValueError, match="keyframe_inliers"):
+        TeachParams(keyframe_inliers=5)
+    with pytest.raises(ValueError, match="keyframe_error"):
+        TeachParams(keyframe_error=0.0)
+
+
+@pytest.fixture(scope="module")
+def office():
+    from sim.world import World
+
+    with World.from_spec("office") as w:
+        yield w
+
+
+def _drive(teacher, world, points, step=0.1):
+    """Observe renders every ``step`` metres along a polyline (odometry = true pose)."""
+    nodes, closures = [], []
+    pts = np.asarray(points, float)
+    for a, b in itertools.pairwise(pts):
+        heading = math.atan2(b[1] - a[1], b[0] - a[0])
+        n = max(1, round(np.hypot(*(b - a)) / step))
+        for s in np.linspace(0, 1, n + 1)[(0 if not nodes else 1) :]:
+            x, y = a + s * (b - a)
+            pose = (float(x), float(y), heading)
+            ev = teacher.observe(world.render_panorama(*pose), pose, pose, force=not nodes)
+            if ev.node is not None:
+                nodes.append(ev.node)
+                closures.extend((ev.node, c) for c in ev.closures)
+    return nodes, closures
+
+
+def test_keyframes_along_a_route_and_odometry_edges(tmp_path, office):
+    with TopoMap.create(tmp_path / "r.db", {"world": "office"}) as m:
+        t = Teacher(m)
+        nodes, _ = _drive(t, office, [(1.5, 1.5), (3.5, 1.5)])
+        # the view changes as the robot drives: several keyframes, not one per frame
+        assert 3 <= len(nodes) <= 20
+        infos = {n.id: n for n in m.nodes()}
+        edges = [e for e in m.edges() if e.kind == "route"]
+        assert len(edges) == len(nodes) - 1
+        for e in edges:
+            # cost = odometry distance driven between the two keyframes (a straight line here)
+            pa, pb = infos[e.a].odom_pose, infos[e.b].odom_pose
+            assert e.cost == pytest.approx(math.dist(pa[:2], pb[:2]), abs=1e-6)
+        assert {infos[n].route for n in nodes} == {0}
+
+
+def test_loop_closure_joins_two_routes_through_one_place(tmp_path, office):
+    with TopoMap.create(tmp_path / "c.db", {"world": "office"}) as m:
+        t = Teacher(m)
+        first, _ = _drive(t, office, [(1.5, 1.5), (3.0, 1.5)])
+        t.start_route()
+        # the second route crosses the first at (2.2, 1.5), heading north
+        second, closures = _drive(t, office, [(2.2, 0.7), (2.2, 2.3)])
+        assert closures, "no loop closure where the routes cross"
+        gt = {n.id: n.gt_pose for n in m.nodes()}
+        for new, old in closures:
+            assert new in second and old in first
+            # "one place" to the localizer: the confirmed node is the nearest of the first
+            # route, within a metre (the first view of route 2 is 0.8 m from route 1)
+            assert math.dist(gt[new][:2], gt[old][:2]) < 1.0
+            nearest = min(first, key=lambda n: math.dist(gt[n][:2], gt[new][:2]))
+            assert math.dist(gt[old][:2], gt[nearest][:2]) < 0.5
+        assert any(e.kind == "loop_closure" for e in m.edges())
+        assert nx.has_path(m.graph(), first[0], second[-1])
+
+
+def test_teach_killed_with_sigkill_leaves_a_readable_map(tmp_path):
+    path = tmp_path / "killed.db"
+    script = textwrap.dedent(
+        f"""
+        import sys
+        sys.path.insert(0, {str(ROOT)!r})
+        from topo_nav.map import TopoMap
+        from topo_nav.synthetic import synthetic_panorama
+        from topo_nav.teach import Teacher
+        m = TopoMap.create({str(path)!r})
+        t = Teacher(m)
+        k = 0
+        while True:  # every view unlike the last: a keyframe per view, until killed
+            t.observe(synthetic_panorama(360, 64, seed=k), (0.1 * k, 0.0, 0.0))
+            k += 1
+        """
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script])
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            try:
+                with TopoMap.open(path, readonly=True) as m:
+                    if len(m) >= 5:
+                        break
+            except MapFileError:  # not there yet, or its tables are being created
+                pass
+            time.sleep(0.1)
+        else:
+            pytest.fail("the teach subprocess wrote no 5 nodes in 60 s")
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    with TopoMap.open(path) as m:
+        info = m.info()
+        n = len(m)
+        assert n >= 5 and info["nodes"] == n
+        edges = m.edges()
+        # every node written has its edge to the previous one, except possibly the last
+        assert len(edges) in (n - 1, n - 2)
+        last = m.node(m.nodes()[-1].id)  # the last node reads back whole
+        assert len(last.features) > 0
