@@ -187,12 +187,8 @@ def vector_field_figure(
         )
         ax.set_xlim(xy[:, 0].min() - f.spacing, xy[:, 0].max() + f.spacing)
         ax.set_ylim(xy[:, 1].min() - f.spacing, xy[:, 1].max() + f.spacing)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [m]", fontsize=8)
-        ax.set_ylabel("y [m]", fontsize=8)
-        ax.tick_params(labelsize=7)
-    for k in range(len(result.methods), rows * cols):
-        axes[k // cols][k % cols].set_axis_off()
+        _style_panel(ax)
+    _hide_unused(axes, len(result.methods))
     if quiv is not None:
         fig.colorbar(quiv, ax=axes, shrink=0.6, label="matches used")
     fig.suptitle(
@@ -200,6 +196,18 @@ def vector_field_figure(
         fontsize=10,
     )
     return fig
+
+
+def _style_panel(ax) -> None:
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]", fontsize=8)
+    ax.set_ylabel("y [m]", fontsize=8)
+    ax.tick_params(labelsize=7)
+
+
+def _hide_unused(axes, used: int) -> None:
+    for ax in [a for row in axes for a in row][used:]:
+        ax.set_axis_off()
 
 
 def aae_map_figure(result: EvalResult, database: str, outliers: str) -> Figure:
@@ -221,12 +229,8 @@ def aae_map_figure(result: EvalResult, database: str, outliers: str) -> Figure:
             grid[index[cell]] = math.degrees(f.aae[s])
         mesh = ax.pcolormesh(xe, ye, grid.T, cmap="magma_r", vmin=0.0, vmax=vmax)
         ax.set_title(f"{method}: TAAE {_fmt(f.row()['TAAE'])} deg", fontsize=9)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [m]", fontsize=8)
-        ax.set_ylabel("y [m]", fontsize=8)
-        ax.tick_params(labelsize=7)
-    for k in range(len(result.methods), rows * cols):
-        axes[k // cols][k % cols].set_axis_off()
+        _style_panel(ax)
+    _hide_unused(axes, len(result.methods))
     if mesh is not None:
         fig.colorbar(mesh, ax=axes, shrink=0.6, label="AAE [deg]")
     fig.suptitle(f"AAE per snapshot, {database}, outlier rejection {outliers}", fontsize=10)
