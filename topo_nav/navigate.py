@@ -90,6 +90,7 @@ class NavParams:
         edge_time_min: least time budget of an edge [s].
         max_replans: re-plans before giving up.
         back_off: distance reversed after a collision, before re-localizing [m].
+        bump_wait: time waited after backing off [s].
         max_time: total time budget [s] (robot time: sum of dt).
         compare: how views are compared with keyframes (law, vote threshold, min inliers).
         localize: localization thresholds.
@@ -120,8 +121,9 @@ class NavParams:
     lost_cycles: int = 8
     edge_time_per_m: float = 20.0
     edge_time_min: float = 30.0
-    max_replans: int = 6
+    max_replans: int = 10
     back_off: float = 0.3
+    bump_wait: float = 4.0
     max_time: float = 900.0
     compare: CompareParams = field(default_factory=CompareParams)
     localize: LocalizeParams = field(default_factory=LocalizeParams)
@@ -491,12 +493,14 @@ class Navigator:
         return bool(check()) if callable(check) else False
 
     def _back_off(self) -> None:
-        """After a bump: reverse ``back_off`` metres slowly, then stop."""
+        """After a bump: reverse ``back_off`` metres slowly, then wait ``bump_wait`` seconds
+        (a person walking into the robot or standing in the way moves on)."""
         p = self.params
         speed = 0.15
         for _ in range(max(1, round(p.back_off / (speed * p.dt)))):
             self._act("back_off", None, None, -speed, 0.0)
-        self.robot.set_velocity(0.0, 0.0)
+        for _ in range(round(p.bump_wait / p.dt)):
+            self._act("back_off", None, None, 0.0, 0.0)
 
     def _align(self, goal: int) -> bool:
         p = self.params

@@ -195,6 +195,8 @@ class Teacher:
     def _close_loops(self, node: int, descriptor: np.ndarray, feats: Features) -> tuple[int, ...]:
         near = self._along - self.params.closure_min_route_distance
         recent = {n for n, at in self._route_nodes if at > near} | {node}
+        # the previous node is joined already, however far the robot drove to the new one
+        recent |= set(self.map.graph().neighbors(node))
         among = [n for n in self._descriptors if n not in recent]
         if not among:
             return ()
