@@ -24,7 +24,7 @@ import statistics
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -144,7 +144,8 @@ def main() -> None:
             f"{'replans':>7s} {'nodes':>5s} {'robot[s]':>8s} {'wall[s]':>7s}  reason")
     print(head, flush=True)
     with ProcessPoolExecutor(max_workers=max(1, a.jobs)) as pool:
-        for r in pool.map(_run, cases):
+        for fut in as_completed([pool.submit(_run, c) for c in cases]):
+            r = fut.result()
             rows.append(r)
             print(f"{r['name']:22s} {'yes' if r['success'] else 'NO':>3s} "
                   f"{r['position_error']:7.3f} {r['heading_error_deg']:9.1f} {r['spl']:5.2f} "

@@ -77,7 +77,8 @@ class NavParams:
         pass_along: an intermediate node is passed when the along-route error is below this.
         pass_cycles: ... or when the next node has had more inliers for this many cycles.
         min_node_cycles: cycles on a node before its along-route error can pass it.
-        goal_along: the goal is reached when the along-route error is below this.
+        goal_along: the goal is reached when the along-route error is below this ...
+        goal_near_error: ... and the scale-error measure below this (within ~0.3 m).
         coast_cycles: cycles a lost robot keeps creeping on its last heading before stopping.
         pass_error: intermediate node reached below this scale-error measure.
         goal_error: goal reached below this.
@@ -111,6 +112,7 @@ class NavParams:
     pass_cycles: int = 2
     min_node_cycles: int = 3
     goal_along: float = 0.0
+    goal_near_error: float = 0.07
     coast_cycles: int = 3
     pass_error: float = 0.03
     goal_error: float = 0.012
@@ -428,7 +430,8 @@ class Navigator:
             backward = self._backward(path, k)
             along, lateral = track.update(cmp, backward, p.smoothing, p.lateral_clip)
             if last and track.cycles >= p.min_node_cycles and (
-                along < p.goal_along or cmp.error < p.goal_error
+                (along < p.goal_along and cmp.error < p.goal_near_error)
+                or cmp.error < p.goal_error
             ):
                 return k
             if self.t - edge_start > edge_budget or self._collided():
