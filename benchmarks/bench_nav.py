@@ -8,7 +8,12 @@ Prints, measured in this one run:
     time; then the success rate and mean SPL of the static cases and of the cases with 4 moving
     people (TARGETS, issue 4: >= 95 % static, >= 90 % with people).
 (b) The navigator's control cycle at the default camera (1014 x 172): render + SIFT + the view
-    against two keyframes + the command, median over ~40 cycles on one core (TARGET: >= 15 Hz).
+    against two keyframes + the command, median over ~40 cycles on one core (TARGET: >= 15 Hz);
+    and the same with the next render overlapped in a second thread (as a camera delivers
+    frames while the last one is processed).
+
+(c) With ``--views [WORLD]``: the view study behind docs/teach.md (inliers and error by distance
+    to a keyframe; how often each law's cross-route component has the right sign).
 
 Run: ``python benchmarks/bench_nav.py [--set full|quick] [--jobs 2] [--only NAME] [--cycle-only]``
 (``--jobs`` runs cases in parallel processes; each is single-threaded). The full set is 20
@@ -67,7 +72,13 @@ QUICK = [STATIC[0], STATIC[3], STATIC[6], STATIC[8], STATIC[16], PEOPLE[0]]
 def _run(case: RouteCase) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        taught, res = run_case(case, tmp)
+        try:
+            taught, res = run_case(case, tmp)
+        except Exception as exc:  # a crash is a failed case, reported, not the end of the run
+            return {"name": case.name, "people": case.people, "success": False, "spl": 0.0,
+                    "position_error": math.nan, "heading_error_deg": math.nan, "replans": 0,
+                    "nodes": 0, "sim_time": 0.0, "case_wall": time.perf_counter() - t0,
+                    "reason": f"crashed: {type(exc).__name__}: {exc}"}  # fmt: skip
         out = res.to_json()
         out.update(name=case.name, people=case.people, nodes=sum(len(t.nodes) for t in taught),
                    closures=sum(len(t.closures) for t in taught),
@@ -107,9 +118,86 @@ def control_cycle(repeats: int = 40) -> dict:
             for k, v in zip(times, (t1 - t0, t2 - t1, t3 - t2, t3 - t0), strict=True):
                 times[k].append(v)
         shape = pano.shape
+        # pipelined: the next panorama renders (a camera thread) while this one is processed
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=1) as cam:
+            nxt = cam.submit(w.render_panorama, *poses[0])
+            t0 = time.perf_counter()
+            for k in range(1, len(poses)):
+                pano = nxt.result()
+                nxt = cam.submit(w.render_panorama, *poses[k])
+                f = extract_features(pano, p.compare.features)
+                compare_views(f, kf_a, p.compare)
+                compare_views(f, kf_b, p.compare)
+            nxt.result()
+            pipelined = (time.perf_counter() - t0) / (len(poses) - 1)
     med = {k: float(np.median(v)) for k, v in times.items()}
     return {"panorama": f"{shape[1]}x{shape[0]}", **{k + "_ms": 1e3 * v for k, v in med.items()},
-            "rate_hz": 1.0 / med["total"]}  # fmt: skip
+            "rate_hz": 1.0 / med["total"], "pipelined_hz": 1.0 / pipelined}  # fmt: skip
+
+
+def view_study(world_name: str = "office", n_keyframes: int = 8, seed: int = 2) -> None:
+    """The view figures of docs/teach.md: along the axis of random keyframes, inliers and error
+    by distance; 0.2 m off the route, how often each law's cross-route sign is right."""
+    import numpy as np
+
+    from sim.world import World
+    from topo_nav.features import FeatureParams, extract_features, match_features
+    from topo_nav.homing import check_matches, homing_vector_of
+    from topo_nav.keyframe import compare_views
+    from topo_nav.map import keep_strongest
+    from topo_nav.navigate import route_frame
+    from topo_nav.outliers import reject_outliers
+
+    fp = FeatureParams()
+    rng = np.random.default_rng(seed)
+    laws = ("ssvs_norm", "ssvs", "hsvs", "bovs", "alv")
+    ahead = np.round(np.arange(-0.8, 0.45, 0.1), 2)
+    by_d: dict[float, list] = {float(d): [] for d in ahead}
+    right: dict[str, list] = {m: [] for m in laws}
+    with World.from_spec(world_name) as w:
+        fx, fy = w.spec.floor.size
+        kfs = []
+        while len(kfs) < n_keyframes:
+            x, y, th = rng.uniform(0.5, fx - 0.5), rng.uniform(0.5, fy - 0.5), rng.uniform(-3, 3)
+            if all(w.is_free(x + d * math.cos(th) - o * math.sin(th),
+                             y + d * math.sin(th) + o * math.cos(th))
+                   for d in (-0.9, 0.5) for o in (-0.25, 0.25)):  # fmt: skip
+                kfs.append((x, y, th))
+        for kx, ky, kth in kfs:
+            kf = keep_strongest(extract_features(w.render_panorama(kx, ky, kth), fp), 200)
+            for off in (-0.2, 0.0, 0.2):
+                for d in ahead:  # d > 0: the keyframe is d ahead of the robot
+                    px = kx - d * math.cos(kth) - off * math.sin(kth)
+                    py = ky - d * math.sin(kth) + off * math.cos(kth)
+                    cur = extract_features(
+                        w.render_panorama(px, py, kth + rng.normal(0, 0.15)), fp
+                    )
+                    if off == 0.0:
+                        c = compare_views(cur, kf)
+                        by_d[float(d)].append((c.inliers, c.error))
+                    elif d in (0.0, 0.1, 0.2):
+                        i, j = match_features(cur, kf, fp)
+                        ok, rot = reject_outliers(cur.bearings[i], kf.bearings[j], threshold=1.0)
+                        i, j = i[ok], j[ok]
+                        if len(i) < 12:
+                            continue
+                        m = check_matches(cur.bearings[i], cur.scales[i], kf.bearings[j],
+                                          kf.scales[j])  # fmt: skip
+                        for law in laws:
+                            _, lateral = route_frame(homing_vector_of(law, m, rot), rot)
+                            right[law].append(lateral * off < 0)  # left of it: go right
+    print(f"{world_name}: {n_keyframes} keyframes; keyframe ahead by d [m]: median (least) "
+          "inliers, median error")  # fmt: skip
+    for d, rows in by_d.items():
+        inl = [r[0] for r in rows]
+        err = [r[1] for r in rows]
+        print(f"  d={d:+.1f}  inliers {np.median(inl):5.0f} ({min(inl):3d})  "
+              f"error {np.median(err):.3f}")  # fmt: skip
+    print("  cross-route sign right 0.2 m off the route, 0-0.2 m before the keyframe:")
+    for law, ok in right.items():
+        print(f"    {law:10s} {100 * np.mean(ok):3.0f} % of {len(ok)}")
 
 
 def _summary(rows: list[dict], label: str) -> str:
@@ -127,13 +215,20 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--threads", type=int, default=1, help="OpenCV/BLAS threads per process")
     ap.add_argument("--cycle-only", action="store_true")
+    ap.add_argument("--views", nargs="?", const="office", metavar="WORLD",
+                    help="the view study of docs/teach.md in WORLD (default office), then stop")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
+    if a.views:
+        view_study(a.views)
+        return
     cycle = control_cycle()
     print(f"control cycle at {cycle['panorama']}: render {cycle['render_ms']:.0f} ms + SIFT "
           f"{cycle['sift_ms']:.0f} ms + 2 comparisons and command {cycle['compare2_ms']:.1f} ms "
           f"= {cycle['total_ms']:.0f} ms -> {cycle['rate_hz']:.1f} Hz (median, one core)",
           flush=True)  # fmt: skip
+    print(f"  with the render of the next panorama overlapped (a camera thread, 2 cores): "
+          f"{cycle['pipelined_hz']:.1f} Hz (mean)", flush=True)  # fmt: skip
     if a.cycle_only:
         return
     cases = {"full": STATIC + PEOPLE, "quick": QUICK, "static": STATIC, "people": PEOPLE}[a.set]
