@@ -554,7 +554,9 @@ class Navigator:
                 self._home(path, 0, blocked)
                 self.visited.append(goal_id)
                 reached = self._align(goal_id)
-                reason = "reached" if reached else "heading alignment failed"
+                if not reached:  # the goal's view was lost while turning: not there after all
+                    raise _Lost(f"heading alignment at node {goal_id} failed")
+                reason = "reached"
                 break
             except (_Lost, _EdgeFailed) as exc:
                 self.robot.set_velocity(0.0, 0.0)

@@ -52,6 +52,9 @@ class TeachParams:
             (odometry) are not loop-closure candidates [m]; without odometry, 1 m per edge.
         closure_cost: cost of a loop-closure edge [m] (the two nodes look alike, so they are
             near; the true distance is unknown).
+        closure_max_odometry_gap: a loop closure within one route is refused when the two
+            nodes' odometry poses are farther apart than this [m]: the bundled two_rooms world
+            has two look-alike rooms, and a route through both was closed between them.
         compare: how views are compared.
     """
 
@@ -60,6 +63,7 @@ class TeachParams:
     closure_min_inliers: int = 40
     closure_min_route_distance: float = 3.0
     closure_cost: float = 0.3
+    closure_max_odometry_gap: float = 1.5
     compare: CompareParams = field(default_factory=CompareParams)
 
     def __post_init__(self) -> None:
@@ -105,6 +109,7 @@ class Teacher:
         self._features: dict[int, Features] = {}
         self.route: int | None = None
         self._route_nodes: list[tuple[int, float]] = []  # (node, distance along the route [m])
+        self._route_odom: dict[int, Pose] = {}  # this route's nodes' odometry poses
         self._along = 0.0
         self._last: tuple[int, Features] | None = None
         self._odom_since = 0.0
@@ -117,6 +122,7 @@ class Teacher:
         routes = [n.route for n in self.map.nodes() if n.route is not None]
         self.route = (max(routes) + 1) if routes else 0
         self._route_nodes = []
+        self._route_odom = {}
         self._along = 0.0
         self._last = None
         self._odom_since = 0.0
@@ -171,6 +177,8 @@ class Teacher:
             cost = self._odom_since if self._last_odom is not None else 1.0
             self.map.add_edge(self._last[0], node, max(cost, 1e-3), kind="route")
             self._along += cost
+        if odom_pose is not None:
+            self._route_odom[node] = odom_pose
         closures = self._close_loops(node, descriptor, full)
         self._descriptors[node] = descriptor
         self._features[node] = feats
@@ -209,6 +217,13 @@ class Teacher:
         )
         loc = localizer.localize(features=feats, descriptor=descriptor)
         if not loc.localized or loc.node is None:
+            return ()
+        # one route, one odometry frame: a look-alike farther than odometry allows is another
+        # place (two alike rooms), not a loop
+        here, there = self._route_odom.get(node), self._route_odom.get(loc.node)
+        if here is not None and there is not None and (
+            math.dist(here[:2], there[:2]) > self.params.closure_max_odometry_gap
+        ):
             return ()
         self.map.add_edge(node, loc.node, self.params.closure_cost, kind="loop_closure")
         return (loc.node,)
