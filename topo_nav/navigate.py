@@ -45,6 +45,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import networkx as nx
 import numpy as np
 
 from topo_nav.drive import DriveParams
@@ -418,6 +419,7 @@ class Navigator:
                     k, cmp, track = k + 1, nxt, track.next_node()
                     edge_start, edge_budget = self.t, self._budget(path, k)
             target, last = path[k], k == len(path) - 1
+            self._last_target = target
             if not cmp.usable:
                 lost += 1
                 if lost >= p.lost_cycles:
@@ -495,6 +497,21 @@ class Navigator:
         check = getattr(self.robot, "collided", None)
         return bool(check()) if callable(check) else False
 
+    def _relocalize_near(self, last: int, hops: int = 3) -> int | None:
+        """After a failure, the robot is still near the node it was homing on: the node within
+        ``hops`` of it whose keyframe matches best (at least ``localize.min_inliers``), or None.
+        In a repetitive place (a corridor) this succeeds where global localization cannot
+        tell the look-alikes apart."""
+        near = nx.single_source_shortest_path_length(self.graph, last, cutoff=hops)
+        _, feats = self._look()
+        best, best_inliers = None, self.params.localize.min_inliers - 1
+        for node in near:
+            cmp = compare_views(feats, self.keyframe(node), self.params.compare)
+            if cmp.inliers > best_inliers:
+                best, best_inliers = node, cmp.inliers
+        self._act("localize", best, None, 0.0, 0.0)
+        return best
+
     def _back_off(self) -> None:
         """After a bump: reverse ``back_off`` metres slowly, then wait ``bump_wait`` seconds
         (a person walking into the robot or standing in the way moves on)."""
@@ -534,8 +551,10 @@ class Navigator:
         start_node = None
         reason = ""
         reached = False
+        self._last_target: int | None = None
         while True:
-            node = self.localize()
+            node = self._relocalize_near(self._last_target) if self._last_target else None
+            node = node if node is not None else self.localize()
             if node is None:
                 reason = "not localized"
                 break
