@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import os
 import signal
@@ -144,6 +145,11 @@ def test_teach_killed_with_sigkill_leaves_a_readable_map(tmp_path):
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
     assert proc.returncode == -signal.SIGKILL
+    # `topo-nav map info` opens the map the killed teach left, before anything else touches it
+    cli = subprocess.run([sys.executable, str(ROOT / "cli.py"), "map", "info", str(path),
+                          "--json"], capture_output=True, text=True, check=False)
+    assert cli.returncode == 0, cli.stderr
+    assert json.loads(cli.stdout)["nodes"] >= 5
     with TopoMap.open(path) as m:
         info = m.info()
         n = len(m)
