@@ -296,7 +296,8 @@ class GotoResult:
         target: target node id; target_label its label.
         final_pose: true final pose (x, y, theta).
         position_error: [m]; heading_error: [rad] against the target node's recorded pose.
-        path_length: true driven length [m]; shortest: straight-line start-goal distance [m].
+        path_length: true driven length [m]; shortest: length of the shortest collision-free
+            path from start to goal in the world's free space [m] (straight line if none).
         spl: success weighted by (shortest / max(shortest, driven)).
         nodes_visited, replans, sim_time [s], wall_time [s], cycles.
     """
@@ -403,6 +404,7 @@ def goto(
             nav = Navigator(topomap, BlindRobot(robot, o.odometry), o.nav, on_cycle)
             res = nav.goto(goal)
             final = robot.ground_truth_pose()
+            shortest = _shortest_path(world, start[:2], goal_info.gt_pose[:2])
     if o.trajectory is not None:
         _write_trajectory(Path(o.trajectory), rows)
     gx, gy, gth = goal_info.gt_pose
@@ -410,7 +412,6 @@ def goto(
     head_err = abs(float(wrap_angle(final[2] - gth)))
     xy = np.array([t[:2] for t in trail])
     driven = _polyline_length(xy)
-    shortest = math.hypot(gx - start[0], gy - start[1])
     success = pos_err <= o.pos_tol and head_err <= o.heading_tol
     spl = float(success) * shortest / max(shortest, driven, 1e-9)
     return GotoResult(
@@ -420,6 +421,14 @@ def goto(
         spl=spl, nodes_visited=res.visited, replans=res.replans, blocked=res.blocked,
         sim_time=res.time, wall_time=time.perf_counter() - wall0, cycles=res.cycles,
     )  # fmt: skip
+
+
+def _shortest_path(world: World, start, goal) -> float:
+    """Length of the free-space path from start to goal [m], the SPL's reference."""
+    try:
+        return _polyline_length(np.asarray(world.plan_path(start, goal)))
+    except InputError:  # an end inside the inflated obstacles: fall back to the straight line
+        return math.hypot(goal[0] - start[0], goal[1] - start[1])
 
 
 TRAJECTORY_COLUMNS = ("time", "x", "y", "theta", "target_node", "phase", "matches", "inliers",
