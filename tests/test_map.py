@@ -412,3 +412,18 @@ def test_input_errors(map_path):
         assert len(m) == 0
     with pytest.raises(InputError, match="map's own"):
         TopoMap.create(map_path.with_suffix(".b"), {"schema_version": 7})
+
+
+def test_add_node_with_its_edge_in_one_transaction(map_path):
+    rng = np.random.default_rng(9)
+    pano = synthetic_panorama(seed=4)
+    with TopoMap.create(map_path) as m:
+        a = m.add_node(random_features(rng, 20), thumbnail=pano)
+        b = m.add_node(random_features(rng, 20), thumbnail=pano, edge_from=(a, 0.75))
+        (e,) = m.edges()
+        assert (e.a, e.b, e.cost, e.kind) == (a, b, 0.75, "route")
+        with pytest.raises(InputError, match="existing node"):
+            m.add_node(random_features(rng, 20), thumbnail=pano, edge_from=(99, 1.0))
+        with pytest.raises(InputError, match="edge cost"):
+            m.add_node(random_features(rng, 20), thumbnail=pano, edge_from=(a, -1.0))
+        assert len(m) == 2 and len(m.edges()) == 1  # a refused edge writes no node either

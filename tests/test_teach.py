@@ -155,7 +155,7 @@ def test_teach_killed_with_sigkill_leaves_a_readable_map(tmp_path):
         n = len(m)
         assert n >= 5 and info["nodes"] == n
         edges = m.edges()
-        # every node written has its edge to the previous one, except possibly the last
-        assert len(edges) in (n - 1, n - 2)
+        # every node written has its edge to the previous one (one transaction for both)
+        assert len(edges) == n - 1
         last = m.node(m.nodes()[-1].id)  # the last node reads back whole
         assert len(last.features) > 0

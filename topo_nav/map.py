@@ -584,6 +584,7 @@ class TopoMap:
         gt_pose: Pose | None = None,
         label: str | None = None,
         route: int | None = None,
+        edge_from: tuple[int, float] | None = None,
     ) -> int:
         """Add one keyframe in its own transaction and return its id.
 
@@ -597,6 +598,9 @@ class TopoMap:
             gt_pose: ground-truth (x [m], y [m], theta [rad]), for evaluation only.
             label: a unique name (not a number).
             route: id of the taught route the node belongs to.
+            edge_from: ``(previous node, cost)``: a ``route`` edge from an existing node to the
+                new one, written in the same transaction (a writer killed between the two can
+                not leave the node without its edge).
 
         Returns:
             The new node id.
@@ -632,6 +636,10 @@ class TopoMap:
             isinstance(route, bool) or not isinstance(route, int | np.integer)
         ):
             raise InputError(f"expected a route id as an int, got {route!r}")
+        if edge_from is not None:
+            prev, edge_cost = self._existing(edge_from[0]), float(edge_from[1])
+            if not math.isfinite(edge_cost) or edge_cost < 0:
+                raise InputError(f"expected a finite edge cost >= 0, got {edge_cost}")
         con = self._db(write=True)
         try:
             with con:
@@ -656,6 +664,11 @@ class TopoMap:
                         *(gt or (None, None, None)),
                     ),
                 )
+                if edge_from is not None:  # the new id is the larger one: src = prev
+                    con.execute(
+                        "INSERT INTO edges(src, dst, cost, kind) VALUES (?, ?, ?, 'route')",
+                        (prev, int(cur.lastrowid), edge_cost),  # type: ignore[arg-type]
+                    )
         except sqlite3.IntegrityError:
             raise InputError(
                 f"label {label!r} is already node {self.node_by_label(label).id}"  # type: ignore[arg-type]

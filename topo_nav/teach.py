@@ -164,6 +164,11 @@ class Teacher:
                 return TeachEvent(None, comparison)
         feats = keep_strongest(full, self._features_per_node)
         descriptor = global_descriptor(panorama)
+        edge_from = None
+        if self._last is not None:
+            cost = self._odom_since if self._last_odom is not None else 1.0
+            edge_from = (self._last[0], max(cost, 1e-3))
+        # the node and its edge to the previous one in one transaction: kill-safe
         node = self.map.add_node(
             feats,
             thumbnail=panorama,
@@ -172,11 +177,10 @@ class Teacher:
             gt_pose=gt_pose,
             label=label,
             route=self.route,
+            edge_from=edge_from,
         )
-        if self._last is not None:
-            cost = self._odom_since if self._last_odom is not None else 1.0
-            self.map.add_edge(self._last[0], node, max(cost, 1e-3), kind="route")
-            self._along += cost
+        if edge_from is not None:
+            self._along += edge_from[1]
         if odom_pose is not None:
             self._route_odom[node] = odom_pose
         closures = self._close_loops(node, descriptor, full)
