@@ -58,7 +58,7 @@ STATIC = [
     RouteCase("two_rooms_offset", "two_rooms", (TWO_ROOMS,), start_offset=(0.4, -math.pi / 2)),
     RouteCase("office_join", "office", ("1.5,1.5;4.5,1.6;8.0,1.4", "4.5,0.8;4.4,4.3;5.6,5.6"),
               target="E1"),
-    RouteCase("corridor_join", "corridor_loop", (CORRIDOR, "10.0,1.0;10.0,7.0;15.5,5.5"),
+    RouteCase("corridor_join", "corridor_loop", (CORRIDOR, "10.0,1.0;10.25,6.5"),
               target="E1"),
 ]  # fmt: skip
 PEOPLE = [
@@ -69,11 +69,11 @@ PEOPLE = [
 QUICK = [STATIC[0], STATIC[3], STATIC[6], STATIC[8], STATIC[16], PEOPLE[0]]
 
 
-def _run(case: RouteCase) -> dict:
+def _run(case: RouteCase, pipelined: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         try:
-            taught, res = run_case(case, tmp)
+            taught, res = run_case(case, tmp, pipelined=pipelined)
         except Exception as exc:  # a crash is a failed case, reported, not the end of the run
             return {"name": case.name, "people": case.people, "success": False, "spl": 0.0,
                     "position_error": math.nan, "heading_error_deg": math.nan, "replans": 0,
@@ -208,6 +208,13 @@ def _summary(rows: list[dict], label: str) -> str:
             f"mean SPL {statistics.fmean(r['spl'] for r in rows):.2f}")  # fmt: skip
 
 
+def _row(r: dict) -> str:
+    return (f"{r['name']:22s} {'yes' if r['success'] else 'NO':>3s} "
+            f"{r['position_error']:7.3f} {r['heading_error_deg']:9.1f} {r['spl']:5.2f} "
+            f"{r['replans']:7d} {r['nodes']:5d} {r['sim_time']:8.1f} "
+            f"{r['case_wall']:7.1f}  {r['reason']}")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--set", choices=("full", "quick", "static", "people"), default="full")
@@ -217,6 +224,8 @@ def main() -> None:
     ap.add_argument("--cycle-only", action="store_true")
     ap.add_argument("--views", nargs="?", const="office", metavar="WORLD",
                     help="the view study of docs/teach.md in WORLD (default office), then stop")
+    ap.add_argument("--pipelined", action="store_true",
+                    help="goto runs with the camera thread (frames one control period old)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     if a.views:
@@ -235,17 +244,13 @@ def main() -> None:
     if a.only:
         cases = [c for c in STATIC + PEOPLE if c.name in a.only]
     rows = []
-    head = (f"{'case':22s} {'ok':>3s} {'pos[m]':>7s} {'head[deg]':>9s} {'SPL':>5s} "
-            f"{'replans':>7s} {'nodes':>5s} {'robot[s]':>8s} {'wall[s]':>7s}  reason")
-    print(head, flush=True)
+    print(f"goto runs {'with' if a.pipelined else 'without'} the camera thread", flush=True)
+    print(f"{'case':22s} {'ok':>3s} {'pos[m]':>7s} {'head[deg]':>9s} {'SPL':>5s} "
+          f"{'replans':>7s} {'nodes':>5s} {'robot[s]':>8s} {'wall[s]':>7s}  reason", flush=True)
     with ProcessPoolExecutor(max_workers=max(1, a.jobs)) as pool:
-        for fut in as_completed([pool.submit(_run, c) for c in cases]):
-            r = fut.result()
-            rows.append(r)
-            print(f"{r['name']:22s} {'yes' if r['success'] else 'NO':>3s} "
-                  f"{r['position_error']:7.3f} {r['heading_error_deg']:9.1f} {r['spl']:5.2f} "
-                  f"{r['replans']:7d} {r['nodes']:5d} {r['sim_time']:8.1f} "
-                  f"{r['case_wall']:7.1f}  {r['reason']}", flush=True)  # fmt: skip
+        for fut in as_completed([pool.submit(_run, c, a.pipelined) for c in cases]):
+            rows.append(fut.result())
+            print(_row(rows[-1]), flush=True)
     print(_summary([r for r in rows if r["people"] == 0], "static"))
     print(_summary([r for r in rows if r["people"] > 0], "4 people"))
     if a.json:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -159,6 +160,13 @@ class SimRobot:
         start_pose: (x [m], y [m], theta [rad]) in the world; default the world's start.
         params: limits, motors, noise, camera.
         seed: seed (or Generator) of the odometry noise.
+        pipelined: render in a camera thread, as a real camera delivers a frame while the
+            last one is being processed: after every :meth:`step` the panorama at the new pose
+            starts rendering in the background, and :meth:`panorama` returns the frame taken at
+            the end of the step before (one control period old; the very first call renders
+            the current pose). Render and the caller's processing of the previous frame then
+            share the two cores. Deterministic: which frame is returned never depends on
+            timing. Call :meth:`close` before the world is closed.
 
     The odometry frame is the start pose: ``odometry()`` starts at (0, 0, 0).
     """
@@ -169,6 +177,7 @@ class SimRobot:
         start_pose: tuple[float, float, float] | None = None,
         params: RobotParams | None = None,
         seed: int | np.random.Generator | None = 0,
+        pipelined: bool = False,
     ) -> None:
         self.world = world
         self.params = params or RobotParams()
@@ -206,14 +215,32 @@ class SimRobot:
         self._phi = self._wheel_angles()
         self._odom = (0.0, 0.0, 0.0)
         self._collided = False
+        self._bump: float | None = None
         self._static_others = set(world.body_ids["floor"])
+        self._pose = self._read_pose()
+        self._camera = ThreadPoolExecutor(1, "camera") if pipelined else None
+        self._frame: NDArray[np.uint8] | None = None  # pipelined: the frame panorama() gives
+        self._pending: Future | None = None  # pipelined: the frame rendering now
+        self._time = 0.0  # robot time: the sum of the steps [s]
+        self._frame_time = 0.0  # pipelined: when the pose of _frame was current [s]
+        self._pending_time = 0.0
 
     # ------------------------------------------------------------------ Robot protocol
 
     def panorama(self) -> NDArray[np.uint8]:
-        """The current panorama, (H, W, 3) uint8, rendered at the true pose."""
-        x, y, th = self.ground_truth_pose()
-        return self.world.render_panorama(x, y, th, camera=self.params.camera)
+        """The panorama, (H, W, 3) uint8, rendered at the true pose (pipelined: at the pose
+        after the step before last, see the class)."""
+        if self._camera is None:
+            return self._render(self._pose)
+        if self._frame is None:
+            self._frame, self._frame_time = self._render(self._pose), self._time
+        return self._frame
+
+    @property
+    def latency(self) -> float:
+        """Age of the frame :meth:`panorama` returns [s of robot time]: 0 unless pipelined,
+        then the last step's ``dt`` (the robot has moved on by one step since)."""
+        return self._time - self._frame_time if self._camera is not None else 0.0
 
     def set_velocity(self, v: float, omega: float) -> None:
         """Command forward speed ``v`` [m/s] and turn rate ``omega`` [rad/s] (clipped).
@@ -231,9 +258,25 @@ class SimRobot:
         dt = _finite_float(dt, "dt [s]")
         if dt <= 0:
             raise InputError(f"expected dt > 0 [s], got {dt}")
-        self._collided = False
+        if self._pending is not None:  # the world must not move while the camera renders
+            self._frame, self._pending = self._pending.result(), None
+            self._frame_time = self._pending_time
+        self._collided, self._bump = False, None
         self._ramp_motors()
         self.world.step(dt, on_substep=self._after_physics_step)
+        self._pose = self._read_pose()
+        self._time += dt
+        if self._camera is not None:
+            self._pending = self._camera.submit(self._render, self._pose)
+            self._pending_time = self._time
+
+    def close(self) -> None:
+        """Wait for a frame still rendering and stop the camera thread (pipelined mode)."""
+        if self._pending is not None:
+            self._pending.result()
+            self._pending = None
+        if self._camera is not None:
+            self._camera.shutdown()
 
     def odometry(self) -> tuple[float, float, float]:
         """Dead-reckoned pose (x [m], y [m], theta [rad]) in the odometry (start) frame."""
@@ -243,14 +286,19 @@ class SimRobot:
     # ------------------------------------------------------------------ extras
 
     def ground_truth_pose(self) -> tuple[float, float, float]:
-        """True pose (x [m], y [m], theta [rad]) in the world frame -- for evaluation only."""
-        pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
-        yaw = p.getEulerFromQuaternion(orn)[2]
-        return float(pos[0]), float(pos[1]), float(yaw)
+        """True pose (x [m], y [m], theta [rad]) in the world frame -- for evaluation only.
+
+        Read after every :meth:`step` (never while the camera thread renders)."""
+        return self._pose
 
     def collided(self) -> bool:
         """True if the robot touched anything but the floor during the last :meth:`step`."""
         return self._collided
+
+    def bump_bearing(self) -> float | None:
+        """Bearing [rad] of the last contact during the last :meth:`step` in the robot frame
+        (0 ahead, counter-clockwise positive), as a bumper ring reports it; None without one."""
+        return self._bump
 
     @property
     def command(self) -> tuple[float, float]:
@@ -258,6 +306,14 @@ class SimRobot:
         return self._command
 
     # ------------------------------------------------------------------ internals
+
+    def _read_pose(self) -> tuple[float, float, float]:
+        pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
+        yaw = p.getEulerFromQuaternion(orn)[2]
+        return float(pos[0]), float(pos[1]), float(yaw)
+
+    def _render(self, pose: tuple[float, float, float]) -> NDArray[np.uint8]:
+        return self.world.render_panorama(*pose, camera=self.params.camera)
 
     def _apply_motors(self, left: float, right: float) -> None:
         p.setJointMotorControlArray(
@@ -293,8 +349,10 @@ class SimRobot:
             d_right += sigma * math.sqrt(abs(d_right)) * noise[1]
         self._odom = integrate_odometry(self._odom, d_left, d_right, self.geometry)
         self._ramp_motors()
-        if not self._collided:
-            for contact in p.getContactPoints(bodyA=self.body, physicsClientId=self.world.client):
-                if contact[2] not in self._static_others:
-                    self._collided = True
-                    break
+        for contact in p.getContactPoints(bodyA=self.body, physicsClientId=self.world.client):
+            if contact[2] not in self._static_others:
+                self._collided = True
+                x, y, th = self._read_pose()
+                cx, cy = contact[5][:2]  # the contact point on the robot, world frame
+                self._bump = float(math.remainder(math.atan2(cy - y, cx - x) - th, 2 * math.pi))
+                break

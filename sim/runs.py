@@ -284,6 +284,14 @@ class BlindRobot:
     def collided(self) -> bool:
         return self._robot.collided()
 
+    def bump_bearing(self) -> float | None:
+        return self._robot.bump_bearing()
+
+    @property
+    def latency(self) -> float:
+        """Age of the last panorama [s] (the camera thread's frame is one step old)."""
+        return self._robot.latency
+
 
 @dataclass(frozen=True)
 class GotoResult:
@@ -300,6 +308,8 @@ class GotoResult:
             path from start to goal in the world's free space [m] (straight line if none).
         spl: success weighted by (shortest / max(shortest, driven)).
         nodes_visited, replans, sim_time [s], wall_time [s], cycles.
+        cycle_rate: the navigator's control cycles per second of wall time, render included
+            [Hz].
     """
 
     success: bool
@@ -320,6 +330,7 @@ class GotoResult:
     sim_time: float
     wall_time: float
     cycles: int
+    cycle_rate: float
 
     def to_json(self) -> dict:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -340,6 +351,9 @@ class GotoOptions:
         pos_tol: success radius [m]; heading_tol: success heading tolerance [rad].
         trajectory: CSV file with one row per control cycle.
         odometry: let the navigator have wheel odometry.
+        pipelined: the camera renders the next frame while the navigator processes the last
+            one (:class:`sim.robot.SimRobot`, one control period of latency, as a real
+            camera); False (default) renders each frame on demand, at the current pose.
     """
 
     start: Pose | None = None
@@ -349,6 +363,7 @@ class GotoOptions:
     heading_tol: float = math.radians(15.0)
     trajectory: Path | None = None
     odometry: bool = False
+    pipelined: bool = False
     nav: NavParams = field(default_factory=NavParams)
     robot: RobotParams | None = None
 
@@ -389,7 +404,7 @@ def goto(
         with World(spec) as world:
             if not world.is_free(start[0], start[1]):
                 raise InputError(f"start {start[:2]} is not free space in {spec_name}")
-            robot = SimRobot(world, start, o.robot, seed=o.seed)
+            robot = SimRobot(world, start, o.robot, seed=o.seed, pipelined=o.pipelined)
             rows: list[tuple] = []
             trail = [robot.ground_truth_pose()]
 
@@ -397,12 +412,16 @@ def goto(
                 gt = robot.ground_truth_pose()
                 trail.append(gt)
                 rows.append((round(c.t, 3), *(round(v, 4) for v in gt), c.target, c.phase,
-                             c.matches, c.inliers, round(c.v, 4), round(c.omega, 4)))
+                             c.matches, c.inliers, round(c.v, 4), round(c.omega, 4),
+                             round(c.error, 4), round(c.rotation, 4)))
                 if progress is not None:
                     progress(len(rows), int(o.nav.max_time / o.nav.dt), c.phase)
 
             nav = Navigator(topomap, BlindRobot(robot, o.odometry), o.nav, on_cycle)
-            res = nav.goto(goal)
+            try:
+                res = nav.goto(goal)
+            finally:
+                robot.close()
             final = robot.ground_truth_pose()
             shortest = _shortest_path(world, start[:2], goal_info.gt_pose[:2])
     if o.trajectory is not None:
@@ -420,19 +439,20 @@ def goto(
         position_error=pos_err, heading_error=head_err, path_length=driven, shortest=shortest,
         spl=spl, nodes_visited=res.visited, replans=res.replans, blocked=res.blocked,
         sim_time=res.time, wall_time=time.perf_counter() - wall0, cycles=res.cycles,
+        cycle_rate=res.cycles / max(res.wall_time, 1e-9),
     )  # fmt: skip
 
 
 def _shortest_path(world: World, start, goal) -> float:
     """Length of the free-space path from start to goal [m], the SPL's reference."""
     try:
-        return _polyline_length(np.asarray(world.plan_path(start, goal)))
+        return _polyline_length(np.asarray(world.plan_path(start, goal, margin=0.0)))
     except InputError:  # an end inside the inflated obstacles: fall back to the straight line
         return math.hypot(goal[0] - start[0], goal[1] - start[1])
 
 
 TRAJECTORY_COLUMNS = ("time", "x", "y", "theta", "target_node", "phase", "matches", "inliers",
-                      "v", "omega")
+                      "v", "omega", "error", "compass")
 
 
 def _write_trajectory(path: Path, rows: list[tuple]) -> None:
@@ -480,8 +500,12 @@ def run_case(
     workdir: str | Path,
     nav: NavParams | None = None,
     teach: TeachParams | None = None,
+    **goto_options,
 ) -> tuple[tuple[TeachResult, ...], GotoResult]:
-    """Teach the case's routes into ``workdir/<name>.db`` (a fresh map) and run the goto."""
+    """Teach the case's routes into ``workdir/<name>.db`` (a fresh map) and run the goto.
+
+    ``goto_options`` are more :class:`GotoOptions` fields (``trajectory``, ``odometry``,
+    ``pipelined``, ...)."""
     map_path = Path(workdir) / f"{case.name}.db"
     for suffix in ("", "-wal", "-shm"):
         Path(str(map_path) + suffix).unlink(missing_ok=True)
@@ -502,5 +526,6 @@ def run_case(
                     break
         start = (sx, sy, float(wrap_angle(th + turn)))
     target = case.target or f"E{len(case.routes) - 1}"
-    opts = GotoOptions(start=start, people=case.people, seed=case.seed, nav=nav or NavParams())
+    opts = GotoOptions(start=start, people=case.people, seed=case.seed, nav=nav or NavParams(),
+                       **goto_options)
     return taught, goto(map_path, target, options=opts)

@@ -52,6 +52,9 @@ WORLDS_DIR = Path(__file__).parent / "worlds"
 #: Lateral friction of the floor (Bullet multiplies the two bodies' coefficients).
 FLOOR_FRICTION = 1.0
 
+#: Extra clearance [m] planned paths keep from obstacles where the free space allows.
+PATH_MARGIN = 0.2
+
 
 def bundled_worlds() -> tuple[str, ...]:
     """Names of the worlds shipped in ``sim/worlds``."""
@@ -470,10 +473,15 @@ class World:
         jitter = rng.uniform(-0.49, 0.49, size=(n, 2)) * self.grid.resolution
         return centers + jitter
 
-    def plan_path(self, start, goal) -> NDArray[np.float64]:
+    def plan_path(self, start, goal, margin: float = PATH_MARGIN) -> NDArray[np.float64]:
         """A collision-free polyline from ``start`` to ``goal`` (both (x, y) [m]).
 
-        Breadth-first search on the inflated grid, simplified by line of sight.
+        Breadth-first search on the inflated grid, simplified by line of sight. Where the free
+        space allows, the path keeps ``margin`` more clearance than the robot's radius (it is
+        planned and shortcut on the grid inflated by ``margin`` more, the ends let in), or else
+        ``margin / 2``, as long as that is no detour (at most 25 % + 0.5 m longer than the
+        path without margin): a route that grazes a bin at a few centimetres is one a driver
+        following it touches and a repeat run bumps into.
 
         Returns:
             (K, 2) waypoints [m] from start to goal.
@@ -487,12 +495,28 @@ class World:
         free = ~g.occupied
         if not (inside.all() and free[i, j].all()):
             raise InputError(f"expected free start and goal, got {start} -> {goal}")
-        cells = gridlib.bfs_path(free, (int(i[0]), int(j[0])), (int(i[1]), int(j[1])))
-        if cells is None:
-            raise InputError(f"no free path from {tuple(start)} to {tuple(goal)}")
+        ends = ((int(i[0]), int(j[0])), (int(i[1]), int(j[1])))
+        best = None
+        for m in (0.0, margin / 2, margin) if margin > 0 else (0.0,):
+            free_m = free
+            if m > 0:
+                rr, cc = np.mgrid[0 : g.shape[0], 0 : g.shape[1]]
+                near_end = np.zeros(g.shape, dtype=bool)
+                for ei, ej in ends:
+                    near_end |= (rr - ei) ** 2 + (cc - ej) ** 2 <= (m / g.resolution + 1.5) ** 2
+                free_m = (~gridlib.inflate(g, m).occupied | near_end) & free
+            cells = gridlib.bfs_path(free_m, *ends)
+            if cells is None:
+                if m == 0:
+                    raise InputError(f"no free path from {tuple(start)} to {tuple(goal)}")
+                break
+            if best is not None and len(cells) > 1.25 * best[2] + 0.5 / g.resolution:
+                break  # the extra clearance costs a long detour: keep the narrower way
+            best = (cells, free_m, len(cells) if best is None else best[2])
+        cells, free_m, _ = best
         inner = g.centers(cells[1:-1, 0], cells[1:-1, 1]).reshape(-1, 2)
         path = np.vstack([pts[:1], inner, pts[1:]])
-        return gridlib.simplify(g, path)
+        return gridlib.simplify(gridlib.OccupancyGrid(~free_m, g.origin, g.resolution), path)
 
     def random_route(
         self, n_waypoints: int, rng: np.random.Generator | int | None

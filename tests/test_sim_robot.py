@@ -168,6 +168,20 @@ def test_driving_into_a_wall_stops_the_robot(make_robot):
     assert x <= face - front + 0.005  # it did not pass through (5 mm of contact softness)
     assert x >= face - front - 0.03  # it got there
     assert robot.odometry()[0] > 2.0  # the wheels kept turning (slipping)
+    assert abs(robot.bump_bearing()) < math.radians(10)  # the wall is dead ahead
+
+
+def test_bump_bearing_reports_the_side_of_the_contact(make_robot):
+    # backing into the wall with the robot facing away from it: the bump is behind
+    robot = make_robot(pose=(WALL_X - 0.6, 5.0, math.pi))
+    robot.set_velocity(-0.3, 0.0)
+    for _ in range(40):
+        robot.step(0.1)
+    assert robot.collided()
+    assert abs(math.remainder(robot.bump_bearing() - math.pi, 2 * math.pi)) < math.radians(10)
+    # a robot touching nothing reports no bearing
+    robot2 = make_robot(pose=(WALL_X - 0.6, 3.0, math.pi / 2))
+    assert robot2.bump_bearing() is None
 
 
 def test_physics_is_deterministic():
@@ -194,3 +208,27 @@ def test_bad_commands_raise(make_robot):
         RobotParams(max_speed=0.0)
     with pytest.raises(InputError):
         RobotParams(odometry_noise=-1.0)
+
+
+def test_pipelined_camera_returns_the_frame_of_the_step_before(world):
+    """With the camera thread, panorama() after step k is the view from the pose after step
+    k - 1, rendered independently here at the recorded poses; the first call sees the start."""
+    robot = SimRobot(world, (1.0, 5.0, 0.0), RobotParams(camera=SMALL), pipelined=True)
+    try:
+        poses = [robot.ground_truth_pose()]
+        frames = [robot.panorama()]
+        assert robot.latency == 0.0
+        robot.set_velocity(0.2, 0.8)
+        for _ in range(4):
+            robot.step(0.2)
+            poses.append(robot.ground_truth_pose())
+            frames.append(robot.panorama())
+            assert robot.latency == pytest.approx(0.2)
+        robot.close()
+        assert len({p_[2] for p_ in poses}) == 5  # it turned: every pose sees a new view
+        np.testing.assert_array_equal(frames[0], world.render_panorama(*poses[0]))
+        for k in range(1, 5):
+            np.testing.assert_array_equal(frames[k], world.render_panorama(*poses[k - 1]))
+        assert not np.array_equal(frames[4], world.render_panorama(*poses[4]))
+    finally:
+        p.removeBody(robot.body, physicsClientId=world.client)

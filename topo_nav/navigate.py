@@ -33,7 +33,8 @@ States and switches:
 Recovery: fewer than ``min_inliers`` -> creep on for ``coast_cycles`` cycles, then stop; after
 ``lost_cycles`` cycles re-localize and re-plan. An edge that takes longer than its budget
 (``edge_time_per_m`` x cost + ``edge_time_min``) or on which the robot bumps into something
-(when the robot reports ``collided()``; it then backs off ``back_off`` metres) is blocked for
+(when the robot reports ``collided()``; it then backs off ``back_off`` metres, away from the
+bump if the robot reports its side with ``bump_bearing()``) is blocked for
 this run, then re-localize and re-plan; when every way is blocked the blocks are cleared (the
 obstacle may have moved). At most ``max_replans`` re-plans.
 """
@@ -342,6 +343,7 @@ class Navigator:
         self._keyframes: dict[int, Features] = {}
         self.t = 0.0
         self.cycles = 0
+        self._omega = 0.0  # the turn rate last commanded [rad/s]
 
     # ------------------------------------------------------------------ helpers
 
@@ -355,7 +357,15 @@ class Navigator:
         pano = self.robot.panorama()
         return pano, extract_features(pano, self.params.compare.features)
 
+    def _heading_now(self, rotation: float) -> float:
+        """The compass ``rotation`` of a frame taken ``robot.latency`` seconds ago, carried to
+        now with the turn rate commanded since (a camera thread hands over frames one control
+        period old; without this the heading loop lags and overshoots in turns)."""
+        latency = float(getattr(self.robot, "latency", 0.0))
+        return float(wrap_angle(rotation + self._omega * latency))
+
     def _act(self, phase, target, cmp: ViewComparison | None, v: float, omega: float) -> None:
+        self._omega = omega
         self.robot.set_velocity(v, omega)
         self.robot.step(self.params.dt)
         self.t += self.params.dt
@@ -449,7 +459,8 @@ class Navigator:
                 raise _EdgeFailed(
                     f"edge {edge} " + ("collided" if self._collided() else "over its time budget")
                 )
-            heading = float(wrap_angle(cmp.rotation - (math.pi if backward else 0.0)))
+            heading = float(wrap_angle(self._heading_now(cmp.rotation)
+                                       - (math.pi if backward else 0.0)))
             speed = p.cruise
             if last:
                 speed = float(np.clip(p.approach_gain * cmp.error, p.min_speed, p.cruise))
@@ -513,14 +524,29 @@ class Navigator:
         return best
 
     def _back_off(self) -> None:
-        """After a bump: reverse ``back_off`` metres slowly, then wait ``bump_wait`` seconds
-        (a person walking into the robot or standing in the way moves on)."""
+        """After a bump: move ``back_off`` metres away from it slowly, then wait ``bump_wait``
+        seconds (a person walking into the robot or standing in the way moves on).
+
+        Away is backward, unless the robot reports the bump behind it (``bump_bearing()``, a
+        bumper ring; e.g. it reversed into something or a person walked into its back): then
+        forward. Still touching after that, it tries the other way once.
+        """
         p = self.params
         speed = 0.15
-        for _ in range(max(1, round(p.back_off / (speed * p.dt)))):
-            self._act("back_off", None, None, -speed, 0.0)
+        bearing = self._bump_bearing()
+        sign = 1.0 if bearing is not None and math.cos(bearing) < 0 else -1.0
+        for _attempt in range(2):
+            for _ in range(max(1, round(p.back_off / (speed * p.dt)))):
+                self._act("back_off", None, None, sign * speed, 0.0)
+            if not self._collided():
+                break
+            sign = -sign
         for _ in range(round(p.bump_wait / p.dt)):
             self._act("back_off", None, None, 0.0, 0.0)
+
+    def _bump_bearing(self) -> float | None:
+        check = getattr(self.robot, "bump_bearing", None)
+        return check() if callable(check) else None
 
     def _align(self, goal: int) -> bool:
         p = self.params
@@ -529,10 +555,11 @@ class Navigator:
             cmp = compare_views(feats, self.keyframe(goal), p.compare)
             if not cmp.usable:
                 return False
-            if abs(cmp.rotation) < p.heading_tolerance:
+            rotation = self._heading_now(cmp.rotation)
+            if abs(rotation) < p.heading_tolerance:
                 self._act("align", goal, cmp, 0.0, 0.0)
                 return True
-            omega = float(np.clip(-p.align_gain * cmp.rotation, -p.drive.omega_max,
+            omega = float(np.clip(-p.align_gain * rotation, -p.drive.omega_max,
                                   p.drive.omega_max))
             # never slower than what turns the remaining angle in a few cycles
             self._act("align", goal, cmp, 0.0, omega)

@@ -2,7 +2,10 @@
 
 The navigator needs only ``panorama()`` (what the camera sees now), ``set_velocity(v, omega)``
 (forward speed [m/s], turn rate [rad/s], counter-clockwise positive) and ``step(dt)`` (let
-``dt`` seconds pass; a real robot sleeps, a simulator integrates). ``odometry()`` is optional.
+``dt`` seconds pass; a real robot sleeps, a simulator integrates). ``odometry()`` is optional,
+and so is a ``latency`` attribute: the age [s] of the frame ``panorama()`` returns (a camera
+that delivers a frame while the last one is processed hands over one a control period old);
+the navigator then adds what it has turned since the frame was taken to the visual compass.
 ``sim.robot.SimRobot`` is one implementation, :class:`FakeRobot` another (for tests, no
 simulator), a real robot later a third. :func:`check_robot` exercises any object against the
 contract, as Gymnasium's ``env_checker`` does for environments.
