@@ -22,6 +22,11 @@ from topo_nav.errors import InputError
 from topo_nav.features import FeatureParams, Features, match_features
 from topo_nav.homing import METHODS, check_matches, homing_vector_of
 from topo_nav.outliers import reject_outliers
+from topo_nav.panorama import wrap_angle
+
+#: ``steer_method`` of the bearing-parallax estimate (:func:`bearing_offset`); the other
+#: accepted names are the homing laws of :data:`topo_nav.homing.METHODS`.
+BEARINGS = "bearings"
 
 
 @dataclass(frozen=True)
@@ -34,23 +39,26 @@ class CompareParams:
         outlier_threshold: rotation-vote inlier threshold [rad] (the paper's 1.0).
         min_inliers: fewer inliers than this and the comparison is not ``usable``.
         features: SIFT and matching parameters.
-        steer_method: the law whose *direction* (unit vector) steers the navigator. HSVS (the
-            sign of each scale change) by default: measured in the bundled office and
-            corridor_loop worlds (16 keyframes, 0.2 m off the route, 0-0.2 m before the node),
-            its lateral component had the right sign in 91-94 % of views, SSVS with
-            normalised weights in 72-75 %, constant-weight SSVS in 81-84 %
-            (``docs/teach.md``).
+        steer_method: what gives the *direction* (unit vector) that steers the navigator:
+            ``"bearings"`` (default), the robot's offset from the keyframe estimated from the
+            bearing parallax of the inliers (:func:`bearing_offset`), or a homing law of
+            :data:`topo_nav.homing.METHODS`. Measured in the bundled office and corridor_loop
+            worlds (``docs/teach.md``): the parallax estimate's along-route sign is right in
+            nearly every view 0.1-0.3 m from a keyframe, HSVS's in 70-100 %; across the route
+            they are alike.
     """
 
     method: str = "ssvs_norm"
     outlier_threshold: float = 1.0
     min_inliers: int = 12
     features: FeatureParams = field(default_factory=FeatureParams)
-    steer_method: str = "hsvs"
+    steer_method: str = BEARINGS
 
     def __post_init__(self) -> None:
         for name in ("method", "steer_method"):
-            if getattr(self, name) not in METHODS:
+            if getattr(self, name) not in METHODS and (name, getattr(self, name)) != (
+                "steer_method", BEARINGS
+            ):
                 raise InputError(
                     f"expected {name} in {', '.join(METHODS)}, got {getattr(self, name)!r}"
                 )
@@ -72,6 +80,10 @@ class ViewComparison:
         usable: enough inliers to trust ``u`` and ``rotation``.
         direction: (2,) unit vector toward the keyframe by ``steer_method`` in the robot frame;
             zeros if not usable.
+        offset: (2,) the robot's position relative to the keyframe in the keyframe's frame by
+            :func:`bearing_offset`, in units of a typical feature distance (~0.3-0.6 per metre
+            within 0.3 m of a keyframe in the bundled worlds); zeros unless ``steer_method``
+            is ``"bearings"`` and the view is usable.
     """
 
     matches: int
@@ -82,6 +94,54 @@ class ViewComparison:
     error: float
     usable: bool
     direction: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+
+def bearing_offset(
+    bearings: np.ndarray, ref_bearings: np.ndarray, trim: float = 3.0
+) -> tuple[np.ndarray, float]:
+    """The robot's offset from the keyframe, from the bearing parallax of matched features.
+
+    A feature at distance ``r`` and keyframe bearing ``b*``, seen from a robot displaced by
+    ``p = (p_x, p_y)`` (keyframe frame) and turned by ``rotation``, has
+    ``wrap(b* - b) = rotation + (p_y cos b* - p_x sin b*) / r`` to first order. With one unknown
+    distance for all (``r`` = 1: ``p`` comes out in units of a typical feature distance) this is
+    linear in ``(rotation, p_x, p_y)``; solved by least squares, then once more without the
+    matches whose residual exceeds ``trim`` times the median absolute residual. The rotation
+    is estimated jointly, so a compass error does not leak into ``p`` (it does, fully, when
+    bearing-only homing subtracts a separately voted rotation).
+
+    Args:
+        bearings: (n,) current bearings of inlier matches [rad].
+        ref_bearings: (n,) keyframe bearings of the same features [rad].
+        trim: residual cut of the refit, in median absolute residuals.
+
+    Returns:
+        ``(p, rotation)``: ``p`` (2,) robot position relative to the keyframe in the keyframe
+        frame (x along the keyframe's heading, y to its left), in units of the feature
+        distance; ``rotation`` [rad] the heading change. ``p = 0`` if the geometry is
+        degenerate (fewer than 3 matches or all bearings alike).
+    """
+    b = np.asarray(ref_bearings, dtype=np.float64)
+    d = wrap_angle(b - np.asarray(bearings, dtype=np.float64))
+    if len(b) < 3:
+        return np.zeros(2), float(np.arctan2(np.sin(d).sum(), np.cos(d).sum()))
+    # unwrap the differences around their circular mean so the fit sees no 2 pi jumps
+    centre = float(np.arctan2(np.sin(d).sum(), np.cos(d).sum()))
+    y = centre + wrap_angle(d - centre)
+    a = np.column_stack((np.ones_like(b), -np.sin(b), np.cos(b)))
+    keep = np.ones(len(b), dtype=bool)
+    for _ in range(2):
+        sol, _res, rank, _sv = np.linalg.lstsq(a[keep], y[keep], rcond=None)
+        if rank < 3:
+            return np.zeros(2), centre
+        resid = np.abs(a @ sol - y)
+        mad = float(np.median(resid[keep]))
+        new_keep = resid <= trim * max(mad, 1e-6)
+        if new_keep.sum() < 3 or np.array_equal(new_keep, keep):
+            break
+        keep = new_keep
+    return np.array([sol[1], sol[2]]), float(wrap_angle(sol[0]))
 
 
 def compare_views(
@@ -114,7 +174,18 @@ def compare_views(
         current.bearings[i], current.scales[i], keyframe.bearings[j], keyframe.scales[j]
     )
     u = homing_vector_of(p.method, m, rotation) / n
-    d = u if p.steer_method == p.method else homing_vector_of(p.steer_method, m, rotation)
+    offset = np.zeros(2)
+    if p.steer_method == BEARINGS:
+        offset, rot = bearing_offset(current.bearings[i], keyframe.bearings[j])
+        # toward the keyframe (-offset, keyframe frame) in the robot frame, turned by rot
+        c, s = np.cos(rot), np.sin(rot)
+        d = np.array([-c * offset[0] - s * offset[1], s * offset[0] - c * offset[1]])
+    elif p.steer_method == p.method:
+        d = u
+    else:
+        d = homing_vector_of(p.steer_method, m, rotation)
     norm = float(np.hypot(*d))
     d = d / norm if norm > 0 else np.zeros(2)
-    return ViewComparison(len(inl), n, n / denom, rotation, u, float(np.hypot(*u)), True, d)
+    return ViewComparison(
+        len(inl), n, n / denom, rotation, u, float(np.hypot(*u)), True, d, offset
+    )

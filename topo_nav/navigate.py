@@ -28,6 +28,8 @@ States and switches:
   along-route direction to the goal turns backward (the goal is abeam), when ``error <
   goal_error``, or when ``error`` has not improved for ``settle_cycles`` cycles while below
   ``settle_error``.
+- **dock**: close the remaining offset to the goal (bearing parallax, :meth:`Navigator._dock`),
+  turning toward it or backing up to it, at ``dock_speed``.
 - **align**: turn on the spot by the visual compass until ``|rotation| < heading_tolerance``.
 
 Recovery: fewer than ``min_inliers`` -> creep on for ``coast_cycles`` cycles, then stop; after
@@ -52,7 +54,7 @@ import numpy as np
 from topo_nav.drive import DriveParams
 from topo_nav.errors import DegenerateInputError, InputError
 from topo_nav.features import Features, extract_features
-from topo_nav.keyframe import CompareParams, ViewComparison, compare_views
+from topo_nav.keyframe import BEARINGS, CompareParams, ViewComparison, compare_views
 from topo_nav.localize import LocalizeParams, Localizer, global_descriptor
 from topo_nav.map import TopoMap
 from topo_nav.panorama import wrap_angle
@@ -86,6 +88,10 @@ class NavParams:
         goal_error: goal reached below this.
         settle_error: at the goal, a stalled error below this counts as reached.
         settle_cycles: cycles without improvement before the goal counts as settled.
+        dock_offset: docking at the goal ends when the smoothed bearing-parallax offset
+            (:attr:`~topo_nav.keyframe.ViewComparison.offset`) is below this (~5 cm).
+        dock_time: time budget of docking [s].
+        dock_speed: forward or backward speed while docking [m/s].
         heading_tolerance: final heading alignment tolerance [rad].
         align_gain: turn rate per radian of compass error [1/s].
         lost_cycles: cycles with too few inliers before re-localizing.
@@ -120,6 +126,9 @@ class NavParams:
     goal_error: float = 0.012
     settle_error: float = 0.03
     settle_cycles: int = 15
+    dock_offset: float = 0.025
+    dock_time: float = 15.0
+    dock_speed: float = 0.05
     heading_tolerance: float = math.radians(3.0)
     align_gain: float = 1.5
     lost_cycles: int = 8
@@ -193,7 +202,7 @@ class Cycle:
 
     Attributes:
         t: robot time since the start [s].
-        phase: 'localize' | 'follow' | 'converge' | 'align' | 'lost' | 'back_off'.
+        phase: 'localize' | 'follow' | 'converge' | 'dock' | 'align' | 'lost' | 'back_off'.
         target: node homed on.
         matches, inliers: of the current view against the target's keyframe.
         error: scale-error measure against the target.
@@ -548,6 +557,41 @@ class Navigator:
         check = getattr(self.robot, "bump_bearing", None)
         return check() if callable(check) else None
 
+    def _dock(self, goal: int) -> None:
+        """Close the last few centimetres to the goal: the converge phase stops on the
+        along-route criterion, often 0.1-0.3 m off (ahead, behind or beside). The robot's
+        offset from the goal keyframe by bearing parallax (keyframe frame, so turning does not
+        disturb its running mean) says which way the goal lies; the robot turns toward it, or
+        away when backing is the shorter turn, and creeps at ``dock_speed`` until the smoothed
+        offset is below ``dock_offset``, stops improving, or ``dock_time`` is spent."""
+        p = self.params
+        mean: np.ndarray | None = None
+        best, since = math.inf, 0
+        for _ in range(round(p.dock_time / p.dt)):
+            _, feats = self._look()
+            cmp = compare_views(feats, self.keyframe(goal), p.compare)
+            if not cmp.usable or not cmp.offset.any():
+                break
+            mean = cmp.offset.copy() if mean is None else mean + p.smoothing * (cmp.offset - mean)
+            size = float(np.hypot(*mean))
+            if size < best - 1e-3:
+                best, since = size, 0
+            else:
+                since += 1
+            if size < p.dock_offset or since >= p.settle_cycles:
+                break
+            # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
+            rot = self._heading_now(cmp.rotation)
+            c, s = math.cos(rot), math.sin(rot)
+            ux, uy = -c * mean[0] - s * mean[1], s * mean[0] - c * mean[1]
+            angle = math.atan2(uy, ux)
+            sign = 1.0
+            if abs(angle) > math.pi / 2:  # the goal is behind: back up to it
+                angle, sign = float(wrap_angle(angle - math.pi)), -1.0
+            omega = float(np.clip(p.k_heading * angle, -p.drive.omega_max, p.drive.omega_max))
+            v = sign * p.dock_speed if abs(angle) < math.radians(20.0) else 0.0
+            self._act("dock", goal, cmp, v, omega)
+
     def _align(self, goal: int) -> bool:
         p = self.params
         for _ in range(int(4 * math.pi / (p.align_gain * p.heading_tolerance * p.dt)) + 20):
@@ -599,6 +643,8 @@ class Navigator:
             try:
                 self._home(path, 0, blocked)
                 self.visited.append(goal_id)
+                if p.compare.steer_method == BEARINGS:
+                    self._dock(goal_id)
                 reached = self._align(goal_id)
                 if not reached:  # the goal's view was lost while turning: not there after all
                     raise _Lost(f"heading alignment at node {goal_id} failed")
