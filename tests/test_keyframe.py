@@ -1,0 +1,102 @@
+"""One view against a keyframe: the bearing-parallax offset and the steering direction.
+
+The answers come from geometry set up here: landmarks at known places, bearings computed
+exactly from a known robot pose, so the offset the code estimates can be compared with the
+displacement that was put in.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from topo_nav.features import Features
+from topo_nav.keyframe import CompareParams, bearing_offset, compare_views
+from topo_nav.panorama import wrap_angle
+
+
+def _bearings(landmarks: np.ndarray, x: float, y: float, theta: float) -> np.ndarray:
+    """Bearings of world points from pose (x, y, theta), robot frame, CCW from ahead."""
+    return wrap_angle(np.arctan2(landmarks[:, 1] - y, landmarks[:, 0] - x) - theta)
+
+
+def _landmarks(rng, n=150, r=(2.0, 5.0)) -> np.ndarray:
+    a = rng.uniform(-math.pi, math.pi, n)
+    d = rng.uniform(*r, n)
+    return np.column_stack((d * np.cos(a), d * np.sin(a)))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_offset_points_away_from_the_keyframe_and_rotation_is_exact(seed):
+    rng = np.random.default_rng(seed)
+    marks = _landmarks(rng)
+    kf = _bearings(marks, 0.0, 0.0, 0.0)
+    a = rng.uniform(-math.pi, math.pi)
+    p_true = 0.2 * np.array([math.cos(a), math.sin(a)])
+    rot = rng.uniform(-1.0, 1.0)
+    cur = _bearings(marks, *p_true, rot)
+    p, r = bearing_offset(cur, kf)
+    # the direction of the displacement is recovered; its size in units of a feature distance
+    # (2-5 m here): between p/5 and p/2 up to the first-order model's error
+    angle = math.atan2(p[1], p[0]) - math.atan2(p_true[1], p_true[0])
+    assert abs(math.remainder(angle, 2 * math.pi)) < math.radians(8)
+    assert 0.2 / 6 < np.hypot(*p) < 0.2 / 1.5
+    assert abs(math.remainder(r - rot, 2 * math.pi)) < math.radians(0.5)
+
+
+def test_offset_is_zero_at_the_keyframe_whatever_the_heading():
+    rng = np.random.default_rng(3)
+    marks = _landmarks(rng)
+    kf = _bearings(marks, 0.0, 0.0, 0.0)
+    p, r = bearing_offset(_bearings(marks, 0.0, 0.0, 2.5), kf)
+    assert np.hypot(*p) < 1e-9 and r == pytest.approx(2.5, abs=1e-9)
+
+
+def test_offset_survives_outliers():
+    rng = np.random.default_rng(4)
+    marks = _landmarks(rng, n=200)
+    kf = _bearings(marks, 0.0, 0.0, 0.0)
+    cur = _bearings(marks, -0.25, 0.0, 0.4)  # the keyframe is 0.25 m straight ahead
+    bad = rng.choice(200, 25, replace=False)
+    cur[bad] = wrap_angle(cur[bad] + rng.uniform(-0.8, 0.8, 25))  # wrong matches in the vote
+    p, r = bearing_offset(cur, kf)
+    assert p[0] < 0 and abs(p[1]) < 0.3 * abs(p[0])  # behind the keyframe, on its axis
+    assert abs(r - 0.4) < math.radians(1.0)
+
+
+def test_offset_degenerate_geometry_gives_zero():
+    p, _ = bearing_offset(np.array([0.1, 0.2]), np.array([0.1, 0.2]))
+    assert not p.any()
+    same = np.full(10, 0.3)  # every feature in one direction: no parallax to solve with
+    p, _ = bearing_offset(same + 0.01, same)
+    assert not p.any()
+
+
+def _features(bearings: np.ndarray, scales: np.ndarray, descriptors: np.ndarray) -> Features:
+    n = len(bearings)
+    return Features(
+        bearings=bearings, scales=scales, descriptors=descriptors,
+        columns=np.zeros(n), rows=np.zeros(n), responses=np.ones(n, dtype=np.float32),
+        width=360, height=64,
+    )  # fmt: skip
+
+
+def test_compare_views_steers_toward_the_keyframe_by_parallax():
+    rng = np.random.default_rng(5)
+    marks = _landmarks(rng, n=120)
+    desc = rng.integers(0, 256, (120, 128), dtype=np.uint8)
+    dist0 = np.hypot(marks[:, 0], marks[:, 1])
+    kf = _features(_bearings(marks, 0.0, 0.0, 0.0), 10.0 / dist0, desc)
+    # the robot 0.3 m behind and 0.1 m right of the keyframe, turned 0.5 rad left
+    x, y, th = -0.3, -0.1, 0.5
+    d = np.hypot(marks[:, 0] - x, marks[:, 1] - y)
+    cur = _features(_bearings(marks, x, y, th), 10.0 / d, desc)
+    c = compare_views(cur, kf, CompareParams(steer_method="bearings"))
+    assert c.usable and c.inliers == 120
+    # the keyframe lies at atan2(0.1, 0.3) in the world, minus the heading in the robot frame
+    want = math.atan2(0.1, 0.3) - th
+    got = math.atan2(c.direction[1], c.direction[0])
+    assert abs(math.remainder(got - want, 2 * math.pi)) < math.radians(8)
+    assert c.offset[0] < 0 and c.offset[1] < 0
