@@ -200,6 +200,57 @@ def view_study(world_name: str = "office", n_keyframes: int = 8, seed: int = 2) 
         print(f"    {law:10s} {100 * np.mean(ok):3.0f} % of {len(ok)}")
 
 
+def steer_study(world_name: str = "office", n_keyframes: int = 10, seed: int = 7) -> None:
+    """The steering table of docs/teach.md: around random keyframes (0-0.4 m ahead or behind,
+    0-0.25 m to the side, heading +-0.3 rad), the angular error of the direction toward the
+    keyframe and how often its along- and cross-route signs are right, for the bearing-parallax
+    estimate and for HSVS."""
+    import numpy as np
+
+    from sim.world import World
+    from topo_nav.features import FeatureParams, extract_features
+    from topo_nav.keyframe import CompareParams, compare_views
+    from topo_nav.map import keep_strongest
+    from topo_nav.navigate import route_frame
+
+    rng = np.random.default_rng(seed)
+    fp = FeatureParams()
+    laws = ("bearings", "hsvs")
+    out: dict[str, list] = {m: [] for m in laws}
+    with World.from_spec(world_name) as w:
+        fx, fy = w.spec.floor.size
+        kfs = []
+        while len(kfs) < n_keyframes:
+            x, y, th = rng.uniform(0.5, fx - 0.5), rng.uniform(0.5, fy - 0.5), rng.uniform(-3, 3)
+            if all(w.is_free(x + d * math.cos(th) - o * math.sin(th),
+                             y + d * math.sin(th) + o * math.cos(th))
+                   for d in (-0.5, 0.5) for o in (-0.25, 0.25)):  # fmt: skip
+                kfs.append((x, y, th))
+        for kx, ky, kth in kfs:
+            kf = keep_strongest(extract_features(w.render_panorama(kx, ky, kth), fp), 200)
+            for _ in range(8):
+                d, off = rng.uniform(-0.4, 0.4), rng.uniform(-0.25, 0.25)  # d > 0: kf ahead
+                px = kx - d * math.cos(kth) - off * math.sin(kth)
+                py = ky - d * math.sin(kth) + off * math.cos(kth)
+                cur = extract_features(w.render_panorama(px, py, kth + rng.normal(0, 0.3)), fp)
+                for law in laws:
+                    c = compare_views(cur, kf, CompareParams(steer_method=law))
+                    if not c.usable:
+                        continue
+                    along, lat = route_frame(c.direction, c.rotation)
+                    err = abs(math.remainder(math.atan2(lat, along) - math.atan2(-off, d),
+                                             2 * math.pi))  # fmt: skip
+                    out[law].append((err, (along > 0) == (d > 0), (lat > 0) == (off < 0),
+                                     abs(d), abs(off)))  # fmt: skip
+    print(f"{world_name}: direction toward the keyframe, {n_keyframes} keyframes x 8 views")
+    for law, rows in out.items():
+        r = np.array(rows)
+        print(f"  {law:9s} angle error median {np.degrees(np.median(r[:, 0])):3.0f} deg, p90 "
+              f"{np.degrees(np.percentile(r[:, 0], 90)):3.0f} deg; along sign right "
+              f"{100 * r[r[:, 3] > 0.1, 1].mean():3.0f} % (|along| > 0.1 m), across "
+              f"{100 * r[r[:, 4] > 0.1, 2].mean():3.0f} % (|across| > 0.1 m); {len(r)} views")
+
+
 def _summary(rows: list[dict], label: str) -> str:
     if not rows:
         return f"{label}: no cases"
@@ -230,6 +281,7 @@ def main() -> None:
     a = ap.parse_args()
     if a.views:
         view_study(a.views)
+        steer_study(a.views)
         return
     cycle = control_cycle()
     print(f"control cycle at {cycle['panorama']}: render {cycle['render_ms']:.0f} ms + SIFT "
