@@ -76,6 +76,11 @@ def test_node_passed_rules():
     # along-route component negative: pass only after min_node_cycles
     assert not node_passed(_view(60), _view(50), -0.5, P.min_node_cycles - 1, 0, P)[0]
     assert node_passed(_view(60), _view(50), -0.5, P.min_node_cycles, 0, P)[0]
+    # neither rule before min_cycles (the time half the edge takes), but a lost view does
+    assert not node_passed(_view(60), _view(50), -0.5, 5, 0, P, min_cycles=6)[0]
+    assert not node_passed(_view(50), _view(60), 1.0, 5, 5, P, min_cycles=6)[0]
+    assert node_passed(_view(60), _view(50), -0.5, 6, 0, P, min_cycles=6)[0]
+    assert node_passed(_view(5, False), _view(40), 1.0, 0, 0, P, min_cycles=6)[0]
 
 
 # --------------------------------------------------------------------------- the cell world

@@ -81,6 +81,8 @@ class NavParams:
         pass_along: an intermediate node is passed when the along-route error is below this.
         pass_cycles: ... or when the next node has had more inliers for this many cycles.
         min_node_cycles: cycles on a node before its along-route error can pass it.
+        pass_fraction: no node is passed (but for a lost view) before the robot has had the
+            time to drive this fraction of the edge into it at ``cruise``.
         goal_along: the goal is reached when the along-route error is below this ...
         goal_near_error: ... and the scale-error measure below this (within ~0.3 m).
         coast_cycles: cycles a lost robot keeps creeping on its last heading before stopping.
@@ -119,6 +121,7 @@ class NavParams:
     pass_along: float = 0.0
     pass_cycles: int = 2
     min_node_cycles: int = 3
+    pass_fraction: float = 0.5
     goal_along: float = 0.0
     goal_near_error: float = 0.07
     coast_cycles: int = 3
@@ -265,6 +268,7 @@ def node_passed(
     cycles: int,
     ahead: int,
     params: NavParams,
+    min_cycles: int = 0,
 ) -> tuple[bool, int]:
     """The arrival criterion of an intermediate node: is node ``k`` behind, home on ``k + 1``?
 
@@ -274,7 +278,11 @@ def node_passed(
     - the next node has had more inliers than ``k`` for ``pass_cycles`` cycles in a row (the
       robot is nearer to it: inliers fall off with the distance to a keyframe), or
     - after ``min_node_cycles`` cycles on ``k``, the smoothed along-route component of the
-      direction to ``k`` is below ``pass_along`` (``k`` is abeam or behind).
+      direction to ``k`` is below ``pass_along`` (``k`` is abeam or behind);
+
+    the last two only after ``min_cycles`` cycles on ``k`` (the navigator asks for the time
+    half the edge into ``k`` takes at cruise speed: with poor views, both rules can fire on
+    noise, and passing nodes faster than the robot moves runs it off the route).
 
     Args:
         current: the view against node ``k``.
@@ -283,6 +291,7 @@ def node_passed(
         cycles: control cycles spent homing on ``k``.
         ahead: consecutive earlier cycles in which ``k + 1`` had more inliers.
         params: thresholds.
+        min_cycles: cycles on ``k`` before the inlier and along rules may pass it.
 
     Returns:
         ``(passed, ahead)`` with the updated count.
@@ -292,6 +301,8 @@ def node_passed(
     if not current.usable:
         return True, 0
     ahead = ahead + 1 if nxt.inliers > current.inliers else 0
+    if cycles < min_cycles:
+        return False, ahead
     if ahead >= params.pass_cycles:
         return True, ahead
     return cycles >= params.min_node_cycles and along < params.pass_along, ahead
@@ -429,7 +440,7 @@ class Navigator:
             if k < len(path) - 1:
                 nxt = compare_views(feats, self.keyframe(path[k + 1]), p.compare)
                 passed, track.ahead = node_passed(cmp, nxt, track.along, track.cycles,
-                                                  track.ahead, p)
+                                                  track.ahead, p, self._min_cycles(path, k))
                 # a loop closure joins two views of one place: on to the other route at once
                 closure = self.graph.edges[path[k], path[k + 1]].get("kind") == "loop_closure"
                 if passed or (closure and nxt.usable):
@@ -478,6 +489,16 @@ class Navigator:
             self._act("follow" if not last else "converge", target, cmp, v, omega)
             if last and self._settled(cmp.error):
                 return k
+
+    def _min_cycles(self, path: list[int], k: int) -> int:
+        """Cycles before node ``path[k]`` can be passed: half its edge at cruise speed."""
+        if k == 0:
+            return 0
+        edge = self.graph.edges[path[k - 1], path[k]]
+        if edge.get("kind") == "loop_closure":
+            return 0
+        p = self.params
+        return int(p.pass_fraction * float(edge.get("cost", 0.0)) / (p.cruise * p.dt))
 
     def _backward(self, path: list[int], k: int) -> bool:
         """Whether ``path[k]`` is passed against the direction it was taught in.
