@@ -478,7 +478,7 @@ def goto(
             f"recorded pose; path {res.path_length:.2f} m (SPL {res.spl:.2f}), "
             f"{len(res.nodes_visited)} nodes, {res.replans} re-plans, "
             f"{res.sim_time:.1f} s simulated in {res.wall_time:.1f} s "
-            f"({res.cycle_rate:.1f} control cycles/s)"
+            f"({res.cycle_rate:.1f} frames/s)"
             + ("" if res.success else f"; navigator: {escape(res.reason)}")
         )
     raise typer.Exit(0 if res.success else 1)
@@ -511,7 +511,7 @@ def demo(
             Console().print(
                 f"{name}: {verdict} {r.target_label}: {r.position_error:.3f} m, "
                 f"{math.degrees(r.heading_error):.1f} deg, SPL {r.spl:.2f}, "
-                f"{r.sim_time:.0f} s simulated, {r.cycle_rate:.1f} control cycles/s"
+                f"{r.sim_time:.0f} s simulated, {r.cycle_rate:.1f} frames/s"
             )
         Console().print(f"picture: {res.picture}")
     raise typer.Exit(0 if res.there.success and res.back.success else 1)

@@ -308,8 +308,9 @@ class GotoResult:
             path from start to goal in the world's free space [m] (straight line if none).
         spl: success weighted by (shortest / max(shortest, driven)).
         nodes_visited, replans, sim_time [s], wall_time [s], cycles.
-        cycle_rate: the navigator's control cycles per second of wall time, render included
-            [Hz].
+        cycle_rate: panoramas the navigator processed per second of wall time, render and
+            everything else of the run included [Hz] (cycles that only back off or wait are
+            cheaper and not counted as frames, their time is).
     """
 
     success: bool
@@ -439,7 +440,7 @@ def goto(
         position_error=pos_err, heading_error=head_err, path_length=driven, shortest=shortest,
         spl=spl, nodes_visited=res.visited, replans=res.replans, blocked=res.blocked,
         sim_time=res.time, wall_time=time.perf_counter() - wall0, cycles=res.cycles,
-        cycle_rate=res.cycles / max(res.wall_time, 1e-9),
+        cycle_rate=res.frames / max(res.wall_time, 1e-9),
     )  # fmt: skip
 
 

@@ -35,10 +35,12 @@ States and switches:
 Recovery: fewer than ``min_inliers`` -> creep on for ``coast_cycles`` cycles, then stop; after
 ``lost_cycles`` cycles re-localize and re-plan. An edge that takes longer than its budget
 (``edge_time_per_m`` x cost + ``edge_time_min``) or on which the robot bumps into something
-(when the robot reports ``collided()``; it then backs off ``back_off`` metres, away from the
-bump if the robot reports its side with ``bump_bearing()``) is blocked for
+(when the robot reports ``collided()`` ahead; it then backs off ``back_off`` metres, away
+from the bump if the robot reports its side with ``bump_bearing()``) is blocked for
 this run, then re-localize and re-plan; when every way is blocked the blocks are cleared (the
-obstacle may have moved). At most ``max_replans`` re-plans.
+obstacle may have moved). A bump from the side or behind (someone walked into the robot) only
+makes it stand still for a moment. At most ``max_replans`` re-plans; a failed localization is
+retried after a wait.
 """
 
 from __future__ import annotations
@@ -99,9 +101,16 @@ class NavParams:
         lost_cycles: cycles with too few inliers before re-localizing.
         edge_time_per_m: time budget of an edge per metre of its cost [s/m].
         edge_time_min: least time budget of an edge [s].
-        max_replans: re-plans before giving up.
+        max_replans: re-plans before giving up (each bump by a walking person is one, so
+            generous; ``max_time`` bounds the run).
+        relocalize_attempts: a failed localization is retried this many more times after
+            waiting ``relocalize_wait`` [s] (a person in front of the camera moves on).
         back_off: distance reversed after a collision, before re-localizing [m].
-        bump_wait: time waited after backing off [s].
+        yield_bearing: a bump reported farther than this from straight ahead (side or back:
+            somebody walked into the robot) only makes it stand still for ``yield_wait`` [s]
+            and go on; only a bump ahead fails the edge [rad].
+        bump_wait: time waited after backing off [s]; it grows by this much with every bump
+            in a row without reaching a new node (a person pacing across the route), up to 3x.
         max_time: total time budget [s] (robot time: sum of dt).
         compare: how views are compared with keyframes (law, vote threshold, min inliers).
         localize: localization thresholds.
@@ -137,8 +146,12 @@ class NavParams:
     lost_cycles: int = 8
     edge_time_per_m: float = 20.0
     edge_time_min: float = 30.0
-    max_replans: int = 10
+    max_replans: int = 30
+    relocalize_attempts: int = 3
+    relocalize_wait: float = 3.0
     back_off: float = 0.3
+    yield_bearing: float = math.radians(60.0)
+    yield_wait: float = 1.0
     bump_wait: float = 4.0
     max_time: float = 900.0
     compare: CompareParams = field(default_factory=CompareParams)
@@ -205,7 +218,8 @@ class Cycle:
 
     Attributes:
         t: robot time since the start [s].
-        phase: 'localize' | 'follow' | 'converge' | 'dock' | 'align' | 'lost' | 'back_off'.
+        phase: 'localize' | 'follow' | 'converge' | 'dock' | 'align' | 'lost' | 'back_off' |
+            'yield'.
         target: node homed on.
         matches, inliers: of the current view against the target's keyframe.
         error: scale-error measure against the target.
@@ -239,6 +253,7 @@ class NavResult:
         time: robot time used [s].
         cycles: control cycles run.
         wall_time: wall-clock time [s].
+        frames: panoramas processed (the cycles that looked; backing off and waiting do not).
     """
 
     reached: bool
@@ -251,6 +266,7 @@ class NavResult:
     time: float
     cycles: int
     wall_time: float
+    frames: int = 0
 
 
 class _Lost(Exception):
@@ -363,6 +379,8 @@ class Navigator:
         self._keyframes: dict[int, Features] = {}
         self.t = 0.0
         self.cycles = 0
+        self.frames = 0  # panoramas processed
+        self._bumps = 0  # bumps in a row without reaching a new node
         self._omega = 0.0  # the turn rate last commanded [rad/s]
 
     # ------------------------------------------------------------------ helpers
@@ -374,6 +392,7 @@ class Navigator:
         return self._keyframes[node]
 
     def _look(self) -> tuple[np.ndarray, Features]:
+        self.frames += 1
         pano = self.robot.panorama()
         return pano, extract_features(pano, self.params.compare.features)
 
@@ -446,6 +465,7 @@ class Navigator:
                 if passed or (closure and nxt.usable):
                     # node k is behind: home on k + 1 from this very view
                     self.visited.append(path[k])
+                    self._bumps = 0
                     k, cmp, track = k + 1, nxt, track.next_node()
                     edge_start, edge_budget = self.t, self._budget(path, k)
             target, last = path[k], k == len(path) - 1
@@ -466,6 +486,13 @@ class Navigator:
                 or cmp.error < p.goal_error
             ):
                 return k
+            bearing = self._bump_bearing() if self._collided() else None
+            if bearing is not None and abs(bearing) > p.yield_bearing:
+                # hit from the side or behind (someone walked into the robot): the way ahead is
+                # not blocked; stand still a moment and go on homing
+                for _ in range(round(p.yield_wait / p.dt)):
+                    self._act("yield", target, cmp, 0.0, 0.0)
+                continue
             if self.t - edge_start > edge_budget or self._collided():
                 # on the way from path[k - 1] to path[k]; before the first node is passed, the
                 # robot is already heading out along the first edge
@@ -571,7 +598,8 @@ class Navigator:
             if not self._collided():
                 break
             sign = -sign
-        for _ in range(round(p.bump_wait / p.dt)):
+        self._bumps += 1
+        for _ in range(round(min(self._bumps, 3) * p.bump_wait / p.dt)):
             self._act("back_off", None, None, 0.0, 0.0)
 
     def _bump_bearing(self) -> float | None:
@@ -647,6 +675,14 @@ class Navigator:
         while True:
             node = self._relocalize_near(self._last_target) if self._last_target else None
             node = node if node is not None else self.localize()
+            for _ in range(p.relocalize_attempts if node is None else 0):
+                if self._out_of_time():
+                    break
+                for _ in range(round(p.relocalize_wait / p.dt)):  # let people walk on
+                    self._act("localize", None, None, 0.0, 0.0)
+                node = self.localize()
+                if node is not None:
+                    break
             if node is None:
                 reason = "not localized"
                 break
@@ -692,4 +728,5 @@ class Navigator:
             time=self.t,
             cycles=self.cycles,
             wall_time=time.perf_counter() - wall0,
+            frames=self.frames,
         )
