@@ -217,6 +217,7 @@ class SimRobot:
         self._collided = False
         self._bump: float | None = None
         self._static_others = set(world.body_ids["floor"])
+        world.add_robot(self.body, self.geometry.radius)
         self._pose = self._read_pose()
         self._camera = ThreadPoolExecutor(1, "camera") if pipelined else None
         self._frame: NDArray[np.uint8] | None = None  # pipelined: the frame panorama() gives

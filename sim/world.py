@@ -55,6 +55,27 @@ FLOOR_FRICTION = 1.0
 #: Extra clearance [m] planned paths keep from obstacles where the free space allows.
 PATH_MARGIN = 0.2
 
+#: Gap [m] a walking person keeps from a robot's footprint when stepping round it.
+PERSON_GAP = 0.15
+
+
+def step_aside(
+    x: float, y: float, yaw: float, robot: tuple[float, float], clearance: float
+) -> tuple[float, float]:
+    """Where a person walking through (x, y) with heading ``yaw`` steps to pass a robot at
+    ``robot``: sideways (perpendicular to the walk, away from the robot) just enough to keep
+    ``clearance`` [m] between the centres; unchanged when the robot is not in the way."""
+    dx, dy = x - robot[0], y - robot[1]
+    c, s = math.cos(yaw), math.sin(yaw)
+    along, lateral = dx * c + dy * s, -dx * s + dy * c
+    if abs(along) >= clearance or abs(lateral) >= clearance:
+        return x, y
+    wanted = math.sqrt(clearance * clearance - along * along)
+    if abs(lateral) >= wanted:
+        return x, y
+    shift = (wanted - abs(lateral)) * (1.0 if lateral >= 0 else -1.0)
+    return x - s * shift, y + c * shift
+
 
 def bundled_worlds() -> tuple[str, ...]:
     """Names of the worlds shipped in ``sim/worlds``."""
@@ -157,6 +178,7 @@ class World:
         self.body_ids: dict[str, list[int]] = {
             k: [] for k in ("floor", "wall", "box", "cylinder", "mesh", "person")
         }
+        self._robots: dict[int, float] = {}  # body id -> footprint radius, people step aside
         self._tmp = tempfile.TemporaryDirectory(prefix="topo_nav_world_")
         self._client = p.connect(p.DIRECT)
         self._finalizer = weakref.finalize(self, _shutdown, self._client, self._tmp)
@@ -375,11 +397,30 @@ class World:
             if on_substep is not None:
                 on_substep()
 
+    def add_robot(self, body: int, radius: float) -> None:
+        """Tell the people about a robot (``body``, footprint ``radius`` [m]): they step aside
+        around it, as pedestrians do, instead of walking into it."""
+        self._robots[body] = float(radius)
+
+    def _robot_discs(self) -> list[tuple[float, float, float]]:
+        discs = []
+        for body, radius in list(self._robots.items()):
+            try:
+                pos, _ = p.getBasePositionAndOrientation(body, physicsClientId=self._client)
+            except p.error:  # the body was removed
+                del self._robots[body]
+                continue
+            discs.append((pos[0], pos[1], radius))
+        return discs
+
     def _place_people(self, t: float) -> None:
+        robots = self._robot_discs() if self.spec.people else []
         for body, person in zip(self.body_ids["person"], self.spec.people, strict=True):
             x, y, yaw = person_pose(
                 person.waypoints, person.speed, t, mode=person.mode, offset=person.offset
             )
+            for rx, ry, radius in robots:
+                x, y = step_aside(x, y, yaw, (rx, ry), person.radius + radius + PERSON_GAP)
             p.resetBasePositionAndOrientation(
                 body, (x, y, person.height / 2), p.getQuaternionFromEuler((0.0, 0.0, yaw)),
                 physicsClientId=self._client,

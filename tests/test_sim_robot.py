@@ -18,7 +18,7 @@ from sim.robot import (
     wheel_speeds,
 )
 from sim.world import World
-from sim.worldfile import Floor, Material, Wall, WorldSpec
+from sim.worldfile import Floor, Material, Person, Wall, WorldSpec
 from topo_nav.errors import InputError
 from topo_nav.robot import Robot, check_robot
 
@@ -232,3 +232,34 @@ def test_pipelined_camera_returns_the_frame_of_the_step_before(world):
         assert not np.array_equal(frames[4], world.render_panorama(*poses[4]))
     finally:
         p.removeBody(robot.body, physicsClientId=world.client)
+
+
+def test_step_aside_keeps_the_clearance_and_leaves_others_alone():
+    from sim.world import step_aside
+
+    # walking east straight through a robot at the origin: pushed sideways to the clearance
+    x, y = step_aside(0.0, 0.0, 0.0, (0.0, 0.0), 0.6)
+    assert math.hypot(x, y) == pytest.approx(0.6) and x == pytest.approx(0.0)
+    # a little left of it: stays on its side, just far enough
+    x, y = step_aside(-0.3, 0.1, 0.0, (0.0, 0.0), 0.6)
+    assert x == pytest.approx(-0.3) and math.hypot(x, y) == pytest.approx(0.6) and y > 0
+    # not in the way (ahead beyond the clearance, or already wide of it): unchanged
+    assert step_aside(0.7, 0.0, 0.0, (0.0, 0.0), 0.6) == (0.7, 0.0)
+    assert step_aside(0.0, -0.65, 0.0, (0.0, 0.0), 0.6) == (0.0, -0.65)
+
+
+def test_a_person_walks_round_a_parked_robot():
+    person = Person(waypoints=((1.0, 5.0), (5.0, 5.0)), speed=0.8, mode="loop")
+    spec = WorldSpec(name="walk", source="test", floor=SPEC.floor, people=(person,),
+                     start=(3.0, 5.0, 0.0))  # fmt: skip
+    with World(spec, camera=SMALL) as w:
+        robot = SimRobot(w, (3.0, 5.0, math.pi / 2), RobotParams(camera=SMALL))
+        (pid,) = w.body_ids["person"]
+        closest = math.inf
+        for _ in range(40):  # 4 s at 0.8 m/s: the person passes the robot's spot at x = 3
+            robot.step(0.1)
+            assert not robot.collided()
+            px, py = p.getBasePositionAndOrientation(pid, physicsClientId=w.client)[0][:2]
+            closest = min(closest, math.dist((px, py), robot.ground_truth_pose()[:2]))
+        assert math.dist(robot.ground_truth_pose()[:2], (3.0, 5.0)) < 0.01
+        assert closest == pytest.approx(person.radius + robot.geometry.radius + 0.15, abs=0.02)
