@@ -450,6 +450,10 @@ def goto(
     trajectory: Annotated[
         Path | None, typer.Option(help="CSV with one row per control cycle (ground truth).")
     ] = None,
+    camera_thread: Annotated[
+        bool, typer.Option(help="Render the next frame while the last is processed (faster; "
+                           "frames one control period old, as from a real camera).")
+    ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
 ) -> None:
     """Repeat: go to a node by visual homing (simulated robot), judged on ground truth.
@@ -461,7 +465,7 @@ def goto(
 
     try:
         opts = GotoOptions(start=_parse_pose(start) if start else None, people=people,
-                           seed=seed, trajectory=trajectory)
+                           seed=seed, trajectory=trajectory, pipelined=camera_thread)
         target_id: int | str = int(target) if target.isdigit() else target
         with _progress("goto") as progress:
             res = run_goto(map_path, target_id, world, opts, progress=progress)
