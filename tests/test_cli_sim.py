@@ -55,3 +55,24 @@ def test_bad_input(db, tmp_path):
     assert r.exit_code == EXIT_LIBRARY_ERROR and "empty" in r.output
     r = runner.invoke(app, ["eval", "homing", str(db), "--methods", "nope"])
     assert r.exit_code == EXIT_LIBRARY_ERROR and "nope" in r.output
+
+
+@pytest.mark.slow
+def test_teach_then_goto_with_the_camera_thread(tmp_path):
+    """A short route taught and repeated through the CLI, the camera rendering in its own
+    thread: the JSON carries the verdict on ground truth, and the exit code follows it."""
+    map_path = tmp_path / "short.db"
+    r = runner.invoke(app, ["teach", "--world", "two_rooms", "--route", "1.5,2.5;3.5,2.6",
+                            "--map", str(map_path), "--label-end", "end", "--json"])
+    assert r.exit_code == 0, r.output
+    traj = tmp_path / "run.csv"
+    r = runner.invoke(app, ["goto", "end", "--map", str(map_path), "--camera-thread",
+                            "--trajectory", str(traj), "--json"])
+    res = json.loads(r.stdout)
+    assert r.exit_code == (0 if res["success"] else 1)
+    assert res["success"], res["reason"]
+    assert res["position_error"] <= 0.25 and res["heading_error_deg"] <= 15.0
+    assert res["cycle_rate"] > 0 and res["path_length"] > 1.5
+    header = traj.read_text().splitlines()[0].split(",")
+    assert header[:10] == ["time", "x", "y", "theta", "target_node", "phase", "matches",
+                           "inliers", "v", "omega"]  # fmt: skip
