@@ -108,7 +108,8 @@ class NavParams:
         back_off: distance reversed after a collision, before re-localizing [m].
         yield_bearing: a bump reported farther than this from straight ahead (side or back:
             somebody walked into the robot) only makes it stand still for ``yield_wait`` [s]
-            and go on; only a bump ahead fails the edge [rad].
+            and go on; only a bump ahead fails the edge [rad] -- or the ``max_yields + 1``-th
+            such bump on one edge (a contact that stays: the robot rubs along furniture).
         bump_wait: time waited after backing off [s]; it grows by this much with every bump
             in a row without reaching a new node (a person pacing across the route), up to 3x.
         max_time: total time budget [s] (robot time: sum of dt).
@@ -152,6 +153,7 @@ class NavParams:
     back_off: float = 0.3
     yield_bearing: float = math.radians(60.0)
     yield_wait: float = 1.0
+    max_yields: int = 3
     bump_wait: float = 4.0
     max_time: float = 900.0
     compare: CompareParams = field(default_factory=CompareParams)
@@ -447,7 +449,7 @@ class Navigator:
     def _home(self, path: list[int], k: int, blocked: set) -> int:
         """Follow ``path`` from index ``k`` to its last node; returns the index reached."""
         p = self.params
-        lost = 0
+        lost = yields = 0
         edge_start, edge_budget = self.t, self._budget(path, k)
         track = _Track()
         last_cmd = (0.0, 0.0)
@@ -468,6 +470,7 @@ class Navigator:
                     self._bumps = 0
                     k, cmp, track = k + 1, nxt, track.next_node()
                     edge_start, edge_budget = self.t, self._budget(path, k)
+                    yields = 0
             target, last = path[k], k == len(path) - 1
             self._last_target = target
             if not cmp.usable:
@@ -487,9 +490,12 @@ class Navigator:
             ):
                 return k
             bearing = self._bump_bearing() if self._collided() else None
-            if bearing is not None and abs(bearing) > p.yield_bearing:
+            if (bearing is not None and abs(bearing) > p.yield_bearing
+                    and yields < p.max_yields and self.t - edge_start <= edge_budget):
                 # hit from the side or behind (someone walked into the robot): the way ahead is
-                # not blocked; stand still a moment and go on homing
+                # not blocked; stand still a moment and go on homing. A contact that stays
+                # (the robot rubs along furniture) fails the edge after max_yields of these.
+                yields += 1
                 for _ in range(round(p.yield_wait / p.dt)):
                     self._act("yield", target, cmp, 0.0, 0.0)
                 continue
