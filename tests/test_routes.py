@@ -38,12 +38,10 @@ CASES = [
 
 
 # Known failures, kept running so a fix shows up as XPASS (issue 4 stays open until they pass):
-# with 4 people the robot is bumped, backs off, re-plans and ends "not localized" about half
-# the time; the two-route case stops 0.66 m short of the goal (compass bias near furniture).
+# with people hiding half the features the robot drifts 0.5 m off the route before the
+# doorway of two_rooms and bumps into the door frame again and again.
 KNOWN_FAILURES = {
-    "office_people": "people: repeated bumps and lost views (about half the runs fail)",
-    "two_rooms_people": "people: repeated bumps and lost views (about half the runs fail)",
-    "office_two_routes": "stops 0.66 m short of route 2's end after the loop closure",
+    "two_rooms_people": "people: drifts 0.5 m north before the doorway, bumps the door frame",
 }
 
 
