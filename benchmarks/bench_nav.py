@@ -137,6 +137,20 @@ def control_cycle(repeats: int = 40) -> dict:
             "rate_hz": 1.0 / med["total"], "pipelined_hz": 1.0 / pipelined}  # fmt: skip
 
 
+def _random_keyframes(w, rng, n: int, behind: float) -> list[tuple[float, float, float]]:
+    """``n`` random keyframe poses with free space from ``behind`` m behind to 0.5 m ahead
+    and 0.25 m to either side."""
+    fx, fy = w.spec.floor.size
+    kfs: list[tuple[float, float, float]] = []
+    while len(kfs) < n:
+        x, y, th = rng.uniform(0.5, fx - 0.5), rng.uniform(0.5, fy - 0.5), rng.uniform(-3, 3)
+        if all(w.is_free(x + d * math.cos(th) - o * math.sin(th),
+                         y + d * math.sin(th) + o * math.cos(th))
+               for d in (-behind, 0.5) for o in (-0.25, 0.25)):  # fmt: skip
+            kfs.append((x, y, th))
+    return kfs
+
+
 def view_study(world_name: str = "office", n_keyframes: int = 8, seed: int = 2) -> None:
     """The view figures of docs/teach.md: along the axis of random keyframes, inliers and error
     by distance; 0.2 m off the route, how often each law's cross-route sign is right."""
@@ -157,14 +171,7 @@ def view_study(world_name: str = "office", n_keyframes: int = 8, seed: int = 2) 
     by_d: dict[float, list] = {float(d): [] for d in ahead}
     right: dict[str, list] = {m: [] for m in laws}
     with World.from_spec(world_name) as w:
-        fx, fy = w.spec.floor.size
-        kfs = []
-        while len(kfs) < n_keyframes:
-            x, y, th = rng.uniform(0.5, fx - 0.5), rng.uniform(0.5, fy - 0.5), rng.uniform(-3, 3)
-            if all(w.is_free(x + d * math.cos(th) - o * math.sin(th),
-                             y + d * math.sin(th) + o * math.cos(th))
-                   for d in (-0.9, 0.5) for o in (-0.25, 0.25)):  # fmt: skip
-                kfs.append((x, y, th))
+        kfs = _random_keyframes(w, rng, n_keyframes, behind=0.9)
         for kx, ky, kth in kfs:
             kf = keep_strongest(extract_features(w.render_panorama(kx, ky, kth), fp), 200)
             for off in (-0.2, 0.0, 0.2):
@@ -218,14 +225,7 @@ def steer_study(world_name: str = "office", n_keyframes: int = 10, seed: int = 7
     laws = ("bearings", "hsvs")
     out: dict[str, list] = {m: [] for m in laws}
     with World.from_spec(world_name) as w:
-        fx, fy = w.spec.floor.size
-        kfs = []
-        while len(kfs) < n_keyframes:
-            x, y, th = rng.uniform(0.5, fx - 0.5), rng.uniform(0.5, fy - 0.5), rng.uniform(-3, 3)
-            if all(w.is_free(x + d * math.cos(th) - o * math.sin(th),
-                             y + d * math.sin(th) + o * math.cos(th))
-                   for d in (-0.5, 0.5) for o in (-0.25, 0.25)):  # fmt: skip
-                kfs.append((x, y, th))
+        kfs = _random_keyframes(w, rng, n_keyframes, behind=0.5)
         for kx, ky, kth in kfs:
             kf = keep_strongest(extract_features(w.render_panorama(kx, ky, kth), fp), 200)
             for _ in range(8):
