@@ -100,3 +100,22 @@ def test_compare_views_steers_toward_the_keyframe_by_parallax():
     got = math.atan2(c.direction[1], c.direction[0])
     assert abs(math.remainder(got - want, 2 * math.pi)) < math.radians(8)
     assert c.offset[0] < 0 and c.offset[1] < 0
+
+
+def test_parallax_compass_is_not_biased_by_the_translation():
+    """Away from the keyframe, near features' parallax pulls the voted rotation (a mean of
+    bearing differences) off; the joint estimate models the parallax. Over ten random scenes
+    0.3 m from the keyframe its error is smaller on the whole and never large."""
+    errors = {"vote": [], "parallax": []}
+    for seed in range(10, 20):
+        rng = np.random.default_rng(seed)
+        marks = _landmarks(rng, n=120)
+        desc = rng.integers(0, 256, (120, 128), dtype=np.uint8)
+        kf = _features(_bearings(marks, 0.0, 0.0, 0.0), 10.0 / np.hypot(*marks.T), desc)
+        x, y, th = -0.3, -0.1, 0.5
+        cur = _features(_bearings(marks, x, y, th), 10.0 / np.hypot(*(marks - (x, y)).T), desc)
+        for compass in errors:
+            c = compare_views(cur, kf, CompareParams(compass=compass))
+            errors[compass].append(abs(math.remainder(c.rotation - th, 2 * math.pi)))
+    assert np.median(errors["parallax"]) < np.median(errors["vote"])
+    assert max(errors["parallax"]) < math.radians(0.5)

@@ -46,6 +46,10 @@ class CompareParams:
             worlds (``docs/teach.md``): the parallax estimate's along-route sign is right in
             nearly every view 0.1-0.3 m from a keyframe, HSVS's in 70-100 %; across the route
             they are alike.
+        compass: ``"parallax"`` (default): the rotation is the one :func:`bearing_offset`
+            estimates jointly with the offset, which models the parallax of near features;
+            ``"vote"``: the rotation vote's (a mean over the inliers, pulled off by that
+            parallax away from the keyframe). The vote picks the inliers either way.
     """
 
     method: str = "ssvs_norm"
@@ -53,6 +57,7 @@ class CompareParams:
     min_inliers: int = 12
     features: FeatureParams = field(default_factory=FeatureParams)
     steer_method: str = BEARINGS
+    compass: str = "parallax"
 
     def __post_init__(self) -> None:
         for name in ("method", "steer_method"):
@@ -62,6 +67,8 @@ class CompareParams:
                 raise InputError(
                     f"expected {name} in {', '.join(METHODS)}, got {getattr(self, name)!r}"
                 )
+        if self.compass not in ("vote", "parallax"):
+            raise InputError(f"expected compass 'vote' or 'parallax', got {self.compass!r}")
         if self.min_inliers < 2:
             raise InputError(f"expected min_inliers >= 2, got {self.min_inliers}")
 
@@ -83,7 +90,7 @@ class ViewComparison:
         offset: (2,) the robot's position relative to the keyframe in the keyframe's frame by
             :func:`bearing_offset`, in units of a typical feature distance (~0.3-0.6 per metre
             within 0.3 m of a keyframe in the bundled worlds); zeros unless ``steer_method``
-            is ``"bearings"`` and the view is usable.
+            is ``"bearings"`` or ``compass`` ``"parallax"``, and the view is usable.
     """
 
     matches: int
@@ -175,8 +182,11 @@ def compare_views(
     )
     u = homing_vector_of(p.method, m, rotation) / n
     offset = np.zeros(2)
-    if p.steer_method == BEARINGS:
+    if p.steer_method == BEARINGS or p.compass == "parallax":
         offset, rot = bearing_offset(current.bearings[i], keyframe.bearings[j])
+        if p.compass == "parallax":
+            rotation = rot
+    if p.steer_method == BEARINGS:
         # toward the keyframe (-offset, keyframe frame) in the robot frame, turned by rot
         c, s = np.cos(rot), np.sin(rot)
         d = np.array([-c * offset[0] - s * offset[1], s * offset[0] - c * offset[1]])
