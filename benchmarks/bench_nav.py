@@ -211,7 +211,8 @@ def steer_study(world_name: str = "office", n_keyframes: int = 10, seed: int = 7
     """The steering table of docs/teach.md: around random keyframes (0-0.4 m ahead or behind,
     0-0.25 m to the side, heading +-0.3 rad), the angular error of the direction toward the
     keyframe and how often its along- and cross-route signs are right, for the bearing-parallax
-    estimate and for HSVS."""
+    estimate and for HSVS; and the compass error of the rotation vote and of the joint parallax
+    fit."""
     import numpy as np
 
     from sim.world import World
@@ -224,6 +225,7 @@ def steer_study(world_name: str = "office", n_keyframes: int = 10, seed: int = 7
     fp = FeatureParams()
     laws = ("bearings", "hsvs")
     out: dict[str, list] = {m: [] for m in laws}
+    compass_err: dict[str, list] = {"vote": [], "parallax": []}
     with World.from_spec(world_name) as w:
         kfs = _random_keyframes(w, rng, n_keyframes, behind=0.5)
         for kx, ky, kth in kfs:
@@ -232,7 +234,13 @@ def steer_study(world_name: str = "office", n_keyframes: int = 10, seed: int = 7
                 d, off = rng.uniform(-0.4, 0.4), rng.uniform(-0.25, 0.25)  # d > 0: kf ahead
                 px = kx - d * math.cos(kth) - off * math.sin(kth)
                 py = ky - d * math.sin(kth) + off * math.cos(kth)
-                cur = extract_features(w.render_panorama(px, py, kth + rng.normal(0, 0.3)), fp)
+                head = rng.normal(0, 0.3)
+                cur = extract_features(w.render_panorama(px, py, kth + head), fp)
+                for compass in compass_err:
+                    c = compare_views(cur, kf, CompareParams(compass=compass))
+                    if c.usable:
+                        compass_err[compass].append(abs(math.remainder(c.rotation - head,
+                                                                       2 * math.pi)))
                 for law in laws:
                     c = compare_views(cur, kf, CompareParams(steer_method=law))
                     if not c.usable:
@@ -249,6 +257,9 @@ def steer_study(world_name: str = "office", n_keyframes: int = 10, seed: int = 7
               f"{np.degrees(np.percentile(r[:, 0], 90)):3.0f} deg; along sign right "
               f"{100 * r[r[:, 3] > 0.1, 1].mean():3.0f} % (|along| > 0.1 m), across "
               f"{100 * r[r[:, 4] > 0.1, 2].mean():3.0f} % (|across| > 0.1 m); {len(r)} views")
+    for compass, err in compass_err.items():
+        print(f"  compass by {compass:8s}: error median {np.degrees(np.median(err)):.2f} deg, "
+              f"p90 {np.degrees(np.percentile(err, 90)):.2f} deg")
 
 
 def _summary(rows: list[dict], label: str) -> str:
