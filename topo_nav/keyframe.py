@@ -46,10 +46,12 @@ class CompareParams:
             worlds (``docs/teach.md``): the parallax estimate's along-route sign is right in
             nearly every view 0.1-0.3 m from a keyframe, HSVS's in 70-100 %; across the route
             they are alike.
-        compass: ``"parallax"`` (default): the rotation is the one :func:`bearing_offset`
-            estimates jointly with the offset, which models the parallax of near features;
-            ``"vote"``: the rotation vote's (a mean over the inliers, pulled off by that
-            parallax away from the keyframe). The vote picks the inliers either way.
+        compass: ``"vote"`` (default): the rotation vote's (a mean over the inliers, pulled
+            off by the parallax of near features away from the keyframe); ``"parallax"``: the
+            rotation :func:`bearing_offset` estimates jointly with the offset, which models
+            that parallax -- half the vote's error over random views, but in route runs it
+            lost two random worlds the vote drives and won one (``docs/teach.md``), so not
+            yet the default. The vote picks the inliers either way.
     """
 
     method: str = "ssvs_norm"
@@ -57,7 +59,7 @@ class CompareParams:
     min_inliers: int = 12
     features: FeatureParams = field(default_factory=FeatureParams)
     steer_method: str = BEARINGS
-    compass: str = "parallax"
+    compass: str = "vote"
 
     def __post_init__(self) -> None:
         for name in ("method", "steer_method"):
