@@ -538,10 +538,10 @@ class World:
             raise InputError(f"expected free start and goal, got {start} -> {goal}")
         ends = ((int(i[0]), int(j[0])), (int(i[1]), int(j[1])))
         best = None
+        rr, cc = np.ogrid[0 : g.shape[0], 0 : g.shape[1]]
         for m in (0.0, margin / 2, margin) if margin > 0 else (0.0,):
             free_m = free
             if m > 0:
-                rr, cc = np.mgrid[0 : g.shape[0], 0 : g.shape[1]]
                 near_end = np.zeros(g.shape, dtype=bool)
                 for ei, ej in ends:
                     near_end |= (rr - ei) ** 2 + (cc - ej) ** 2 <= (m / g.resolution + 1.5) ** 2

@@ -153,6 +153,13 @@ def bearing_offset(
     return np.array([sol[1], sol[2]]), float(wrap_angle(sol[0]))
 
 
+def toward_keyframe(offset: np.ndarray, rotation: float) -> np.ndarray:
+    """The direction to the keyframe in the robot frame: ``-offset`` (keyframe frame, from
+    :func:`bearing_offset`) turned by ``-rotation`` (the robot's heading off the keyframe's)."""
+    c, s = np.cos(rotation), np.sin(rotation)
+    return np.array([-c * offset[0] - s * offset[1], s * offset[0] - c * offset[1]])
+
+
 def compare_views(
     current: Features, keyframe: Features, params: CompareParams | None = None
 ) -> ViewComparison:
@@ -189,9 +196,7 @@ def compare_views(
         if p.compass == "parallax":
             rotation = rot
     if p.steer_method == BEARINGS:
-        # toward the keyframe (-offset, keyframe frame) in the robot frame, turned by rot
-        c, s = np.cos(rot), np.sin(rot)
-        d = np.array([-c * offset[0] - s * offset[1], s * offset[0] - c * offset[1]])
+        d = toward_keyframe(offset, rot)
     elif p.steer_method == p.method:
         d = u
     else:

@@ -56,7 +56,13 @@ import numpy as np
 from topo_nav.drive import DriveParams
 from topo_nav.errors import DegenerateInputError, InputError
 from topo_nav.features import Features, extract_features
-from topo_nav.keyframe import BEARINGS, CompareParams, ViewComparison, compare_views
+from topo_nav.keyframe import (
+    BEARINGS,
+    CompareParams,
+    ViewComparison,
+    compare_views,
+    toward_keyframe,
+)
 from topo_nav.localize import LocalizeParams, Localizer, global_descriptor
 from topo_nav.map import TopoMap
 from topo_nav.panorama import wrap_angle
@@ -88,7 +94,6 @@ class NavParams:
         goal_along: the goal is reached when the along-route error is below this ...
         goal_near_error: ... and the scale-error measure below this (within ~0.3 m).
         coast_cycles: cycles a lost robot keeps creeping on its last heading before stopping.
-        pass_error: intermediate node reached below this scale-error measure.
         goal_error: goal reached below this.
         settle_error: at the goal, a stalled error below this counts as reached.
         settle_cycles: cycles without improvement before the goal counts as settled.
@@ -135,7 +140,6 @@ class NavParams:
     goal_along: float = 0.0
     goal_near_error: float = 0.07
     coast_cycles: int = 3
-    pass_error: float = 0.03
     goal_error: float = 0.012
     settle_error: float = 0.03
     settle_cycles: int = 15
@@ -161,10 +165,10 @@ class NavParams:
     drive: DriveParams = field(default_factory=lambda: DriveParams(k_v=6.0, v_max=0.35))
 
     def __post_init__(self) -> None:
-        if not (self.dt > 0 and self.goal_error > 0 and self.pass_error > self.goal_error):
+        if not (self.dt > 0 and self.goal_error > 0):
             raise InputError(
-                "expected dt > 0 and pass_error > goal_error > 0, got "
-                f"dt={self.dt}, pass_error={self.pass_error}, goal_error={self.goal_error}"
+                f"expected dt > 0 and goal_error > 0, got dt={self.dt}, "
+                f"goal_error={self.goal_error}"
             )
 
 
@@ -636,9 +640,7 @@ class Navigator:
             if size < p.dock_offset or since >= p.settle_cycles:
                 break
             # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
-            rot = self._heading_now(cmp.rotation)
-            c, s = math.cos(rot), math.sin(rot)
-            ux, uy = -c * mean[0] - s * mean[1], s * mean[0] - c * mean[1]
+            ux, uy = toward_keyframe(mean, self._heading_now(cmp.rotation))
             angle = math.atan2(uy, ux)
             sign = 1.0
             if abs(angle) > math.pi / 2:  # the goal is behind: back up to it
