@@ -8,9 +8,10 @@ Prints, measured in this one run:
     time; then the success rate and mean SPL of the static cases and of the cases with 4 moving
     people (TARGETS, issue 4: >= 95 % static, >= 90 % with people).
 (b) The navigator's control cycle at the default camera (1014 x 172): render + SIFT + the view
-    against two keyframes + the command, median over ~40 cycles on one core (TARGET: >= 15 Hz);
-    and the same with the next render overlapped in a second thread (as a camera delivers
-    frames while the last one is processed).
+    against two keyframes + the command, median over ~40 cycles, with OpenCV on one thread
+    and on two (as ``topo-nav goto`` runs here); and the mean period with the next render
+    overlapped in a second thread (a camera delivers frames while the last one is processed)
+    (TARGET: >= 15 Hz).
 
 (c) With ``--views [WORLD]``: the view study behind docs/teach.md (inliers and error by distance
     to a keyframe; how often each law's cross-route component has the right sign).
@@ -88,7 +89,18 @@ def _run(case: RouteCase, pipelined: bool = False) -> dict:
 
 
 def control_cycle(repeats: int = 40) -> dict:
-    """Median time of one navigator cycle at 1014 x 172 in the office world (one core)."""
+    """The navigator's cycle at 1014 x 172 in the office world, three ways, in this one run.
+
+    - ``serial``: render, then SIFT + two comparisons + the command, with OpenCV on one
+      thread (the per-core cost; medians of the parts over ``repeats`` cycles);
+    - ``serial_2t``: the same with OpenCV on two threads, as ``topo-nav goto`` runs on a
+      2-core machine (OpenCV's default: one thread per core);
+    - ``pipelined``: one OpenCV thread; the next panorama renders in a second thread while
+      this one is processed (``goto --camera-thread``), mean period.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    import cv2
     import numpy as np
 
     from sim.world import World
@@ -98,43 +110,59 @@ def control_cycle(repeats: int = 40) -> dict:
     from topo_nav.navigate import NavParams, follow_command, route_frame
 
     p = NavParams()
+    threads_before = cv2.getNumThreads()
+    out: dict = {}
     with World.from_spec("office") as w:
         poses = [(1.5 + 0.05 * k, 1.5, 0.0) for k in range(repeats + 1)]
         kf_a = keep_strongest(extract_features(w.render_panorama(2.0, 1.5, 0.0)), 200)
         kf_b = keep_strongest(extract_features(w.render_panorama(2.4, 1.5, 0.0)), 200)
-        times = {"render": [], "sift": [], "compare2": [], "total": []}
-        w.render_panorama(*poses[0])
-        for pose in poses[1:]:
-            t0 = time.perf_counter()
-            pano = w.render_panorama(*pose)
-            t1 = time.perf_counter()
+
+        def process(pano):
             f = extract_features(pano, p.compare.features)
-            t2 = time.perf_counter()
             a = compare_views(f, kf_a, p.compare)
             compare_views(f, kf_b, p.compare)
             _, lateral = route_frame(a.direction, a.rotation)
             follow_command(a.rotation, lateral, p.cruise, p)
-            t3 = time.perf_counter()
-            for k, v in zip(times, (t1 - t0, t2 - t1, t3 - t2, t3 - t0), strict=True):
-                times[k].append(v)
-        shape = pano.shape
-        # pipelined: the next panorama renders (a camera thread) while this one is processed
-        from concurrent.futures import ThreadPoolExecutor
 
+        for key, threads in (("serial", 1), ("serial_2t", 2)):
+            cv2.setNumThreads(threads)
+            times = {"render": [], "process": [], "total": []}
+            process(w.render_panorama(*poses[0]))
+            for pose in poses[1:]:
+                t0 = time.perf_counter()
+                pano = w.render_panorama(*pose)
+                t1 = time.perf_counter()
+                process(pano)
+                t2 = time.perf_counter()
+                for k, v in zip(times, (t1 - t0, t2 - t1, t2 - t0), strict=True):
+                    times[k].append(v)
+            med = {k: 1e3 * float(np.median(v)) for k, v in times.items()}
+            out[key] = {k + "_ms": v for k, v in med.items()} | {"rate_hz": 1e3 / med["total"]}
+            shape = pano.shape
+        cv2.setNumThreads(1)
         with ThreadPoolExecutor(max_workers=1) as cam:
             nxt = cam.submit(w.render_panorama, *poses[0])
             t0 = time.perf_counter()
             for k in range(1, len(poses)):
                 pano = nxt.result()
                 nxt = cam.submit(w.render_panorama, *poses[k])
-                f = extract_features(pano, p.compare.features)
-                compare_views(f, kf_a, p.compare)
-                compare_views(f, kf_b, p.compare)
+                process(pano)
             nxt.result()
-            pipelined = (time.perf_counter() - t0) / (len(poses) - 1)
-    med = {k: float(np.median(v)) for k, v in times.items()}
-    return {"panorama": f"{shape[1]}x{shape[0]}", **{k + "_ms": 1e3 * v for k, v in med.items()},
-            "rate_hz": 1.0 / med["total"], "pipelined_hz": 1.0 / pipelined}  # fmt: skip
+            out["pipelined"] = {"rate_hz": (len(poses) - 1) / (time.perf_counter() - t0)}
+    cv2.setNumThreads(threads_before)
+    return {"panorama": f"{shape[1]}x{shape[0]}", **out}
+
+
+def print_cycle(cycle: dict) -> None:
+    """The three cycle figures of :func:`control_cycle`, one line each."""
+    print(f"control cycle at {cycle['panorama']} (TARGET >= 15 Hz):", flush=True)
+    for key, label in (("serial", "one core"), ("serial_2t", "OpenCV on 2 threads")):
+        c = cycle[key]
+        print(f"  {label:20s} render {c['render_ms']:4.0f} ms + SIFT, 2 comparisons, command "
+              f"{c['process_ms']:4.0f} ms = {c['total_ms']:4.0f} ms -> {c['rate_hz']:5.1f} Hz "
+              "(median)", flush=True)  # fmt: skip
+    print(f"  {'camera thread':20s} next render overlapped with processing (2 cores) "
+          f"-> {cycle['pipelined']['rate_hz']:5.1f} Hz (mean)", flush=True)
 
 
 def _random_keyframes(w, rng, n: int, behind: float) -> list[tuple[float, float, float]]:
@@ -219,7 +247,6 @@ def steer_study(world_name: str = "office", n_keyframes: int = 10, seed: int = 7
     from topo_nav.features import FeatureParams, extract_features
     from topo_nav.keyframe import CompareParams, compare_views
     from topo_nav.map import keep_strongest
-    from topo_nav.navigate import route_frame
 
     rng = np.random.default_rng(seed)
     fp = FeatureParams()
@@ -245,7 +272,7 @@ def steer_study(world_name: str = "office", n_keyframes: int = 10, seed: int = 7
                     c = compare_views(cur, kf, CompareParams(steer_method=law))
                     if not c.usable:
                         continue
-                    along, lat = route_frame(c.direction, c.rotation)
+                    along, lat = c.route_direction
                     err = abs(math.remainder(math.atan2(lat, along) - math.atan2(-off, d),
                                              2 * math.pi))  # fmt: skip
                     out[law].append((err, (along > 0) == (d > 0), (lat > 0) == (off < 0),
@@ -295,12 +322,7 @@ def main() -> None:
         steer_study(a.views)
         return
     cycle = control_cycle()
-    print(f"control cycle at {cycle['panorama']}: render {cycle['render_ms']:.0f} ms + SIFT "
-          f"{cycle['sift_ms']:.0f} ms + 2 comparisons and command {cycle['compare2_ms']:.1f} ms "
-          f"= {cycle['total_ms']:.0f} ms -> {cycle['rate_hz']:.1f} Hz (median, one core)",
-          flush=True)  # fmt: skip
-    print(f"  with the render of the next panorama overlapped (a camera thread, 2 cores): "
-          f"{cycle['pipelined_hz']:.1f} Hz (mean)", flush=True)  # fmt: skip
+    print_cycle(cycle)
     if a.cycle_only:
         return
     cases = {"full": STATIC + PEOPLE, "quick": QUICK, "static": STATIC, "people": PEOPLE}[a.set]

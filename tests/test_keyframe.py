@@ -102,6 +102,34 @@ def test_compare_views_steers_toward_the_keyframe_by_parallax():
     assert c.offset[0] < 0 and c.offset[1] < 0
 
 
+@pytest.mark.parametrize("heading", [-1.2, 0.0, 0.5, 2.8])
+def test_route_direction_is_in_the_keyframe_frame_whatever_the_heading(heading):
+    """Where the keyframe lies seen along the route does not depend on how the robot is
+    turned, and needs no compass. With every feature on the right (a wall), the parallax
+    pulls the voted rotation ~5 deg off: the direction turned into the robot frame by the
+    fit's rotation and back by the vote's was 9 deg off here; the fit's own is 4 deg off."""
+    rng = np.random.default_rng(6)
+    a, r = rng.uniform(-math.pi, 0.0, 120), rng.uniform(2.0, 2.5, 120)
+    marks = np.column_stack((r * np.cos(a), r * np.sin(a)))
+    desc = rng.integers(0, 256, (120, 128), dtype=np.uint8)
+    kf = _features(_bearings(marks, 0.0, 0.0, 0.0), 10.0 / np.hypot(*marks.T), desc)
+    x, y = -0.3, -0.1  # behind the keyframe and to the right of its axis
+    cur = _features(_bearings(marks, x, y, heading), 10.0 / np.hypot(*(marks - (x, y)).T), desc)
+    c = compare_views(cur, kf, CompareParams(steer_method="bearings"))
+    assert c.usable
+    want = math.atan2(-y, -x)  # from the robot to the keyframe, keyframe (= world) frame
+    got = math.atan2(c.route_direction[1], c.route_direction[0])
+    assert abs(math.remainder(c.rotation - heading, 2 * math.pi)) > math.radians(3)  # the vote
+    assert abs(math.remainder(got - want, 2 * math.pi)) < math.radians(6)
+    assert np.hypot(*c.route_direction) == pytest.approx(1.0)
+    # a homing law's route direction is its robot-frame direction turned by the compass
+    h = compare_views(cur, kf, CompareParams(steer_method="hsvs"))
+    turned = math.atan2(h.direction[1], h.direction[0]) + h.rotation
+    assert math.atan2(h.route_direction[1], h.route_direction[0]) == pytest.approx(
+        math.remainder(turned, 2 * math.pi), abs=1e-9
+    )
+
+
 def test_parallax_compass_is_not_biased_by_the_translation():
     """Away from the keyframe, near features' parallax pulls the voted rotation (a mean of
     bearing differences) off; the joint estimate models the parallax. Over ten random scenes

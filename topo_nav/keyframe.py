@@ -93,6 +93,11 @@ class ViewComparison:
             :func:`bearing_offset`, in units of a typical feature distance (~0.3-0.6 per metre
             within 0.3 m of a keyframe in the bundled worlds); zeros unless ``steer_method``
             is ``"bearings"`` or ``compass`` ``"parallax"``, and the view is usable.
+        route_direction: (2,) ``direction`` in the keyframe's frame (x along the keyframe's
+            heading, the taught travel direction; y to its left): where the keyframe lies
+            seen along the route. With ``"bearings"`` it is ``-offset`` normalised, which
+            needs no compass; with a homing law, ``direction`` turned by ``rotation``. Zeros if
+            not usable.
     """
 
     matches: int
@@ -104,6 +109,7 @@ class ViewComparison:
     usable: bool
     direction: np.ndarray = field(default_factory=lambda: np.zeros(2))
     offset: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    route_direction: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
 
 def bearing_offset(
@@ -196,13 +202,20 @@ def compare_views(
         if p.compass == "parallax":
             rotation = rot
     if p.steer_method == BEARINGS:
-        d = toward_keyframe(offset, rot)
-    elif p.steer_method == p.method:
-        d = u
+        # in the keyframe's frame -offset itself: turning it into the robot frame with the
+        # fit's own rotation and back with another compass (the vote) would skew it by their
+        # difference, 10 deg when people hide half the scene (tests/test_routes.py)
+        d, route = toward_keyframe(offset, rot), -offset
     else:
-        d = homing_vector_of(p.steer_method, m, rotation)
-    norm = float(np.hypot(*d))
-    d = d / norm if norm > 0 else np.zeros(2)
+        d = u if p.steer_method == p.method else homing_vector_of(p.steer_method, m, rotation)
+        c, s = np.cos(rotation), np.sin(rotation)
+        route = np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])
     return ViewComparison(
-        len(inl), n, n / denom, rotation, u, float(np.hypot(*u)), True, d, offset
+        len(inl), n, n / denom, rotation, u, float(np.hypot(*u)), True, _unit(d), offset,
+        _unit(route),
     )
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    norm = float(np.hypot(*v))
+    return v / norm if norm > 0 else np.zeros(2)

@@ -348,7 +348,7 @@ class _Track:
     def update(
         self, cmp: ViewComparison, backward: bool, weight: float, clip: float
     ) -> tuple[float, float]:
-        along, lateral = route_frame(cmp.direction, cmp.rotation, backward)
+        along, lateral = (float(v) for v in cmp.route_direction * (-1.0 if backward else 1.0))
         lateral = float(np.clip(lateral, -clip, clip))
         if self.cycles == 0:
             self.along = along
