@@ -454,6 +454,11 @@ def goto(
         bool, typer.Option(help="Render the next frame while the last is processed (faster; "
                            "frames one control period old, as from a real camera).")
     ] = False,
+    steer: Annotated[
+        str, typer.Option(help="What steers between nodes: bearings (bearing parallax, the "
+                          "default) or a homing law: ssvs, ssvs_norm, hsvs, sovs, bovs, sbvs, "
+                          "alv (docs/teach.md compares them).")
+    ] = "bearings",
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
 ) -> None:
     """Repeat: go to a node by visual homing (simulated robot), judged on ground truth.
@@ -462,10 +467,13 @@ def goto(
     """
     from sim.runs import GotoOptions
     from sim.runs import goto as run_goto
+    from topo_nav.keyframe import CompareParams
+    from topo_nav.navigate import NavParams
 
     try:
+        nav = NavParams(compare=CompareParams(steer_method=steer))
         opts = GotoOptions(start=_parse_pose(start) if start else None, people=people,
-                           seed=seed, trajectory=trajectory, pipelined=camera_thread)
+                           seed=seed, trajectory=trajectory, pipelined=camera_thread, nav=nav)
         target_id: int | str = int(target) if target.isdigit() else target
         with _progress("goto") as progress:
             res = run_goto(map_path, target_id, world, opts, progress=progress)

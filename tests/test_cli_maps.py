@@ -131,6 +131,8 @@ def test_bad_teach_and_goto_options(tmp_path, taught):
     assert not (tmp_path / "x.db").exists()
     r = runner.invoke(app, ["goto", "dock", "--map", str(taught[0]), "--start", "1,2,3,4"])
     assert r.exit_code == EXIT_LIBRARY_ERROR and "x,y[,theta]" in r.output
+    r = runner.invoke(app, ["goto", "dock", "--map", str(taught[0]), "--steer", "compass"])
+    assert r.exit_code == EXIT_LIBRARY_ERROR and "ssvs" in r.output and "'compass'" in r.output
     r = runner.invoke(app, ["teach", "--map", str(tmp_path / "y.db"), "--from-images",
                             str(tmp_path / "no_such_dir")])
     assert r.exit_code == EXIT_LIBRARY_ERROR and "no_such_dir" in r.output

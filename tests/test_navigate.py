@@ -76,11 +76,12 @@ def test_node_passed_rules():
     # along-route component negative: pass only after min_node_cycles
     assert not node_passed(_view(60), _view(50), -0.5, P.min_node_cycles - 1, 0, P)[0]
     assert node_passed(_view(60), _view(50), -0.5, P.min_node_cycles, 0, P)[0]
-    # neither rule before min_cycles (the time half the edge takes), but a lost view does
-    assert not node_passed(_view(60), _view(50), -0.5, 5, 0, P, min_cycles=6)[0]
-    assert not node_passed(_view(50), _view(60), 1.0, 5, 5, P, min_cycles=6)[0]
-    assert node_passed(_view(60), _view(50), -0.5, 6, 0, P, min_cycles=6)[0]
-    assert node_passed(_view(5, False), _view(40), 1.0, 0, 0, P, min_cycles=6)[0]
+    # neither rule before min_driven (half the edge) has been driven, but a lost view does;
+    # cycles spent turning on the spot do not count
+    assert not node_passed(_view(60), _view(50), -0.5, 20, 0, P, driven=0.29, min_driven=0.3)[0]
+    assert not node_passed(_view(50), _view(60), 1.0, 20, 5, P, driven=0.29, min_driven=0.3)[0]
+    assert node_passed(_view(60), _view(50), -0.5, 6, 0, P, driven=0.3, min_driven=0.3)[0]
+    assert node_passed(_view(5, False), _view(40), 1.0, 0, 0, P, driven=0.0, min_driven=0.3)[0]
 
 
 # --------------------------------------------------------------------------- the cell world
@@ -211,3 +212,14 @@ def test_not_localized_in_an_unknown_place(cell_map):
     robot = PoselessRobot((0.0, 0.0, 0.0), blind=(0.0, 1e9))
     res = _go(cell_map, robot)
     assert not res.reached and res.reason == "not localized" and res.start_node is None
+
+
+def test_arrival_check_names_the_node_the_robot_is_really_at(cell_map):
+    with TopoMap.open(cell_map, readonly=True) as m:
+        # stopped in place 1 believing it is at the goal (node 3, place 2): node 2 matches
+        nav = Navigator(m, PoselessRobot((1.0, 0.0, 0.3)))
+        assert nav._rival(3) == 2
+        # at the goal: no node more than check_min_distance away matches better; node 10, the
+        # same place on the other route (a loop closure), does not count as elsewhere
+        nav = Navigator(m, PoselessRobot((2.0, 0.0, -0.2)))
+        assert nav._rival(3) is None and nav._rival(10) is None

@@ -62,13 +62,13 @@ class CompareParams:
     compass: str = "vote"
 
     def __post_init__(self) -> None:
-        for name in ("method", "steer_method"):
-            if getattr(self, name) not in METHODS and (name, getattr(self, name)) != (
-                "steer_method", BEARINGS
-            ):
-                raise InputError(
-                    f"expected {name} in {', '.join(METHODS)}, got {getattr(self, name)!r}"
-                )
+        if self.method not in METHODS:
+            raise InputError(f"expected method in {', '.join(METHODS)}, got {self.method!r}")
+        if self.steer_method not in (BEARINGS, *METHODS):
+            raise InputError(
+                f"expected steer_method {BEARINGS} or one of {', '.join(METHODS)}, "
+                f"got {self.steer_method!r}"
+            )
         if self.compass not in ("vote", "parallax"):
             raise InputError(f"expected compass 'vote' or 'parallax', got {self.compass!r}")
         if self.min_inliers < 2:

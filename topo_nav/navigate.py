@@ -11,9 +11,9 @@ Steering is classic teach and repeat: a keyframe was taken with the robot headin
 route, so the visual compass (the rotation vote's heading change against the keyframe, accurate
 to a few degrees) says how far the robot is turned off the route; the robot holds the taught
 heading, turned toward the route by the smoothed lateral component of the direction to the
-keyframe (:func:`route_frame`, :func:`follow_command`). A single-view homing vector is too
-noisy to steer by (~25-35 deg per view at 0.15-0.45 m, ``docs/teach.md``); its running mean
-only corrects the lateral drift.
+keyframe (:attr:`~topo_nav.keyframe.ViewComparison.route_direction`, :func:`follow_command`).
+A single-view homing vector is too noisy to steer by (~25-35 deg per view at 0.15-0.45 m,
+``docs/teach.md``); its running mean only corrects the lateral drift.
 
 States and switches:
 
@@ -21,9 +21,9 @@ States and switches:
   start node; :func:`~topo_nav.plan.plan_path` plans to the goal, leaving out blocked edges.
 - **follow**: along the path's nodes in turn; :func:`node_passed` is the arrival criterion of an
   intermediate node (the next node matches better, or the along-route direction to the current
-  one has turned backward). An edge is driven backward (against its taught direction) with the
-  keyframe heading turned by pi; across a loop-closure edge the robot moves to the other
-  route's node at once (the two views are of one place).
+  one has turned backward, once half the edge has been driven). An edge is driven backward
+  (against its taught direction) with the keyframe heading turned by pi; across a loop-closure
+  edge the robot moves to the other route's node at once (the two views are of one place).
 - **converge** (the goal node): slow down with the scale-error measure, stop when the smoothed
   along-route direction to the goal turns backward (the goal is abeam), when ``error <
   goal_error``, or when ``error`` has not improved for ``settle_cycles`` cycles while below
@@ -31,6 +31,9 @@ States and switches:
 - **dock**: close the remaining offset to the goal (bearing parallax, :meth:`Navigator._dock`),
   turning toward it or backing up to it, at ``dock_speed``.
 - **align**: turn on the spot by the visual compass until ``|rotation| < heading_tolerance``.
+- **check** (:meth:`Navigator._rival`): a node more than ``check_min_distance`` from the goal
+  along the map that matches the view clearly better than the goal means the robot stopped at
+  the wrong place (a node passed early, a look-alike view); it re-plans from that node.
 
 Recovery: fewer than ``min_inliers`` -> creep on for ``coast_cycles`` cycles, then stop; after
 ``lost_cycles`` cycles re-localize and re-plan. An edge that takes longer than its budget
@@ -86,11 +89,15 @@ class NavParams:
         smoothing: weight of the newest (along, lateral) in their running mean (1 = none).
         lateral_clip: one cycle's lateral error is clipped to +-this before the running mean
             (a single bad homing vector must not steer).
+        corner_angle: where the route turns by more than this at a node [rad] (the compass
+            against it and against the next node differ by as much), the robot slows into
+            the node as into the goal, ...
+        corner_speed: ... down to this speed [m/s].
         pass_along: an intermediate node is passed when the along-route error is below this.
         pass_cycles: ... or when the next node has had more inliers for this many cycles.
         min_node_cycles: cycles on a node before its along-route error can pass it.
-        pass_fraction: no node is passed (but for a lost view) before the robot has had the
-            time to drive this fraction of the edge into it at ``cruise``.
+        pass_fraction: no node is passed (but for a lost view) before the robot has been
+            commanded forward this fraction of the edge into it.
         goal_along: the goal is reached when the along-route error is below this ...
         goal_near_error: ... and the scale-error measure below this (within ~0.3 m).
         coast_cycles: cycles a lost robot keeps creeping on its last heading before stopping.
@@ -102,6 +109,12 @@ class NavParams:
         dock_time: time budget of docking [s].
         dock_speed: forward or backward speed while docking [m/s].
         heading_tolerance: final heading alignment tolerance [rad].
+        check_radius: after aligning at the goal, the view is compared with every node up to
+            this far from the goal along the map's edges [m] (loop closures count 0) ...
+        check_margin: ... and a node more than ``check_min_distance`` [m] from the goal that
+            has more than ``check_margin`` times the goal's inliers means the robot stopped
+            at the wrong place (a look-alike view, a node passed early): re-plan from there,
+            at most ``max_checks`` times per run.
         align_gain: turn rate per radian of compass error [1/s].
         lost_cycles: cycles with too few inliers before re-localizing.
         edge_time_per_m: time budget of an edge per metre of its cost [s/m].
@@ -133,6 +146,8 @@ class NavParams:
     turn_in_place: float = math.radians(60.0)
     smoothing: float = 0.3
     lateral_clip: float = 1.0
+    corner_angle: float = math.radians(60.0)
+    corner_speed: float = 0.1
     pass_along: float = 0.0
     pass_cycles: int = 2
     min_node_cycles: int = 3
@@ -147,6 +162,10 @@ class NavParams:
     dock_time: float = 15.0
     dock_speed: float = 0.05
     heading_tolerance: float = math.radians(3.0)
+    check_radius: float = 2.0
+    check_min_distance: float = 0.4
+    check_margin: float = 1.25
+    max_checks: int = 2
     align_gain: float = 1.5
     lost_cycles: int = 8
     edge_time_per_m: float = 20.0
@@ -290,7 +309,8 @@ def node_passed(
     cycles: int,
     ahead: int,
     params: NavParams,
-    min_cycles: int = 0,
+    driven: float = math.inf,
+    min_driven: float = 0.0,
 ) -> tuple[bool, int]:
     """The arrival criterion of an intermediate node: is node ``k`` behind, home on ``k + 1``?
 
@@ -302,18 +322,20 @@ def node_passed(
     - after ``min_node_cycles`` cycles on ``k``, the smoothed along-route component of the
       direction to ``k`` is below ``pass_along`` (``k`` is abeam or behind);
 
-    the last two only after ``min_cycles`` cycles on ``k`` (the navigator asks for the time
-    half the edge into ``k`` takes at cruise speed: with poor views, both rules can fire on
-    noise, and passing nodes faster than the robot moves runs it off the route).
+    the last two only once the robot has been commanded ``min_driven`` metres forward while
+    homing on ``k`` (the navigator asks for half the edge into ``k``: with poor views both
+    rules can fire on noise, and passing nodes faster than the robot moves runs it off the
+    route; counting distance, not time, a turn on the spot at a corner does not count).
 
     Args:
         current: the view against node ``k``.
         nxt: the view against node ``k + 1``.
-        along: smoothed along-route component toward ``k`` (:func:`route_frame`).
+        along: smoothed along-route component toward ``k`` (:attr:`ViewComparison.route_direction`).
         cycles: control cycles spent homing on ``k``.
         ahead: consecutive earlier cycles in which ``k + 1`` had more inliers.
         params: thresholds.
-        min_cycles: cycles on ``k`` before the inlier and along rules may pass it.
+        driven: distance commanded forward while homing on ``k`` [m] (the sum of ``v * dt``).
+        min_driven: distance before the inlier and along rules may pass ``k`` [m].
 
     Returns:
         ``(passed, ahead)`` with the updated count.
@@ -323,7 +345,7 @@ def node_passed(
     if not current.usable:
         return True, 0
     ahead = ahead + 1 if nxt.inliers > current.inliers else 0
-    if cycles < min_cycles:
+    if driven < min_driven:
         return False, ahead
     if ahead >= params.pass_cycles:
         return True, ahead
@@ -338,6 +360,7 @@ class _Track:
         self.lateral = 0.0
         self.cycles = 0
         self.ahead = 0  # consecutive cycles the next node matched better
+        self.driven = 0.0  # distance commanded forward while homing on this node [m]
 
     def next_node(self) -> _Track:
         """The track of the next node: the lateral error carries over (same route)."""
@@ -465,7 +488,8 @@ class Navigator:
             if k < len(path) - 1:
                 nxt = compare_views(feats, self.keyframe(path[k + 1]), p.compare)
                 passed, track.ahead = node_passed(cmp, nxt, track.along, track.cycles,
-                                                  track.ahead, p, self._min_cycles(path, k))
+                                                  track.ahead, p, track.driven,
+                                                  self._min_driven(path, k))
                 # a loop closure joins two views of one place: on to the other route at once
                 closure = self.graph.edges[path[k], path[k + 1]].get("kind") == "loop_closure"
                 if passed or (closure and nxt.usable):
@@ -483,6 +507,7 @@ class Navigator:
                     raise _Lost(f"{cmp.inliers} inliers to node {target}")
                 # keep the last heading briefly, slowly: a person or a blur passes
                 v = 0.5 * last_cmd[0] if lost <= p.coast_cycles else 0.0
+                track.driven += max(v, 0.0) * p.dt
                 self._act("lost", target, cmp, v, 0.0)
                 continue
             lost = 0
@@ -521,21 +546,27 @@ class Navigator:
             speed = p.cruise
             if last:
                 speed = float(np.clip(p.approach_gain * cmp.error, p.min_speed, p.cruise))
+            elif (nxt is not cmp and nxt.usable  # (nxt is cmp on the cycle a node is passed)
+                  and abs(wrap_angle(cmp.rotation - nxt.rotation)) > p.corner_angle):
+                # the route turns sharply at this node (the two keyframes' headings differ by
+                # the difference of the compasses): slow into it as into a goal, or the robot
+                # overshoots the corner before the next node takes over
+                speed = float(np.clip(p.approach_gain * cmp.error, p.corner_speed, p.cruise))
             v, omega = follow_command(heading, lateral, speed, p)
             last_cmd = (v, omega)
+            track.driven += v * p.dt
             self._act("follow" if not last else "converge", target, cmp, v, omega)
             if last and self._settled(cmp.error):
                 return k
 
-    def _min_cycles(self, path: list[int], k: int) -> int:
-        """Cycles before node ``path[k]`` can be passed: half its edge at cruise speed."""
+    def _min_driven(self, path: list[int], k: int) -> float:
+        """Distance [m] to drive on node ``path[k]`` before it can be passed: half its edge."""
         if k == 0:
-            return 0
+            return 0.0
         edge = self.graph.edges[path[k - 1], path[k]]
         if edge.get("kind") == "loop_closure":
-            return 0
-        p = self.params
-        return int(p.pass_fraction * float(edge.get("cost", 0.0)) / (p.cruise * p.dt))
+            return 0.0
+        return self.params.pass_fraction * float(edge.get("cost", 0.0))
 
     def _backward(self, path: list[int], k: int) -> bool:
         """Whether ``path[k]`` is passed against the direction it was taught in.
@@ -649,6 +680,28 @@ class Navigator:
             v = sign * p.dock_speed if abs(angle) < math.radians(20.0) else 0.0
             self._act("dock", goal, cmp, v, omega)
 
+    def _rival(self, goal: int) -> int | None:
+        """The arrival check: a node that matches the view at the goal clearly better than the
+        goal does while lying more than ``check_min_distance`` from it along the map (inliers
+        fall with the distance to a keyframe), or None. Nodes up to ``check_radius`` away are
+        compared; a loop closure joins two views of one place, so it counts no distance."""
+        p = self.params
+        near = nx.single_source_dijkstra_path_length(
+            self.graph, goal, cutoff=p.check_radius,
+            weight=lambda _a, _b, e: 0.0 if e.get("kind") == "loop_closure" else e["cost"],
+        )  # fmt: skip
+        far = [n for n, d in near.items() if d > p.check_min_distance]
+        if not far:
+            return None
+        _, feats = self._look()
+        at_goal = compare_views(feats, self.keyframe(goal), p.compare).inliers
+        best, best_inliers = None, p.check_margin * at_goal
+        for node in far:
+            inliers = compare_views(feats, self.keyframe(node), p.compare).inliers
+            if inliers > best_inliers:
+                best, best_inliers = node, inliers
+        return best
+
     def _align(self, goal: int) -> bool:
         p = self.params
         for _ in range(int(4 * math.pi / (p.align_gain * p.heading_tolerance * p.dt)) + 20):
@@ -675,7 +728,7 @@ class Navigator:
         p = self.params
         self.visited: list[int] = []
         blocked: set[tuple[int, int]] = set()
-        replans = 0
+        replans = checks = 0
         start_node = None
         reason = ""
         reached = False
@@ -713,6 +766,13 @@ class Navigator:
                 reached = self._align(goal_id)
                 if not reached:  # the goal's view was lost while turning: not there after all
                     raise _Lost(f"heading alignment at node {goal_id} failed")
+                rival = self._rival(goal_id) if checks < p.max_checks else None
+                if rival is not None:
+                    checks += 1
+                    reached = False
+                    self.visited.pop()
+                    self._last_target = rival
+                    raise _Lost(f"not at the goal: node {rival} matches the view better")
                 reason = "reached"
                 break
             except (_Lost, _EdgeFailed) as exc:
