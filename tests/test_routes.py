@@ -37,12 +37,10 @@ CASES = [
 ]  # fmt: skip
 
 
-# Known failures, kept running so a fix shows up as XPASS (issue 4 stays open until they pass):
-# with people hiding half the features the robot drifts 0.5 m off the route before the
-# doorway of two_rooms and bumps into the door frame again and again.
-KNOWN_FAILURES = {
-    "two_rooms_people": "people: drifts 0.5 m north before the doorway, bumps the door frame",
-}
+# Known failures, kept running so a fix shows up as XPASS (none at present: two_rooms_people,
+# which drifted into the door frame, passes since the lateral error is taken in the keyframe's
+# frame).
+KNOWN_FAILURES: dict[str, str] = {}
 
 
 def _param(case: RouteCase):
