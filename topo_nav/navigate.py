@@ -703,19 +703,28 @@ class Navigator:
         return best
 
     def _align(self, goal: int) -> bool:
+        """Turn on the spot until the compass against the goal is within ``heading_tolerance``.
+
+        A view with too few inliers (a person in front of the camera) stops the turn; after
+        ``lost_cycles`` of them in a row the goal's view counts as lost (False)."""
         p = self.params
+        lost = 0
         for _ in range(int(4 * math.pi / (p.align_gain * p.heading_tolerance * p.dt)) + 20):
             _, feats = self._look()
             cmp = compare_views(feats, self.keyframe(goal), p.compare)
             if not cmp.usable:
-                return False
+                lost += 1
+                if lost >= p.lost_cycles:
+                    return False
+                self._act("align", goal, cmp, 0.0, 0.0)
+                continue
+            lost = 0
             rotation = self._heading_now(cmp.rotation)
             if abs(rotation) < p.heading_tolerance:
                 self._act("align", goal, cmp, 0.0, 0.0)
                 return True
             omega = float(np.clip(-p.align_gain * rotation, -p.drive.omega_max,
                                   p.drive.omega_max))
-            # never slower than what turns the remaining angle in a few cycles
             self._act("align", goal, cmp, 0.0, omega)
         return False
 
