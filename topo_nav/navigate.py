@@ -25,9 +25,9 @@ States and switches:
   (against its taught direction) with the keyframe heading turned by pi; across a loop-closure
   edge the robot moves to the other route's node at once (the two views are of one place).
 - **converge** (the goal node): slow down with the scale-error measure, stop when the smoothed
-  along-route direction to the goal turns backward (the goal is abeam), when ``error <
-  goal_error``, or when ``error`` has not improved for ``settle_cycles`` cycles while below
-  ``settle_error``.
+  along-route direction to the goal turns backward (the goal is abeam) while ``error`` is or
+  has been below ``goal_near_error``, when ``error < goal_error``, or when ``error`` has not
+  improved for ``settle_cycles`` cycles while below ``settle_error``.
 - **dock**: close the remaining offset to the goal (bearing parallax, :meth:`Navigator._dock`),
   turning toward it or backing up to it, at ``dock_speed``.
 - **align**: turn on the spot by the visual compass until ``|rotation| < heading_tolerance``.
@@ -99,7 +99,8 @@ class NavParams:
         pass_fraction: no node is passed (but for a lost view) before the robot has been
             commanded forward this fraction of the edge into it.
         goal_along: the goal is reached when the along-route error is below this ...
-        goal_near_error: ... and the scale-error measure below this (within ~0.3 m).
+        goal_near_error: ... and the scale-error measure is, or was earlier on this approach,
+            below this (within ~0.3 m).
         coast_cycles: cycles a lost robot keeps creeping on its last heading before stopping.
         goal_error: goal reached below this.
         settle_error: at the goal, a stalled error below this counts as reached.
@@ -513,8 +514,10 @@ class Navigator:
             lost = 0
             backward = self._backward(path, k)
             along, lateral = track.update(cmp, backward, p.smoothing, p.lateral_clip)
+            # the goal is abeam or behind, and the robot is or has been near it (the error grows
+            # again once it has driven past: the frame it stopped on may already be beyond)
             if last and track.cycles >= p.min_node_cycles and (
-                (along < p.goal_along and cmp.error < p.goal_near_error)
+                (along < p.goal_along and min(cmp.error, self._best) < p.goal_near_error)
                 or cmp.error < p.goal_error
             ):
                 return k
@@ -653,10 +656,11 @@ class Navigator:
         offset from the goal keyframe by bearing parallax (keyframe frame, so turning does not
         disturb its running mean) says which way the goal lies; the robot turns toward it, or
         away when backing is the shorter turn, and creeps at ``dock_speed`` until the smoothed
-        offset is below ``dock_offset``, stops improving, or ``dock_time`` is spent."""
+        offset is below ``dock_offset``, stops improving over ``settle_cycles`` cycles of
+        creeping, or ``dock_time`` is spent."""
         p = self.params
         mean: np.ndarray | None = None
-        best, since = math.inf, 0
+        best, since, v = math.inf, 0, 0.0
         for _ in range(round(p.dock_time / p.dt)):
             _, feats = self._look()
             cmp = compare_views(feats, self.keyframe(goal), p.compare)
@@ -664,10 +668,11 @@ class Navigator:
                 break
             mean = cmp.offset.copy() if mean is None else mean + p.smoothing * (cmp.offset - mean)
             size = float(np.hypot(*mean))
-            if size < best - 1e-3:
-                best, since = size, 0
-            else:
-                since += 1
+            if v != 0.0:  # progress counts while creeping: the turn toward the goal is noise
+                if size < best - 1e-3:
+                    best, since = size, 0
+                else:
+                    since += 1
             if size < p.dock_offset or since >= p.settle_cycles:
                 break
             # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
