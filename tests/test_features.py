@@ -290,3 +290,23 @@ def test_matching_empty_and_mismatched_inputs(feats):
     one = _features_from_descriptors(feats.descriptors[:1])
     ic, ir = match_features(one, feats)
     assert ic.tolist() == [0] and ir.tolist() == [0]
+
+
+def test_features_do_not_depend_on_the_opencv_thread_count():
+    """Route runs are reproducible whether SIFT runs on one thread (the benchmarks) or on one
+    per core (``topo-nav goto``): the same panorama gives exactly the same features."""
+    import cv2
+
+    before = cv2.getNumThreads()
+    try:
+        pano = synthetic_panorama(1014, 172, seed=3)
+        got = []
+        for threads in (1, 2):
+            cv2.setNumThreads(threads)
+            got.append(extract_features(pano))
+    finally:
+        cv2.setNumThreads(before)
+    a, b = got
+    assert len(a) > 100
+    for name in ("bearings", "scales", "descriptors", "rows", "responses"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
