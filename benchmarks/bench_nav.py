@@ -105,9 +105,9 @@ def control_cycle(repeats: int = 40) -> dict:
 
     from sim.world import World
     from topo_nav.features import extract_features
-    from topo_nav.keyframe import compare_views
+    from topo_nav.keyframe import compare_views, route_frame
     from topo_nav.map import keep_strongest
-    from topo_nav.navigate import NavParams, follow_command, route_frame
+    from topo_nav.navigate import NavParams, follow_command
 
     p = NavParams()
     threads_before = cv2.getNumThreads()
@@ -187,9 +187,8 @@ def view_study(world_name: str = "office", n_keyframes: int = 8, seed: int = 2) 
     from sim.world import World
     from topo_nav.features import FeatureParams, extract_features, match_features
     from topo_nav.homing import check_matches, homing_vector_of
-    from topo_nav.keyframe import compare_views
+    from topo_nav.keyframe import compare_views, route_frame
     from topo_nav.map import keep_strongest
-    from topo_nav.navigate import route_frame
     from topo_nav.outliers import reject_outliers
 
     fp = FeatureParams()

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 
 from topo_nav.features import extract_features
-from topo_nav.keyframe import ViewComparison
+from topo_nav.keyframe import ViewComparison, route_frame
 from topo_nav.localize import global_descriptor
 from topo_nav.map import TopoMap, keep_strongest
-from topo_nav.navigate import Navigator, NavParams, follow_command, node_passed, route_frame
+from topo_nav.navigate import Navigator, NavParams, follow_command, node_passed
 from topo_nav.robot import FakeRobot
 from topo_nav.synthetic import synthetic_panorama
 

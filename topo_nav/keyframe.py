@@ -14,6 +14,7 @@ navigator (where is the keyframe, have I arrived?) both make:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,8 +51,8 @@ class CompareParams:
             off by the parallax of near features away from the keyframe); ``"parallax"``: the
             rotation :func:`bearing_offset` estimates jointly with the offset, which models
             that parallax -- half the vote's error over random views, but in route runs it
-            lost two random worlds the vote drives and won one (``docs/teach.md``), so not
-            yet the default. The vote picks the inliers either way.
+            lost two random worlds the vote drives (``docs/teach.md``). The vote picks the
+            inliers either way.
     """
 
     method: str = "ssvs_norm"
@@ -166,6 +167,24 @@ def toward_keyframe(offset: np.ndarray, rotation: float) -> np.ndarray:
     return np.array([-c * offset[0] - s * offset[1], s * offset[0] - c * offset[1]])
 
 
+def route_frame(u: np.ndarray, rotation: float, backward: bool = False) -> tuple[float, float]:
+    """The homing vector in the keyframe's travel frame: (along, lateral).
+
+    The robot's heading is ``rotation`` (visual compass, ``theta - theta_keyframe``) off the
+    keyframe's; the travel direction is the keyframe's heading, or its opposite when the edge is
+    driven ``backward``. ``along`` > 0: the keyframe is still ahead along the route; ``lateral``
+    > 0: it lies to the left of the route through the robot (the robot must move left).
+
+    Args:
+        u: (2,) homing vector in the robot frame (x forward, y left).
+        rotation: heading change since the keyframe [rad].
+        backward: the route is driven against its taught direction.
+    """
+    rel = rotation - (math.pi if backward else 0.0)
+    c, s = math.cos(rel), math.sin(rel)
+    return float(c * u[0] - s * u[1]), float(s * u[0] + c * u[1])
+
+
 def compare_views(
     current: Features, keyframe: Features, params: CompareParams | None = None
 ) -> ViewComparison:
@@ -208,8 +227,7 @@ def compare_views(
         d, route = toward_keyframe(offset, rot), -offset
     else:
         d = u if p.steer_method == p.method else homing_vector_of(p.steer_method, m, rotation)
-        c, s = np.cos(rotation), np.sin(rotation)
-        route = np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])
+        route = np.array(route_frame(d, rotation))
     return ViewComparison(
         len(inl), n, n / denom, rotation, u, float(np.hypot(*u)), True, _unit(d), offset,
         _unit(route),

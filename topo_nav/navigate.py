@@ -192,24 +192,6 @@ class NavParams:
             )
 
 
-def route_frame(u: np.ndarray, rotation: float, backward: bool = False) -> tuple[float, float]:
-    """The homing vector in the keyframe's travel frame: (along, lateral).
-
-    The robot's heading is ``rotation`` (visual compass, ``theta - theta_keyframe``) off the
-    keyframe's; the travel direction is the keyframe's heading, or its opposite when the edge is
-    driven ``backward``. ``along`` > 0: the keyframe is still ahead along the route; ``lateral``
-    > 0: it lies to the left of the route through the robot (the robot must move left).
-
-    Args:
-        u: (2,) homing vector in the robot frame (x forward, y left).
-        rotation: heading change since the keyframe [rad].
-        backward: the route is driven against its taught direction.
-    """
-    rel = rotation - (math.pi if backward else 0.0)
-    c, s = math.cos(rel), math.sin(rel)
-    return float(c * u[0] - s * u[1]), float(s * u[0] + c * u[1])
-
-
 def follow_command(
     heading: float, lateral: float, speed: float, params: NavParams
 ) -> tuple[float, float]:
@@ -222,7 +204,8 @@ def follow_command(
 
     Args:
         heading: robot heading relative to the travel direction [rad] (compass).
-        lateral: lateral error in the travel frame (:func:`route_frame`), > 0 = move left.
+        lateral: lateral error in the travel frame
+            (:attr:`~topo_nav.keyframe.ViewComparison.route_direction`), > 0 = move left.
         speed: forward speed wanted [m/s].
         params: gains and limits.
 
