@@ -98,8 +98,8 @@ def study(
     ] = False,
 ) -> None:
     """Reproduce the paper's simulation study (Figs. 4-7) in a point-landmark world."""
-    from topo_nav.pointworld import Noise
-    from topo_nav.study import StudyParams, run_study
+    from topo_nav.paper.pointworld import Noise
+    from topo_nav.paper.study import StudyParams, run_study
 
     params = StudyParams(grid_cells=8, target_iters=60, max_iters=400) if quick else None
     try:
@@ -230,8 +230,8 @@ def eval_homing_command(
     ] = False,
 ) -> None:
     """Homing vectors between every pair of cells: the paper's Table I and Fig. 9."""
-    from topo_nav.evalplots import table_markdown, write_report
-    from topo_nav.evaluate import evaluate_homing
+    from topo_nav.paper.evalplots import table_markdown, write_report
+    from topo_nav.paper.evaluate import evaluate_homing
 
     try:
         with _progress("eval") as progress:
@@ -259,9 +259,9 @@ def eval_dynamic_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print dynamic.json to stdout.")] = False,
 ) -> None:
     """The dynamic-scene study: angular-error histograms (Fig. 10), outliers on/off (Fig. 13)."""
-    from topo_nav.database import load_database
-    from topo_nav.evalplots import write_dynamic_report
-    from topo_nav.evaluate import dynamic_study
+    from topo_nav.paper.database import load_database
+    from topo_nav.paper.evalplots import write_dynamic_report
+    from topo_nav.paper.evaluate import dynamic_study
 
     try:
         with _progress("dynamic") as progress:
@@ -285,7 +285,7 @@ MapOpt = Annotated[Path, typer.Option("--map", help="The map file (SQLite).")]
 
 
 def _open_map(path: Path, readonly: bool = True):
-    from topo_nav.map import TopoMap
+    from topo_nav.nav.map import TopoMap
 
     return TopoMap.open(path, readonly=readonly)
 
@@ -319,7 +319,7 @@ def map_show(
     out: Annotated[Path | None, typer.Option(help="PNG to write (default: MAP.png).")] = None,
 ) -> None:
     """Draw the graph at the recorded poses, with labels, to a PNG."""
-    from topo_nav.mapplot import save_map_figure
+    from topo_nav.nav.mapplot import save_map_figure
 
     target = out or path.with_suffix(".png")
     try:
@@ -391,7 +391,7 @@ def teach(
     """Teach: drive a route (scripted driver) or replay images, building the map."""
     try:
         if from_images is not None:
-            from topo_nav.imagelog import teach_from_images
+            from topo_nav.nav.imagelog import teach_from_images
 
             with _progress("teach") as progress:
                 res = teach_from_images(from_images, map_path, append=append,
@@ -467,8 +467,8 @@ def goto(
     """
     from sim.runs import GotoOptions
     from sim.runs import goto as run_goto
-    from topo_nav.keyframe import CompareParams
-    from topo_nav.navigate import NavParams
+    from topo_nav.nav.keyframe import CompareParams
+    from topo_nav.nav.navigate import NavParams
 
     try:
         nav = NavParams(compare=CompareParams(steer_method=steer))

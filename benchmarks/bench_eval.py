@@ -1,7 +1,7 @@
 """Throughput of the homing evaluation (homing vectors per second) and its Table I.
 
 Records a grid database in a simulated world (or reuses one given with ``--db``), runs
-:func:`topo_nav.evaluate.evaluate_homing` on it and prints where the time went: feature
+:func:`topo_nav.paper.evaluate.evaluate_homing` on it and prints where the time went: feature
 extraction (once per image), matching + rotation vote (once per pair), the homing laws (once per
 pair, law and outlier setting), and homing vectors per second with and without matching and
 extraction counted; then Table I.
@@ -26,10 +26,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from topo_nav.database import load_database
-from topo_nav.evalplots import table_markdown, write_report
-from topo_nav.evaluate import evaluate_homing
-from topo_nav.homing import METHODS
+from topo_nav.homing.laws import METHODS
+from topo_nav.paper.database import load_database
+from topo_nav.paper.evalplots import table_markdown, write_report
+from topo_nav.paper.evaluate import evaluate_homing
 
 
 def main(argv: list[str] | None = None) -> None:

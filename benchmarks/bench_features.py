@@ -26,9 +26,9 @@ from _timing import THREADS, time_it
 import cv2
 import numpy as np
 
-from topo_nav.features import FeatureParams, extract_features, match_features
-from topo_nav.panorama import RingModel, make_unwrap_tables, ring_from_panorama, unwrap
-from topo_nav.synthetic import synthetic_panorama
+from topo_nav.homing.features import FeatureParams, extract_features, match_features
+from topo_nav.homing.panorama import RingModel, make_unwrap_tables, ring_from_panorama, unwrap
+from topo_nav.homing.synthetic import synthetic_panorama
 
 
 def bf_match(cur: np.ndarray, ref: np.ndarray, ratio: float = 0.8) -> tuple[np.ndarray, ...]:

@@ -25,10 +25,10 @@ from _timing import time_it
 # isort: split
 import numpy as np
 
-from topo_nav.features import extract_features, match_features
-from topo_nav.homing import check_matches, homing_vector, homing_vector_of
-from topo_nav.outliers import reject_outliers
-from topo_nav.synthetic import synthetic_panorama
+from topo_nav.homing.features import extract_features, match_features
+from topo_nav.homing.laws import check_matches, homing_vector, homing_vector_of
+from topo_nav.homing.outliers import reject_outliers
+from topo_nav.homing.synthetic import synthetic_panorama
 
 
 def bench_laws(sizes=(100, 1000, 10000)) -> list[dict]:

@@ -3,11 +3,11 @@
 Prints, measured in this one run (the machine is shared: compare figures within a run):
 
 1. **Bytes per node** of a map of real keyframes (``extract_features`` on seeded 1014x172
-   ``synthetic_panorama`` images, default :class:`~topo_nav.map.MapParams`), and for a few
+   ``synthetic_panorama`` images, default :class:`~topo_nav.nav.map.MapParams`), and for a few
    feature caps the bytes per node next to the inliers a perturbed view (rolled, noisy, 6 %
    vertically zoomed) keeps against the capped keyframe -- what the cap costs the homing.
 2. **Homing need**: SSVS (``ssvs_norm``) mean angular error against the number of matched
-   landmarks in the point world of ``topo_nav.pointworld`` (15 % scale noise, 0.01 rad bearing
+   landmarks in the point world of ``topo_nav.paper.pointworld`` (15 % scale noise, 0.01 rad bearing
    noise), the other half of the cap decision.
 3. **Creation throughput** of a synthetic ``--nodes`` (default 10,000) node map: ``--routes``
    chains of route edges plus random loop closures between them. A few real keyframes are
@@ -45,14 +45,14 @@ import cv2
 import networkx as nx
 import numpy as np
 
-from topo_nav.features import Features, extract_features, match_features
-from topo_nav.homing import homing_vector
-from topo_nav.localize import LocalizeParams, Localizer, global_descriptor
-from topo_nav.map import MapParams, TopoMap, keep_strongest, make_thumbnail
-from topo_nav.outliers import reject_outliers
-from topo_nav.plan import plan_path
-from topo_nav.pointworld import Noise, make_world, observe
-from topo_nav.synthetic import synthetic_panorama
+from topo_nav.homing.features import Features, extract_features, match_features
+from topo_nav.homing.laws import homing_vector
+from topo_nav.homing.outliers import reject_outliers
+from topo_nav.homing.synthetic import synthetic_panorama
+from topo_nav.nav.localize import LocalizeParams, Localizer, global_descriptor
+from topo_nav.nav.map import MapParams, TopoMap, keep_strongest, make_thumbnail
+from topo_nav.nav.plan import plan_path
+from topo_nav.paper.pointworld import Noise, make_world, observe
 
 W, H = 1014, 172
 

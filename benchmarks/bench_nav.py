@@ -104,10 +104,10 @@ def control_cycle(repeats: int = 40) -> dict:
     import numpy as np
 
     from sim.world import World
-    from topo_nav.features import extract_features
-    from topo_nav.keyframe import compare_views, route_frame
-    from topo_nav.map import keep_strongest
-    from topo_nav.navigate import NavParams, follow_command
+    from topo_nav.homing.features import extract_features
+    from topo_nav.nav.keyframe import compare_views, route_frame
+    from topo_nav.nav.map import keep_strongest
+    from topo_nav.nav.navigate import NavParams, follow_command
 
     p = NavParams()
     threads_before = cv2.getNumThreads()
@@ -185,11 +185,11 @@ def view_study(world_name: str = "office", n_keyframes: int = 8, seed: int = 2) 
     import numpy as np
 
     from sim.world import World
-    from topo_nav.features import FeatureParams, extract_features, match_features
-    from topo_nav.homing import check_matches, homing_vector_of
-    from topo_nav.keyframe import compare_views, route_frame
-    from topo_nav.map import keep_strongest
-    from topo_nav.outliers import reject_outliers
+    from topo_nav.homing.features import FeatureParams, extract_features, match_features
+    from topo_nav.homing.laws import check_matches, homing_vector_of
+    from topo_nav.homing.outliers import reject_outliers
+    from topo_nav.nav.keyframe import compare_views, route_frame
+    from topo_nav.nav.map import keep_strongest
 
     fp = FeatureParams()
     rng = np.random.default_rng(seed)
@@ -243,9 +243,9 @@ def steer_study(world_name: str = "office", n_keyframes: int = 10, seed: int = 7
     import numpy as np
 
     from sim.world import World
-    from topo_nav.features import FeatureParams, extract_features
-    from topo_nav.keyframe import CompareParams, compare_views
-    from topo_nav.map import keep_strongest
+    from topo_nav.homing.features import FeatureParams, extract_features
+    from topo_nav.nav.keyframe import CompareParams, compare_views
+    from topo_nav.nav.map import keep_strongest
 
     rng = np.random.default_rng(seed)
     fp = FeatureParams()

@@ -1,6 +1,6 @@
 """The panoramic camera: pin-hole TinyRenderer views stitched into one cylindrical panorama.
 
-Panorama geometry (the project convention, :mod:`topo_nav.panorama`):
+Panorama geometry (the project convention, :mod:`topo_nav.homing.panorama`):
 
 * columns: equal angle per column, ``bearing_of_column(c, W) = wrap(pi - 2*pi*c/W)`` with ``c``
   the OpenCV pixel-centre coordinate; column W/2 looks straight ahead, bearings grow
@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 from sim._bullet import p
 from sim.worldfile import Light
 from topo_nav.errors import InputError
-from topo_nav.panorama import bearing_of_column, wrap_angle
+from topo_nav.homing.panorama import bearing_of_column, wrap_angle
 
 # TinyRenderer divides by the camera-space depth of every vertex: a vertex exactly in the
 # camera plane (depth 0, e.g. a floor-mesh corner right below a camera at round coordinates

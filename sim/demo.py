@@ -18,7 +18,7 @@ import numpy as np
 
 from sim.runs import GotoOptions, GotoResult, TeachResult, goto, teach_route
 from topo_nav.errors import InputError
-from topo_nav.map import TopoMap
+from topo_nav.nav.map import TopoMap
 
 #: A demo route per bundled world, through its named places: (route, start label, end label).
 DEMO_ROUTES: dict[str, tuple[str, str, str]] = {
@@ -86,7 +86,7 @@ def run_demo(
                  progress=progress)
     back = goto(map_path, a, world, GotoOptions(start=there.final_pose, seed=seed,
                                                 trajectory=back_csv), progress=progress)
-    from topo_nav.mapplot import save_map_figure
+    from topo_nav.nav.mapplot import save_map_figure
 
     picture = out_dir / "demo.png"
     with TopoMap.open(map_path, readonly=True) as m:

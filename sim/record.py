@@ -1,7 +1,7 @@
 """Record a grid image database in a simulated world (the layout of Vardy's Bielefeld databases).
 
 :func:`record_grid` renders a panorama at every free cell of an ``nx x ny`` grid of ``spacing``
-and writes the folder :func:`topo_nav.database.load_database` reads (the format is in
+and writes the folder :func:`topo_nav.paper.database.load_database` reads (the format is in
 ``docs/database-format.md``): ``<i>_<j>.png``, ``poses.csv`` and ``meta.json``. Cell ``(i, j)``
 is at ``origin + spacing * (i, j)``; cells that are not free for the robot (inside or too near an
 obstacle, by :meth:`sim.world.World.is_free`) are skipped and listed in ``meta.json``.
@@ -41,8 +41,14 @@ from sim.camera import CameraParams
 from sim.people import person_pose, random_people
 from sim.world import World, resolve_spec
 from sim.worldfile import Light, WorldSpec
-from topo_nav.database import CURRENT_DIR, ImageDatabase, cell_name, load_database, write_poses
 from topo_nav.errors import InputError
+from topo_nav.paper.database import (
+    CURRENT_DIR,
+    ImageDatabase,
+    cell_name,
+    load_database,
+    write_poses,
+)
 
 __all__ = ["LIGHTING_PRESETS", "choose_origin", "parse_lighting", "record_grid"]
 
@@ -214,7 +220,7 @@ def record_grid(
         progress: called as ``progress(done, total, label)`` after each image.
 
     Returns:
-        The recorded database, loaded back with :func:`topo_nav.database.load_database`.
+        The recorded database, loaded back with :func:`topo_nav.paper.database.load_database`.
 
     Raises:
         InputError: bad grid sizes, spacing, people count, lighting, or a non-empty out_dir.

@@ -1,6 +1,6 @@
 """The simulated differential-drive robot (``sim/robot.urdf``) with a panoramic camera.
 
-``SimRobot`` implements :class:`topo_nav.robot.Robot`: ``panorama()``, ``set_velocity(v,
+``SimRobot`` implements :class:`topo_nav.nav.robot.Robot`: ``panorama()``, ``set_velocity(v,
 omega)``, ``step(dt)`` and ``odometry()``. The wheels are driven through PyBullet
 ``VELOCITY_CONTROL`` motors with a torque limit, so the robot really pushes against walls and
 obstacles (and stops there, wheels slipping). Odometry integrates the wheel joint angles read

@@ -1,7 +1,7 @@
 """Teach and repeat in simulation: the scripted driver, and goto runs evaluated on ground truth.
 
 The scripted driver stands in for a person with a joystick: it sees the true pose (as a person
-sees the room) and follows the waypoints with pure pursuit. The :class:`topo_nav.teach.Teacher`
+sees the room) and follows the waypoints with pure pursuit. The :class:`topo_nav.nav.teach.Teacher`
 it feeds gets only panoramas and wheel odometry; ground truth is stored in the map for
 evaluation only.
 
@@ -26,10 +26,10 @@ from sim.people import random_people
 from sim.robot import RobotParams, SimRobot
 from sim.world import World, resolve_spec
 from topo_nav.errors import InputError
-from topo_nav.map import TopoMap
-from topo_nav.navigate import Cycle, Navigator, NavParams
-from topo_nav.panorama import wrap_angle
-from topo_nav.teach import Teacher, TeachParams
+from topo_nav.homing.panorama import wrap_angle
+from topo_nav.nav.map import TopoMap
+from topo_nav.nav.navigate import Cycle, Navigator, NavParams
+from topo_nav.nav.teach import Teacher, TeachParams
 
 Pose = tuple[float, float, float]
 Progress = Callable[[int, int, str], None]

@@ -45,7 +45,7 @@ from sim.worldfile import (
     load_world_file,
 )
 from topo_nav.errors import InputError, WorldSpecError
-from topo_nav.panorama import make_ring_tables, remap_to_ring
+from topo_nav.homing.panorama import make_ring_tables, remap_to_ring
 
 WORLDS_DIR = Path(__file__).parent / "worlds"
 
@@ -460,12 +460,13 @@ class World:
         """The raw ring image a catadioptric camera with ``model`` would see from the pose.
 
         The panorama is rendered and drawn onto the annulus of a
-        :class:`topo_nav.panorama.RingModel` (tables built once per model, size and camera), so
-        ``topo_nav.panorama.unwrap`` can be exercised end to end.
+        :class:`topo_nav.homing.panorama.RingModel` (tables built once per model, size and
+        camera), so
+        ``topo_nav.homing.panorama.unwrap`` can be exercised end to end.
 
         Args:
             x, y, theta: pose [m, m, rad].
-            model: a ``topo_nav.panorama.RingModel``.
+            model: a ``topo_nav.homing.panorama.RingModel``.
             image_size: (rows, cols) of the ring image [px].
             camera: panorama camera (default: the world's).
 

@@ -8,11 +8,11 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-import topo_nav.study
+import topo_nav.paper.study
 from cli import EXIT_LIBRARY_ERROR, app
 from topo_nav.errors import InputError
-from topo_nav.pointworld import Noise
-from topo_nav.study import StudyResult
+from topo_nav.paper.pointworld import Noise
+from topo_nav.paper.study import StudyResult
 
 runner = CliRunner()
 
@@ -57,7 +57,7 @@ def test_study_prints_a_summary(json_run, monkeypatch):
         kwargs["progress"](1, 2, "half")
         return StudyResult(Path(out_dir), (), summary)
 
-    monkeypatch.setattr(topo_nav.study, "run_study", fake_run_study)
+    monkeypatch.setattr(topo_nav.paper.study, "run_study", fake_run_study)
     result = runner.invoke(app, ["study", "--envs", "2", "--out", str(out), "--noise", "0.01"])
     assert result.exit_code == 0, result.output
     assert (seen["n_envs"], seen["seed"], seen["out_dir"]) == (2, 0, out)
@@ -84,7 +84,7 @@ def test_library_error_is_a_message_and_exit_code_2(monkeypatch, tmp_path):
     def fail(*args, **kwargs):
         raise InputError("expected a seed >= 0, got -3")
 
-    monkeypatch.setattr(topo_nav.study, "run_study", fail)
+    monkeypatch.setattr(topo_nav.paper.study, "run_study", fail)
     result = runner.invoke(app, ["study", "--out", str(tmp_path)])
     assert result.exit_code == EXIT_LIBRARY_ERROR == 2
     assert "error: expected a seed >= 0, got -3" in result.stderr

@@ -12,8 +12,8 @@ import pytest
 from typer.testing import CliRunner
 
 from cli import EXIT_LIBRARY_ERROR, app
-from topo_nav.map import TopoMap
-from topo_nav.synthetic import synthetic_panorama
+from topo_nav.homing.synthetic import synthetic_panorama
+from topo_nav.nav.map import TopoMap
 
 runner = CliRunner()
 W, H = 360, 80

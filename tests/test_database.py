@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from topo_nav.database import load_database, read_poses, write_poses
 from topo_nav.errors import DatabaseError, InputError
+from topo_nav.paper.database import load_database, read_poses, write_poses
 
 
 def _pgm(path, h=20, w=60, seed=0):

@@ -3,8 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from topo_nav.drive import DriveParams, drive_command, wheel_speeds
 from topo_nav.errors import InputError
+from topo_nav.homing.drive import DriveParams, drive_command, wheel_speeds
 
 
 def test_straight_ahead_drives_without_turning():

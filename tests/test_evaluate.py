@@ -1,7 +1,7 @@
 """Tests of the homing evaluation: metrics on hand-made vector fields, then the image pipeline.
 
 The metric tests build a grid and a vector field whose errors are known by construction (the
-true direction home computed here from the geometry, independently of ``topo_nav.evaluate``).
+true direction home computed here from the geometry, independently of ``topo_nav.paper.evaluate``).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import InputError
-from topo_nav.evaluate import aae_stats, angular_errors, returns_home
+from topo_nav.paper.evaluate import aae_stats, angular_errors, returns_home
 
 SPACING = 0.3
 NX, NY = 6, 9
@@ -161,8 +161,8 @@ def small_db(tmp_path_factory):
 
 
 def test_pipeline_shapes_counts_and_report(small_db, tmp_path):
-    from topo_nav.evalplots import write_report
-    from topo_nav.evaluate import evaluate_homing
+    from topo_nav.paper.evalplots import write_report
+    from topo_nav.paper.evaluate import evaluate_homing
 
     methods = ("ssvs", "hsvs", "bovs")
     res = evaluate_homing([small_db], methods, "both", snapshots=5)
@@ -201,7 +201,7 @@ def test_vote_heading_against_true_heading(small_db):
     # "in general vague using visual compass methods") -- but far better than a rotation of
     # the wrong sign or none, which with random headings leaves BOVS near chance (90 deg).
     # Measured (random:3, 512 x 96): truth 20.6 deg, vote 55.5 deg.
-    from topo_nav.evaluate import evaluate_homing
+    from topo_nav.paper.evaluate import evaluate_homing
 
     vote = evaluate_homing([small_db], ("bovs",), "on", snapshots=4, heading="vote")
     truth = evaluate_homing([small_db], ("bovs",), "on", snapshots=4, heading="truth")
@@ -212,14 +212,14 @@ def test_vote_heading_against_true_heading(small_db):
 
 
 def test_dynamic_study_needs_a_current_set(small_db):
-    from topo_nav.evaluate import dynamic_study
+    from topo_nav.paper.evaluate import dynamic_study
 
     with pytest.raises(InputError, match="current/ set"):
         dynamic_study(small_db)
 
 
 def test_evaluate_input_errors(small_db):
-    from topo_nav.evaluate import evaluate_homing
+    from topo_nav.paper.evaluate import evaluate_homing
 
     with pytest.raises(InputError, match="expected methods"):
         evaluate_homing([small_db], ("nope",))
@@ -236,7 +236,7 @@ def test_ssvs_with_outlier_rejection_beats_hsvs_in_office(tmp_path):
     # SSVS (outliers on) TAAE 13.3 deg against HSVS (outliers on) 15.1 deg; RR 0.980 vs 0.977.
     # (On random:5, 6 x 6, it does not hold: SSVS 19.5 against HSVS 18.1 deg; ssvs_norm 16.9.)
     from sim.record import record_grid
-    from topo_nav.evaluate import evaluate_homing
+    from topo_nav.paper.evaluate import evaluate_homing
 
     db = record_grid(WORLD, tmp_path / "office5", nx=5, ny=5, spacing=0.3, seed=0)
     res = evaluate_homing([db], ("ssvs", "hsvs"), "on")

@@ -1,4 +1,4 @@
-"""Tests of topo_nav.features: SIFT extraction on a panorama and matching.
+"""Tests of topo_nav.homing.features: SIFT extraction on a panorama and matching.
 
 Known answers: a Gaussian blob drawn at a known column gives a feature at that column; rolling a
 panorama by k columns shifts every bearing by -2*pi*k/W; a key point across the seam comes out
@@ -14,15 +14,15 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import InputError
-from topo_nav.features import (
+from topo_nav.homing.features import (
     FeatureParams,
     Features,
     extract_features,
     match_descriptors,
     match_features,
 )
-from topo_nav.panorama import wrap_angle
-from topo_nav.synthetic import blob_field, synthetic_panorama
+from topo_nav.homing.panorama import wrap_angle
+from topo_nav.homing.synthetic import blob_field, synthetic_panorama
 
 W, H = 1014, 172
 

@@ -1,4 +1,4 @@
-"""Homing laws against geometry computed here, independently of topo_nav.homing."""
+"""Homing laws against geometry computed here, independently of topo_nav.homing.laws."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import DegenerateInputError, InputError
-from topo_nav.homing import (
+from topo_nav.homing.laws import (
     METHODS,
     bearing_interaction,
     check_matches,

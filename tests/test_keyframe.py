@@ -12,9 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from topo_nav.features import Features
-from topo_nav.keyframe import CompareParams, bearing_offset, compare_views
-from topo_nav.panorama import wrap_angle
+from topo_nav.homing.features import Features
+from topo_nav.homing.panorama import wrap_angle
+from topo_nav.nav.keyframe import CompareParams, bearing_offset, compare_views
 
 
 def _bearings(landmarks: np.ndarray, x: float, y: float, theta: float) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Tests of topo_nav.localize: descriptor invariance, picking the right place, not-localized."""
+"""Tests of topo_nav.nav.localize: descriptor invariance, picking the right place, not-localized."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import DegenerateInputError, InputError, RobotLost
-from topo_nav.features import extract_features
-from topo_nav.localize import LocalizeParams, Localizer, global_descriptor
-from topo_nav.map import TopoMap
-from topo_nav.synthetic import synthetic_panorama
+from topo_nav.homing.features import extract_features
+from topo_nav.homing.synthetic import synthetic_panorama
+from topo_nav.nav.localize import LocalizeParams, Localizer, global_descriptor
+from topo_nav.nav.map import TopoMap
 
 W = 1014
 N_PLACES = 6

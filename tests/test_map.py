@@ -1,4 +1,4 @@
-"""Tests of topo_nav.map: round trips, bad files left untouched, crash safety, labels, edges."""
+"""Tests of topo_nav.nav.map: round trips, bad files left untouched, crash safety, labels, edges."""
 
 from __future__ import annotations
 
@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import InputError, MapFileError
-from topo_nav.features import Features, extract_features
-from topo_nav.map import MapParams, TopoMap, keep_strongest, make_thumbnail
-from topo_nav.synthetic import synthetic_panorama
+from topo_nav.homing.features import Features, extract_features
+from topo_nav.homing.synthetic import synthetic_panorama
+from topo_nav.nav.map import MapParams, TopoMap, keep_strongest, make_thumbnail
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -248,8 +248,8 @@ def test_readonly_map_refuses_writes_and_stays_identical(map_path):
 _WRITER = """
 import sys
 import numpy as np
-from topo_nav.features import Features
-from topo_nav.map import TopoMap
+from topo_nav.homing.features import Features
+from topo_nav.nav.map import TopoMap
 
 rng = np.random.default_rng(0)
 m = TopoMap.create(sys.argv[1])

@@ -16,13 +16,13 @@ import math
 import numpy as np
 import pytest
 
-from topo_nav.features import extract_features
-from topo_nav.keyframe import ViewComparison, route_frame
-from topo_nav.localize import global_descriptor
-from topo_nav.map import TopoMap, keep_strongest
-from topo_nav.navigate import Navigator, NavParams, follow_command, node_passed
-from topo_nav.robot import FakeRobot
-from topo_nav.synthetic import synthetic_panorama
+from topo_nav.homing.features import extract_features
+from topo_nav.homing.synthetic import synthetic_panorama
+from topo_nav.nav.keyframe import ViewComparison, route_frame
+from topo_nav.nav.localize import global_descriptor
+from topo_nav.nav.map import TopoMap, keep_strongest
+from topo_nav.nav.navigate import Navigator, NavParams, follow_command, node_passed
+from topo_nav.nav.robot import FakeRobot
 
 W, H = 360, 64
 P = NavParams()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import DegenerateInputError, InputError
-from topo_nav.outliers import reject_outliers
+from topo_nav.homing.outliers import reject_outliers
 
 
 def wrapped(a):

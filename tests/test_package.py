@@ -15,8 +15,9 @@ def test_topo_nav_imports_without_pybullet():
         "        if name.split('.')[0] in ('pybullet', 'pybullet_data', 'sim'):\n"
         "            raise ImportError('blocked ' + name)\n"
         "sys.meta_path.insert(0, Block())\n"
-        "import topo_nav, topo_nav.homing, topo_nav.outliers, topo_nav.features\n"
-        "import topo_nav.panorama, topo_nav.drive, topo_nav.pointworld\n"
+        "import topo_nav, topo_nav.homing.laws, topo_nav.homing.outliers\n"
+        "import topo_nav.homing.features\n"
+        "import topo_nav.homing.panorama, topo_nav.homing.drive, topo_nav.paper.pointworld\n"
         "assert 'pybullet' not in sys.modules\n"
         "print('ok', len(topo_nav.__all__))\n"
     )

@@ -1,4 +1,4 @@
-"""Tests of topo_nav.panorama: angle wrapping, column <-> bearing, ring unwrapping.
+"""Tests of topo_nav.homing.panorama: angle wrapping, column <-> bearing, ring unwrapping.
 
 Known answers are computed here by hand from the convention in the common brief
 (bearing = pi - 2*pi*c/W, screen angle = forward - bearing for a mirrored ring), not by calling
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import InputError
-from topo_nav.panorama import (
+from topo_nav.homing.panorama import (
     RingModel,
     bearing_of_column,
     check_panorama,

@@ -1,4 +1,4 @@
-"""Tests of topo_nav.plan: shortest paths, blocked edges, no path, against brute force."""
+"""Tests of topo_nav.nav.plan: shortest paths, blocked edges, no path, against brute force."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import DegenerateInputError, InputError
-from topo_nav.map import TopoMap
-from topo_nav.plan import path_cost, plan_path
+from topo_nav.nav.map import TopoMap
+from topo_nav.nav.plan import path_cost, plan_path
 
 
 def diamond() -> nx.Graph:
@@ -98,7 +98,7 @@ def test_matches_brute_force_on_random_graphs():
 
 def test_plan_on_a_map_graph_with_a_blocked_edge(tmp_path):
     """A loop closure is the short cut; blocking it in the map sends the plan round the route."""
-    from topo_nav.features import Features
+    from topo_nav.homing.features import Features
 
     f = Features.empty(64, 16)
     with TopoMap.create(tmp_path / "p.map") as m:

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import InputError
-from topo_nav.homing import METHODS, homing_vector
-from topo_nav.pointworld import (
+from topo_nav.homing.laws import METHODS, homing_vector
+from topo_nav.paper.pointworld import (
     DEFAULT_HOME,
     DEFAULT_ROOM,
     DEFAULT_START,

@@ -11,7 +11,13 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import InputError
-from topo_nav.robot import FakeRobot, OdometryRobot, Robot, check_robot, rolled_panorama_renderer
+from topo_nav.nav.robot import (
+    FakeRobot,
+    OdometryRobot,
+    Robot,
+    check_robot,
+    rolled_panorama_renderer,
+)
 
 
 def test_fake_robot_passes_the_contract():

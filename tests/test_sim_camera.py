@@ -17,7 +17,7 @@ from sim.camera import CameraParams, remap_tables, view_layout
 from sim.world import World
 from sim.worldfile import Box, Cylinder, Floor, Material, WorldSpec
 from topo_nav.errors import InputError
-from topo_nav.panorama import RingModel, make_unwrap_tables, unwrap
+from topo_nav.homing.panorama import RingModel, make_unwrap_tables, unwrap
 
 W, H = 512, 64
 CAM = CameraParams(width=W, height=H, elevation_min_deg=-40.0, elevation_max_deg=40.0)

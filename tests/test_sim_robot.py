@@ -20,7 +20,7 @@ from sim.robot import (
 from sim.world import World
 from sim.worldfile import Floor, Material, Person, Wall, WorldSpec
 from topo_nav.errors import InputError
-from topo_nav.robot import Robot, check_robot
+from topo_nav.nav.robot import Robot, check_robot
 
 SMALL = CameraParams(width=128, height=24)
 WALL_X = 6.0  # centre line of the test wall [m]; thickness 0.1

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import InputError
-from topo_nav.pointworld import DEFAULT_HOME, PointWorld, error_norms, make_world, observe
-from topo_nav.study import (
+from topo_nav.paper.pointworld import DEFAULT_HOME, PointWorld, error_norms, make_world, observe
+from topo_nav.paper.study import (
     FIGURES,
     StudyParams,
     error_fields,

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import MapFileError
-from topo_nav.map import TopoMap
-from topo_nav.synthetic import synthetic_panorama
-from topo_nav.teach import Teacher, TeachParams
+from topo_nav.homing.synthetic import synthetic_panorama
+from topo_nav.nav.map import TopoMap
+from topo_nav.nav.teach import Teacher, TeachParams
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -117,9 +117,9 @@ def test_teach_killed_with_sigkill_leaves_a_readable_map(tmp_path):
         f"""
         import sys
         sys.path.insert(0, {str(ROOT)!r})
-        from topo_nav.map import TopoMap
-        from topo_nav.synthetic import synthetic_panorama
-        from topo_nav.teach import Teacher
+        from topo_nav.nav.map import TopoMap
+        from topo_nav.homing.synthetic import synthetic_panorama
+        from topo_nav.nav.teach import Teacher
         m = TopoMap.create({str(path)!r})
         t = Teacher(m)
         k = 0

@@ -16,17 +16,17 @@ Quick tour::
     u = homing_vector("ssvs", now.bearings[i], now.scales[i], home.bearings[j], home.scales[j])
 """
 
-from topo_nav.drive import DriveParams, drive_command
 from topo_nav.errors import (
     DegenerateInputError,
     DependencyNotInstalled,
     InputError,
     TopoNavError,
 )
-from topo_nav.features import FeatureParams, Features, extract_features, match_features
-from topo_nav.homing import METHODS, homing_vector
-from topo_nav.outliers import OutlierResult, reject_outliers
-from topo_nav.panorama import (
+from topo_nav.homing.drive import DriveParams, drive_command
+from topo_nav.homing.features import FeatureParams, Features, extract_features, match_features
+from topo_nav.homing.laws import METHODS, homing_vector
+from topo_nav.homing.outliers import OutlierResult, reject_outliers
+from topo_nav.homing.panorama import (
     RingModel,
     bearing_of_column,
     column_of_bearing,

@@ -72,7 +72,7 @@ def synthetic_panorama(
 ) -> NDArray[np.uint8]:
     """A textured, seamless panorama: smoothed noise, Gaussian blobs and rectangles.
 
-    With the defaults (1014 x 172) SIFT with :class:`topo_nav.features.FeatureParams`
+    With the defaults (1014 x 172) SIFT with :class:`topo_nav.homing.features.FeatureParams`
     finds several hundred features.
 
     Args:

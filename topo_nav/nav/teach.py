@@ -1,7 +1,7 @@
 """Teach: build the topological map incrementally from a stream of panoramas.
 
 While a route is driven (by a person with a joystick, or a scripted driver in simulation), every
-panorama is compared with the last keyframe (:func:`topo_nav.keyframe.compare_views`). A new
+panorama is compared with the last keyframe (:func:`topo_nav.nav.keyframe.compare_views`). A new
 keyframe node is written when the view has changed enough:
 
 - the scale-error measure ``error`` (length of the mean normalised SSVS vector) against the last
@@ -13,7 +13,7 @@ and an edge joins it to the previous node, its cost the odometry distance driven
 worlds (``docs/teach.md``): they keep the next keyframe well inside the range where the homing
 vector of the previous one points home and enough features match to home on it.
 
-Loop closure: each new node is localized by appearance (:class:`topo_nav.localize.Localizer`)
+Loop closure: each new node is localized by appearance (:class:`topo_nav.nav.localize.Localizer`)
 among the nodes it is not already near -- the nodes of other routes and the nodes of its own
 route more than ``closure_min_route_distance`` back -- and joined to the best one by a
 ``loop_closure`` edge when it is confirmed by at least ``closure_min_inliers`` inliers.
@@ -31,10 +31,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from topo_nav.errors import InputError
-from topo_nav.features import Features, extract_features
-from topo_nav.keyframe import CompareParams, ViewComparison, compare_views
-from topo_nav.localize import LocalizeParams, Localizer, global_descriptor
-from topo_nav.map import TopoMap, keep_strongest
+from topo_nav.homing.features import Features, extract_features
+from topo_nav.nav.keyframe import CompareParams, ViewComparison, compare_views
+from topo_nav.nav.localize import LocalizeParams, Localizer, global_descriptor
+from topo_nav.nav.map import TopoMap, keep_strongest
 
 Pose = tuple[float, float, float]
 

@@ -15,7 +15,8 @@ travelled distances of 41.3-42.1 suggest):
 - start ``(-18, 12)`` heading 0: ``|start - home| = sqrt(38^2 + 12^2) = 39.85`` m.
 
 :func:`simulate_homing` moves a holonomic robot by ``gain * dt * u`` each iteration, ``u`` the
-homing vector of :func:`topo_nav.homing.homing_vector` rotated into the world frame. The heading
+homing vector of :func:`topo_nav.homing.laws.homing_vector` rotated into the world frame. The
+heading
 is kept fixed for every law (the paper's first, holonomic stage); the rotation the laws need is
 the true heading change, the rotation vote, or none.
 
@@ -33,9 +34,9 @@ from typing import Literal
 import numpy as np
 
 from topo_nav.errors import DegenerateInputError, InputError
-from topo_nav.homing import METHODS, homing_vector
-from topo_nav.outliers import reject_outliers
-from topo_nav.panorama import wrap_angle as wrap
+from topo_nav.homing.laws import METHODS, homing_vector
+from topo_nav.homing.outliers import reject_outliers
+from topo_nav.homing.panorama import wrap_angle as wrap
 
 Room = tuple[float, float, float, float]
 """``(xmin, xmax, ymin, ymax)`` [m]."""
@@ -339,7 +340,7 @@ def simulate_homing(
         world: the landmarks.
         start_pose: ``(x, y, theta)`` where the robot starts [m, m, rad].
         home_pose: ``(x, y, theta)`` where the home snapshot was taken [m, m, rad].
-        method: a name in :data:`topo_nav.homing.METHODS`.
+        method: a name in :data:`topo_nav.homing.laws.METHODS`.
         gain: ``lambda`` > 0, multiplies ``u``.
         max_iters: most moves before giving up, >= 0.
         dt: time step [s], > 0.

@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from topo_nav.errors import DegenerateInputError, InputError
-from topo_nav.panorama import wrap_angle as wrap
+from topo_nav.homing.panorama import wrap_angle as wrap
 
 TWO_PI = 2.0 * np.pi
 

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from topo_nav.errors import InputError, MapFileError
-from topo_nav.features import Features
+from topo_nav.homing.features import Features
 
 __all__ = [
     "EDGE_KINDS",
@@ -593,7 +593,7 @@ class TopoMap:
             thumbnail: the panorama or a thumbnail (uint8 (H, W) or (H, W, 3), resized to the
                 map's thumbnail size, stored grey PNG), or PNG bytes stored as given.
             descriptor: (G,) global appearance descriptor
-                (:func:`topo_nav.localize.global_descriptor` of the full panorama), or None.
+                (:func:`topo_nav.nav.localize.global_descriptor` of the full panorama), or None.
             odom_pose: (x [m], y [m], theta [rad]) in the odometry frame.
             gt_pose: ground-truth (x [m], y [m], theta [rad]), for evaluation only.
             label: a unique name (not a number).

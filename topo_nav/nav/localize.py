@@ -5,9 +5,9 @@ Two stages:
 1. **Shortlist** by a rotation-invariant global descriptor (:func:`global_descriptor`): every
    node's descriptor is one row of an (M, G) float32 matrix held in memory; one matrix-vector
    product gives the cosine similarity to all M nodes, the K most similar are kept.
-2. **Confirm** each candidate by SIFT matching (:func:`topo_nav.features.match_features`) and the
-   rotation vote (:func:`topo_nav.outliers.reject_outliers`); the candidate with the most inliers
-   wins, and its vote is the heading change since the keyframe (a visual compass).
+2. **Confirm** each candidate by SIFT matching (:func:`~topo_nav.homing.features.match_features`)
+   and the rotation vote (:func:`~topo_nav.homing.outliers.reject_outliers`); the candidate with
+   the most inliers wins, and its vote is the heading change since the keyframe (a visual compass).
 
 The global descriptor is a Fourier signature (after Menegatti, Maeda and Ishiguro, "Image-based
 memory for robot navigation using properties of omnidirectional images", RAS 2004): the grey
@@ -42,12 +42,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from topo_nav.errors import DegenerateInputError, InputError, RobotLost
-from topo_nav.features import FeatureParams, Features, extract_features, match_features
-from topo_nav.outliers import reject_outliers
-from topo_nav.panorama import check_panorama
+from topo_nav.homing.features import FeatureParams, Features, extract_features, match_features
+from topo_nav.homing.outliers import reject_outliers
+from topo_nav.homing.panorama import check_panorama
 
 if TYPE_CHECKING:
-    from topo_nav.map import TopoMap
+    from topo_nav.nav.map import TopoMap
 
 __all__ = [
     "Candidate",

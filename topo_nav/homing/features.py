@@ -1,7 +1,8 @@
 """SIFT features of a panorama and their matching.
 
 A feature carries what the homing laws need: its bearing [rad] in the project's panorama
-convention (see :mod:`topo_nav.panorama`) and its scale [px] (the SIFT key point size), plus a
+convention (see :mod:`topo_nav.homing.panorama`) and its scale [px] (the SIFT key point size),
+plus a
 descriptor for matching.
 
 The panorama is a closed cylinder, so extraction pads it circularly: the last ``P`` and the first
@@ -27,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from topo_nav.errors import InputError
-from topo_nav.panorama import bearing_of_column, check_panorama
+from topo_nav.homing.panorama import bearing_of_column, check_panorama
 
 __all__ = ["FeatureParams", "Features", "extract_features", "match_descriptors", "match_features"]
 

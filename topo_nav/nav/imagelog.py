@@ -3,7 +3,7 @@
 A log folder holds the panoramas as image files (PNG, JPEG, PGM, ...), taken in file-name order,
 and optionally ``poses.csv`` with columns ``file,x,y,theta`` giving each image's odometry pose
 [m, m, rad] (rows for images not in the folder are an error; images without a row get none).
-The same :class:`topo_nav.teach.Teacher` as in simulation decides the keyframes, so a map taught
+The same :class:`topo_nav.nav.teach.Teacher` as in simulation decides the keyframes, so a map taught
 from a log and one taught live follow the same rules.
 """
 
@@ -17,8 +17,8 @@ from pathlib import Path
 import cv2
 
 from topo_nav.errors import DatabaseError
-from topo_nav.map import TopoMap
-from topo_nav.teach import Teacher, TeachParams
+from topo_nav.nav.map import TopoMap
+from topo_nav.nav.teach import Teacher, TeachParams
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pgm", ".ppm", ".bmp", ".tif", ".tiff")
 

@@ -14,7 +14,7 @@ import networkx as nx
 import numpy as np
 from matplotlib.figure import Figure
 
-from topo_nav.map import TopoMap
+from topo_nav.nav.map import TopoMap
 
 
 def node_positions(topomap: TopoMap) -> tuple[dict[int, tuple[float, float]], str]:

@@ -11,8 +11,8 @@ is measured against the true direction home from the poses, in the current robot
 
 Outlier settings:
 
-- ``"on"``: the rotation vote (:func:`topo_nav.outliers.reject_outliers`, threshold 1 rad) keeps
-  its inliers, and its rotation is the heading change given to the laws that take one
+- ``"on"``: the rotation vote (:func:`topo_nav.homing.outliers.reject_outliers`, threshold 1 rad)
+  keeps its inliers, and its rotation is the heading change given to the laws that take one
   (``bovs``, ``alv`` need it, ``sbvs`` removes it from its bearing errors). ``heading="truth"``
   keeps the vote's inliers but gives the true heading change instead (the paper's BOVS in
   Fig. 10).
@@ -45,12 +45,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from topo_nav.database import Cell, ImageDatabase, cell_name, load_database
 from topo_nav.errors import DegenerateInputError, InputError
-from topo_nav.features import FeatureParams, Features, extract_features, match_features
-from topo_nav.homing import METHODS, Matches, homing_vector_of
-from topo_nav.outliers import reject_outliers
-from topo_nav.panorama import wrap_angle
+from topo_nav.homing.features import FeatureParams, Features, extract_features, match_features
+from topo_nav.homing.laws import METHODS, Matches, homing_vector_of
+from topo_nav.homing.outliers import reject_outliers
+from topo_nav.homing.panorama import wrap_angle
+from topo_nav.paper.database import Cell, ImageDatabase, cell_name, load_database
 
 __all__ = [
     "OUTLIER_SETTINGS",
@@ -608,12 +608,14 @@ def evaluate_homing(
     """Evaluate homing laws on image databases (the paper's Table I).
 
     The CLI calls it as ``topo-nav eval homing DB... [--methods ssvs,hsvs,...]
-    [--outliers on|off|both] [--out DIR] [--json]``, then :func:`topo_nav.evalplots.write_report`.
+    [--outliers on|off|both] [--out DIR] [--json]``, then
+    :func:`topo_nav.paper.evalplots.write_report`.
 
     Args:
         databases: :class:`ImageDatabase` objects or folders (loaded with
-            :func:`~topo_nav.database.load_database`). Labels are the folder names and must differ.
-        methods: homing laws, a subset of :data:`topo_nav.homing.METHODS`.
+            :func:`~topo_nav.paper.database.load_database`). Labels are the folder names and
+            must differ.
+        methods: homing laws, a subset of :data:`topo_nav.homing.laws.METHODS`.
         outliers: ``"on"``, ``"off"`` or ``"both"`` (see the module docstring).
         snapshots: None for every cell as a snapshot, an int n for n cells spread evenly over
             the sorted cells (for speed), or a list of (i, j) cells.

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from topo_nav.errors import DegenerateInputError, InputError
-from topo_nav.panorama import wrap_angle
+from topo_nav.homing.panorama import wrap_angle
 
 METHODS: tuple[str, ...] = ("ssvs", "ssvs_norm", "hsvs", "sovs", "bovs", "sbvs", "alv")
 """Names accepted by :func:`homing_vector`."""

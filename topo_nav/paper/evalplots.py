@@ -30,9 +30,9 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from topo_nav.database import Cell, cell_name
 from topo_nav.errors import InputError
-from topo_nav.evaluate import DynamicResult, EvalResult, FieldResult
+from topo_nav.paper.database import Cell, cell_name
+from topo_nav.paper.evaluate import DynamicResult, EvalResult, FieldResult
 
 __all__ = [
     "aae_map_figure",
@@ -136,7 +136,7 @@ def vector_field_figure(
     """The paper's Fig. 9(a): unit homing vectors to one home, a panel per law.
 
     Args:
-        result: from :func:`topo_nav.evaluate.evaluate_homing`.
+        result: from :func:`topo_nav.paper.evaluate.evaluate_homing`.
         database: database label.
         outliers: ``"on"`` or ``"off"``.
         home: the home snapshot cell; default the snapshot nearest the grid centre.
@@ -247,7 +247,7 @@ def write_report(
     """Write Table I (Markdown, JSON), per-snapshot AAE/RR and the Fig. 9 plots.
 
     Args:
-        result: from :func:`topo_nav.evaluate.evaluate_homing`.
+        result: from :func:`topo_nav.paper.evaluate.evaluate_homing`.
         out_dir: folder, created if missing.
         home: home snapshot of the vector-field plots; default the one nearest the grid centre.
         figures: False writes the tables only.

@@ -1,6 +1,6 @@
 """Planning on the topological map: the cheapest unblocked path between two nodes.
 
-The map's graph (:meth:`topo_nav.map.TopoMap.graph`) is undirected; every edge has a ``cost``
+The map's graph (:meth:`topo_nav.nav.map.TopoMap.graph`) is undirected; every edge has a ``cost``
 (>= 0) and a ``blocked`` flag. A path leaves out the edges the map marks blocked and the edges a
 run blocks on the fly (``blocked=``, e.g. an edge the robot just failed to traverse), and
 minimises the sum of costs with Dijkstra's algorithm searching from both ends

@@ -11,14 +11,14 @@ Steering is classic teach and repeat: a keyframe was taken with the robot headin
 route, so the visual compass (the rotation vote's heading change against the keyframe, accurate
 to a few degrees) says how far the robot is turned off the route; the robot holds the taught
 heading, turned toward the route by the smoothed lateral component of the direction to the
-keyframe (:attr:`~topo_nav.keyframe.ViewComparison.route_direction`, :func:`follow_command`).
+keyframe (:attr:`~topo_nav.nav.keyframe.ViewComparison.route_direction`, :func:`follow_command`).
 A single-view homing vector is too noisy to steer by (~25-35 deg per view at 0.15-0.45 m,
 ``docs/teach.md``); its running mean only corrects the lateral drift.
 
 States and switches:
 
-- **localize**: appearance-only localization (:class:`~topo_nav.localize.Localizer`) gives the
-  start node; :func:`~topo_nav.plan.plan_path` plans to the goal, leaving out blocked edges.
+- **localize**: appearance-only localization (:class:`~topo_nav.nav.localize.Localizer`) gives the
+  start node; :func:`~topo_nav.nav.plan.plan_path` plans to the goal, leaving out blocked edges.
 - **follow**: along the path's nodes in turn; :func:`node_passed` is the arrival criterion of an
   intermediate node (the next node matches better, or the along-route direction to the current
   one has turned backward, once half the edge has been driven). An edge is driven backward
@@ -56,21 +56,21 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from topo_nav.drive import DriveParams
 from topo_nav.errors import DegenerateInputError, InputError
-from topo_nav.features import Features, extract_features
-from topo_nav.keyframe import (
+from topo_nav.homing.drive import DriveParams
+from topo_nav.homing.features import Features, extract_features
+from topo_nav.homing.panorama import wrap_angle
+from topo_nav.nav.keyframe import (
     BEARINGS,
     CompareParams,
     ViewComparison,
     compare_views,
     toward_keyframe,
 )
-from topo_nav.localize import LocalizeParams, Localizer, global_descriptor
-from topo_nav.map import TopoMap
-from topo_nav.panorama import wrap_angle
-from topo_nav.plan import plan_path
-from topo_nav.robot import Robot
+from topo_nav.nav.localize import LocalizeParams, Localizer, global_descriptor
+from topo_nav.nav.map import TopoMap
+from topo_nav.nav.plan import plan_path
+from topo_nav.nav.robot import Robot
 
 
 @dataclass(frozen=True)
@@ -106,7 +106,7 @@ class NavParams:
         settle_error: at the goal, a stalled error below this counts as reached.
         settle_cycles: cycles without improvement before the goal counts as settled.
         dock_offset: docking at the goal ends when the smoothed bearing-parallax offset
-            (:attr:`~topo_nav.keyframe.ViewComparison.offset`) is below this (~5 cm).
+            (:attr:`~topo_nav.nav.keyframe.ViewComparison.offset`) is below this (~5 cm).
         dock_time: time budget of docking [s].
         dock_speed: forward or backward speed while docking [m/s].
         heading_tolerance: final heading alignment tolerance [rad].
@@ -205,7 +205,7 @@ def follow_command(
     Args:
         heading: robot heading relative to the travel direction [rad] (compass).
         lateral: lateral error in the travel frame
-            (:attr:`~topo_nav.keyframe.ViewComparison.route_direction`), > 0 = move left.
+            (:attr:`~topo_nav.nav.keyframe.ViewComparison.route_direction`), > 0 = move left.
         speed: forward speed wanted [m/s].
         params: gains and limits.
 
@@ -371,7 +371,7 @@ class Navigator:
 
     Args:
         topomap: the taught map (read only).
-        robot: any :class:`topo_nav.robot.Robot`.
+        robot: any :class:`topo_nav.nav.robot.Robot`.
         params: navigation parameters.
         on_cycle: called after every control cycle with a :class:`Cycle`.
     """

@@ -20,13 +20,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from topo_nav.errors import InputError
-from topo_nav.features import FeatureParams, Features, match_features
-from topo_nav.homing import METHODS, check_matches, homing_vector_of
-from topo_nav.outliers import reject_outliers
-from topo_nav.panorama import wrap_angle
+from topo_nav.homing.features import FeatureParams, Features, match_features
+from topo_nav.homing.laws import METHODS, check_matches, homing_vector_of
+from topo_nav.homing.outliers import reject_outliers
+from topo_nav.homing.panorama import wrap_angle
 
 #: ``steer_method`` of the bearing-parallax estimate (:func:`bearing_offset`); the other
-#: accepted names are the homing laws of :data:`topo_nav.homing.METHODS`.
+#: accepted names are the homing laws of :data:`topo_nav.homing.laws.METHODS`.
 BEARINGS = "bearings"
 
 
@@ -35,7 +35,7 @@ class CompareParams:
     """How a view is compared with a keyframe.
 
     Attributes:
-        method: homing law (one of :data:`topo_nav.homing.METHODS`); SSVS with normalised
+        method: homing law (one of :data:`topo_nav.homing.laws.METHODS`); SSVS with normalised
             weights by default: scale-free, O(n), no heading needed.
         outlier_threshold: rotation-vote inlier threshold [rad] (the paper's 1.0).
         min_inliers: fewer inliers than this and the comparison is not ``usable``.
@@ -43,7 +43,7 @@ class CompareParams:
         steer_method: what gives the *direction* (unit vector) that steers the navigator:
             ``"bearings"`` (default), the robot's offset from the keyframe estimated from the
             bearing parallax of the inliers (:func:`bearing_offset`), or a homing law of
-            :data:`topo_nav.homing.METHODS`. Measured in the bundled office and corridor_loop
+            :data:`topo_nav.homing.laws.METHODS`. Measured in the bundled office and corridor_loop
             worlds (``docs/teach.md``): the parallax estimate's along-route sign is right in
             nearly every view 0.1-0.3 m from a keyframe, HSVS's in 70-100 %; across the route
             they are alike.

@@ -17,10 +17,10 @@ and ``study.md`` (tables, the paper's values next to ours where the paper gives 
    ``room width / grid_cells``: the smallest bearing threshold for which 100 %, 70 %, 50 % of the
    landmarks are inliers of the pure-rotation hypothesis, and the outlier ratio at fixed
    thresholds (0.5, 1.0, 1.5 rad). ``rho`` is the vote peak of
-   :func:`topo_nav.outliers.reject_outliers` (its peak does not depend on the threshold); the
+   :func:`topo_nav.homing.outliers.reject_outliers` (its peak does not depend on the threshold); the
    outlier ratios are those of ``reject_outliers`` at each threshold.
 
-Geometry: that of :mod:`topo_nav.pointworld` (80 m x 60 m room, home (20, 0), start (-18, 12),
+Geometry: that of :mod:`topo_nav.paper.pointworld` (80 m x 60 m room, home (20, 0), start (-18, 12),
 39.85 m apart). Errors: relative scale error norm ``|(s - s*)/s*|`` [-], bearing error norm
 ``|wrap(beta - beta*)|`` [rad], combined ``sqrt(scale^2 + bearing^2)``.
 
@@ -42,10 +42,10 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
 from topo_nav.errors import InputError
-from topo_nav.homing import METHODS, homing_vector
-from topo_nav.outliers import reject_outliers
-from topo_nav.panorama import wrap_angle as wrap
-from topo_nav.pointworld import (
+from topo_nav.homing.laws import METHODS, homing_vector
+from topo_nav.homing.outliers import reject_outliers
+from topo_nav.homing.panorama import wrap_angle as wrap
+from topo_nav.paper.pointworld import (
     DEFAULT_HOME,
     DEFAULT_ROOM,
     DEFAULT_SIZE_RANGE,
@@ -453,7 +453,7 @@ def run_study(
             "home": list(centre),
             "grid_step": float(xs[1] - xs[0]),
             "shape": list(needed.shape[1:]),
-            "rho": "peak of topo_nav.outliers.reject_outliers (rotation = -rho)",
+            "rho": "peak of topo_nav.homing.outliers.reject_outliers (rotation = -rho)",
             "min_threshold": {},
             "outlier_ratio": {},
         },
