@@ -1,0 +1,104 @@
+"""Range checks for parameter dataclasses and options, with the project's error messages.
+
+Every parameter group validates itself in ``__post_init__`` with :func:`check_fields`, so a bad
+value fails where it is made, with a message naming the field, the range and the value::
+
+    @dataclass(frozen=True)
+    class FollowParams:
+        cruise: float = 0.25
+        pass_cycles: int = 2
+
+        def __post_init__(self) -> None:
+            check_fields(self, cruise=POSITIVE, pass_cycles=POSITIVE_COUNT)
+
+    FollowParams(cruise=-1)  # InputError: expected FollowParams.cruise > 0, got -1
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from topo_nav.errors import InputError
+
+__all__ = [
+    "ANGLE",
+    "COUNT",
+    "FRACTION",
+    "NON_NEGATIVE",
+    "POSITIVE",
+    "POSITIVE_COUNT",
+    "Range",
+    "check_fields",
+    "check_value",
+]
+
+
+@dataclass(frozen=True)
+class Range:
+    """An allowed interval of a number.
+
+    Attributes:
+        lo, hi: bounds (``-inf``/``inf`` for none).
+        lo_open, hi_open: the bound itself is excluded.
+        integer: the value must be an ``int`` (not a bool).
+    """
+
+    lo: float = -math.inf
+    hi: float = math.inf
+    lo_open: bool = False
+    hi_open: bool = False
+    integer: bool = False
+
+    def contains(self, value: object) -> bool:
+        """Whether ``value`` is a finite number (an int if ``integer``) inside the range."""
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return False
+        if self.integer and not isinstance(value, int):
+            return False
+        v = float(value)
+        if not math.isfinite(v):
+            return False
+        above = v > self.lo if self.lo_open else v >= self.lo
+        below = v < self.hi if self.hi_open else v <= self.hi
+        return above and below
+
+    def describe(self) -> str:
+        """The range in words, e.g. ``'an integer >= 1'`` or ``'in (0, 1]'``."""
+        kind = "an integer" if self.integer else "a number"
+        if math.isinf(self.lo) and math.isinf(self.hi):
+            return f"{kind}" if self.integer else "a finite number"
+        if math.isinf(self.hi):
+            return f"{kind} {'>' if self.lo_open else '>='} {self.lo:g}"
+        if math.isinf(self.lo):
+            return f"{kind} {'<' if self.hi_open else '<='} {self.hi:g}"
+        left, right = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
+        return f"{kind} in {left}{self.lo:g}, {self.hi:g}{right}"
+
+
+POSITIVE = Range(0.0, lo_open=True)
+NON_NEGATIVE = Range(0.0)
+FRACTION = Range(0.0, 1.0)
+ANGLE = Range(0.0, math.pi)
+COUNT = Range(0, integer=True)
+POSITIVE_COUNT = Range(1, integer=True)
+
+
+def check_value(label: str, value: object, allowed: Range) -> None:
+    """Raise :class:`InputError` unless ``value`` lies in ``allowed``.
+
+    Args:
+        label: what the value is, as the user would name it (``'FollowParams.cruise'``,
+            ``'--spacing'``, ``'random:SEED'``).
+        value: the value to check.
+        allowed: its range.
+    """
+    if not allowed.contains(value):
+        raise InputError(f"expected {label} to be {allowed.describe()}, got {value!r}")
+
+
+def check_fields(obj: object, **ranges: Range) -> None:
+    """Check fields of a dataclass instance against ranges (``field=Range``)."""
+    values = vars(obj)
+    for name, allowed in ranges.items():
+        check_value(f"{type(obj).__name__}.{name}", values[name], allowed)
