@@ -18,8 +18,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sim import grid as gridlib
-from sim.textures import KINDS
-from sim.worldfile import (
+from sim.people import MAX_PEOPLE, walker
+from sim.spec import (
     Box,
     Cylinder,
     Floor,
@@ -29,6 +29,14 @@ from sim.worldfile import (
     ProceduralTexture,
     Wall,
     WorldSpec,
+)
+from sim.textures import KINDS
+from topo_nav.checks import (
+    COUNT,
+    FRACTION,
+    Range,
+    check_fields,
+    check_value,
 )
 from topo_nav.errors import InputError
 
@@ -65,6 +73,30 @@ class RandomWorldParams:
     robot_radius: float = 0.25
     grid_resolution: float = 0.05
 
+    def __post_init__(self) -> None:
+        for name, allowed in _PAIRS.items():
+            pair = getattr(self, name)
+            label = f"RandomWorldParams.{name}"
+            if not (isinstance(pair, tuple) and len(pair) == 2):
+                raise InputError(f"expected {label} a (min, max) pair, got {pair!r}")
+            for v in pair:
+                check_value(label, v, allowed)
+            if pair[0] > pair[1]:
+                raise InputError(f"expected {label} (min, max) with min <= max, got {pair!r}")
+        check_fields(self, corridor_prob=FRACTION, extra_door_prob=FRACTION, wall_height=_SIZE,
+                     robot_radius=_SIZE, grid_resolution=_SIZE,
+                     n_people=Range(0, MAX_PEOPLE, integer=True))
+
+
+_SIZE = Range(0.0, 20.0, lo_open=True)  # [m]
+_PAIRS = {
+    "columns": Range(1, 20, integer=True),
+    "rows": Range(1, 20, integer=True),
+    "room_size": _SIZE,
+    "corridor_width": _SIZE,
+    "door_width": _SIZE,
+    "clutter": Range(0, 50, integer=True),
+}
 
 _WALL_T = 0.1
 _DOOR_MARGIN = 0.6  # [m] between a door and the end of its wall
@@ -279,10 +311,12 @@ def random_world_spec(seed: int, params: RandomWorldParams = RandomWorldParams()
         (and ``corridor1``, ...) at free cells nearest the cell centres.
 
     Raises:
-        InputError: a non-int seed, or no connected layout in 20 attempts.
+        InputError: a seed that is not an integer >= 0, or no connected layout in 20
+            attempts.
     """
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-        raise InputError(f"expected an int seed, got {seed!r}")
+    if isinstance(seed, np.integer):
+        seed = int(seed)
+    check_value("random world seed", seed, COUNT)
     rng = np.random.default_rng(int(seed))
     label = f"random:{seed}"
     for _ in range(20):
@@ -337,15 +371,7 @@ def random_world_spec(seed: int, params: RandomWorldParams = RandomWorldParams()
         if path is None or len(path) < 20:  # at least a metre of walk
             continue
         pts = gridlib.simplify(inflated, inflated.centers(path[:, 0], path[:, 1]))
-        people.append(
-            Person(
-                waypoints=tuple((float(x), float(y)) for x, y in pts),
-                speed=float(rng.uniform(0.5, 1.0)),
-                mode="pingpong",
-                offset=float(rng.uniform(0.0, 5.0)),
-                material=_material(rng, pool),
-            )
-        )
+        people.append(walker(pts, rng, 5.0, lambda: _material(rng, pool)))
     return replace(
         spec,
         start=start,

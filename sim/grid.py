@@ -15,10 +15,16 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sim.worldfile import WorldSpec
+from sim.spec import WorldSpec
+from topo_nav.checks import POSITIVE, check_value
+from topo_nav.errors import WorldSpecError
 
 #: Anything whose bottom is lower than this above the floor blocks the robot [m].
 CLEARANCE = 1.0
+
+#: Most cells a grid may have: 16 million, a 200 m x 200 m floor at 5 cm (~16 MB a boolean
+#: layer, ~0.2 GB at the peak of rasterising, inflating and labelling).
+MAX_CELLS = 16_000_000
 
 _CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=np.uint8)
 
@@ -125,6 +131,27 @@ def footprints(spec: WorldSpec, clearance: float = CLEARANCE) -> tuple[list, lis
     return polys, circles
 
 
+def grid_shape(spec: WorldSpec, resolution: float) -> tuple[int, int]:
+    """(rows, cols) of the free-space grid of ``spec`` at ``resolution``, checked before use.
+
+    Raises:
+        InputError: ``resolution`` is not a finite number > 0.
+        WorldSpecError: the grid would have more than :data:`MAX_CELLS` cells (the message
+            names the world, its floor size and the resolution).
+    """
+    check_value("grid resolution [m]", resolution, POSITIVE)
+    sx, sy = spec.floor.size
+    cols = max(1, math.ceil(sx / resolution))
+    rows = max(1, math.ceil(sy / resolution))
+    if rows * cols > MAX_CELLS:
+        raise WorldSpecError(
+            f"{spec.source}: [floor] field 'size': a {sx:g} m x {sy:g} m floor at a grid cell of "
+            f"{resolution:g} m needs {rows * cols:.3g} free-space cells, more than the "
+            f"{MAX_CELLS:,} allowed: expected a smaller floor or a coarser grid"
+        )
+    return rows, cols
+
+
 def rasterize(spec: WorldSpec, resolution: float = 0.05, clearance: float = CLEARANCE):
     """Occupancy grid of a world's static obstacles over its floor rectangle.
 
@@ -140,10 +167,13 @@ def rasterize(spec: WorldSpec, resolution: float = 0.05, clearance: float = CLEA
 
     Returns:
         OccupancyGrid.
+
+    Raises:
+        InputError, WorldSpecError: a bad resolution or too many cells (:func:`grid_shape`),
+            checked before anything is allocated.
     """
     ox, oy = spec.floor.origin
-    cols = max(1, math.ceil(spec.floor.size[0] / resolution))
-    rows = max(1, math.ceil(spec.floor.size[1] / resolution))
+    rows, cols = grid_shape(spec, resolution)
     img = np.zeros((rows, cols), dtype=np.uint8)
     polys, circles = footprints(spec, clearance)
     shift = 4  # sub-pixel bits of cv2.fillPoly

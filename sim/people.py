@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from sim.worldfile import Material, Person, ProceduralTexture
+from sim.spec import Material, Person, ProceduralTexture
+from topo_nav.checks import COUNT, check_value
 from topo_nav.errors import InputError
+
+#: Most people :func:`random_people` adds to a world.
+MAX_PEOPLE = 100
 
 
 def person_pose(
@@ -71,6 +76,9 @@ def random_people(
     Raises:
         InputError: no walking path could be found for a person.
     """
+    check_value("the number of people", n, COUNT)
+    if n > MAX_PEOPLE:
+        raise InputError(f"expected at most {MAX_PEOPLE} people, got {n}")
     kinds = ("noise", "stripes", "checker", "bricks")
     if ends is None:
         ends = world.free_positions(16, rng)
@@ -95,13 +103,31 @@ def random_people(
         texture = ProceduralTexture(
             kind=kinds[int(rng.integers(len(kinds)))], seed=int(rng.integers(2**31)), scale=0.4
         )
-        people.append(
-            Person(
-                waypoints=tuple((float(x), float(y)) for x, y in path),
-                speed=float(rng.uniform(0.5, 1.0)),
-                mode="pingpong",
-                offset=float(rng.uniform(0.0, 20.0)),
-                material=Material(color=(1.0, 1.0, 1.0), texture=texture),
-            )
-        )
+        people.append(walker(path, rng, 20.0, Material(color=(1.0, 1.0, 1.0), texture=texture)))
     return tuple(people)
+
+
+def walker(
+    path: ArrayLike,
+    rng: np.random.Generator,
+    max_offset: float,
+    material: Material | Callable[[], Material],
+) -> Person:
+    """A person walking ping-pong along ``path`` ((K, 2) [m]) at a random 0.5-1.0 m/s.
+
+    Args:
+        path: the waypoints [m].
+        rng: draws the speed, then the offset (uniform in [0, ``max_offset``) [m]).
+        max_offset: largest distance already walked at time 0 [m].
+        material: the appearance, or a function drawing it (called after the speed and the
+            offset, so a caller keeps its random stream).
+    """
+    speed = float(rng.uniform(0.5, 1.0))
+    offset = float(rng.uniform(0.0, max_offset))
+    return Person(
+        waypoints=tuple((float(x), float(y)) for x, y in np.asarray(path).reshape(-1, 2)),
+        speed=speed,
+        mode="pingpong",
+        offset=offset,
+        material=material if isinstance(material, Material) else material(),
+    )

@@ -39,8 +39,10 @@ import numpy as np
 
 from sim.camera import CameraParams
 from sim.people import person_pose, random_people
+from sim.spec import LIGHTING_PRESETS, Light, WorldSpec, parse_lighting
 from sim.world import World, resolve_spec
-from sim.worldfile import Light, WorldSpec
+from sim.worldfile import MAX_SIZE
+from topo_nav.checks import COUNT, Range, check_value
 from topo_nav.errors import InputError
 from topo_nav.paper.database import (
     CURRENT_DIR,
@@ -61,13 +63,12 @@ _CLEAR_STEP = 0.25  # [s] a time with a person on the camera is pushed on by thi
 _CLEAR_TRIES = 80
 _CAMERA_CLEARANCE = 0.6  # [m] kept between a person's surface and the camera (people give way)
 
-LIGHTING_PRESETS: dict[str, dict[str, Any]] = {
-    "dim": {"ambient": 0.35, "diffuse": 0.3},
-    "bright": {"ambient": 0.8, "diffuse": 0.5},
-    "side": {"direction": (1.0, -0.6, 0.25)},
-    "warm": {"color": (1.0, 0.82, 0.6)},
-}
-"""Named lighting changes: fields of :class:`sim.worldfile.Light` replaced in the world's light."""
+#: Most cells of one grid (Vardy's databases have 170), and most grid positions
+#: :func:`choose_origin` tries.
+MAX_GRID_CELLS = 10_000
+MAX_ORIGIN_CANDIDATES = 1_000_000
+_CELLS = Range(1, MAX_GRID_CELLS, integer=True)
+_SPACING = Range(1e-3, MAX_SIZE)  # [m]
 
 
 def _version() -> str:
@@ -79,56 +80,6 @@ def _version() -> str:
             return str(tomllib.loads(pyproject.read_text())["project"]["version"])
         except (OSError, KeyError, tomllib.TOMLDecodeError):
             return "unknown"
-
-
-def parse_lighting(text: str | Light, base: Light) -> Light:
-    """A changed light from a spec string.
-
-    Args:
-        text: comma-separated tokens, each a preset of :data:`LIGHTING_PRESETS` (``dim``,
-            ``bright``, ``side``, ``warm``) or ``field=value`` with field ``ambient``,
-            ``diffuse``, ``specular`` (a number) or ``direction``, ``color`` (three numbers
-            joined by ``:``), e.g. ``"dim,direction=1:0:0.3"``; or a :class:`Light` as it is.
-        base: the light the changes apply to (the world's).
-
-    Raises:
-        InputError: an unknown preset or field, or a malformed value.
-    """
-    if isinstance(text, Light):
-        return text
-    changes: dict[str, Any] = {}
-    for token in (t.strip() for t in str(text).split(",")):
-        if not token:
-            continue
-        if "=" not in token:
-            if token not in LIGHTING_PRESETS:
-                raise InputError(
-                    f"expected a lighting preset ({', '.join(LIGHTING_PRESETS)}) or field=value, "
-                    f"got {token!r}"
-                )
-            changes.update(LIGHTING_PRESETS[token])
-            continue
-        key, value = (s.strip() for s in token.split("=", 1))
-        try:
-            if key in ("ambient", "diffuse", "specular"):
-                changes[key] = float(value)
-            elif key in ("direction", "color"):
-                vec = tuple(float(v) for v in value.split(":"))
-                if len(vec) != 3:
-                    raise ValueError
-                changes[key] = vec
-            else:
-                raise InputError(
-                    "expected a lighting field ambient, diffuse, specular, direction or color, "
-                    f"got {key!r}"
-                )
-        except ValueError:
-            raise InputError(
-                f"expected lighting {key}=<number> or {key}=<x:y:z>, got {token!r}"
-            ) from None
-    if not changes:
-        raise InputError(f"expected a lighting change, got {text!r}")
-    return dataclasses.replace(base, **changes)
 
 
 def _grid_points(origin: np.ndarray, nx: int, ny: int, spacing: float) -> np.ndarray:
@@ -147,12 +98,22 @@ def choose_origin(world: World, nx: int, ny: int, spacing: float) -> tuple[float
     sx, sy = floor.size
     half = 0.5 * spacing * np.array([nx - 1, ny - 1])
     step = 0.5 * spacing
+    if (sx / step) * (sy / step) > MAX_ORIGIN_CANDIDATES:
+        least = 2 * math.sqrt(sx * sy / MAX_ORIGIN_CANDIDATES)
+        raise InputError(
+            f"expected --spacing of at least {least:.3g} m on the {sx:g} m x {sy:g} m floor of "
+            f"{world.spec.source} (or an origin), got {spacing:g}"
+        )
     cx = np.arange(fx + step, fx + sx, step)
     cy = np.arange(fy + step, fy + sy, step)
     centres = np.stack(np.meshgrid(cx, cy, indexing="ij"), axis=-1).reshape(-1, 2)
     offsets = _grid_points(-half, nx, ny, spacing)  # (nx*ny, 2) around a centre
-    pts = centres[:, None, :] + offsets[None, :, :]
-    free = world.grid.free_at(pts.reshape(-1, 2)).reshape(len(centres), -1).sum(axis=1)
+    chunk = max(1, 1_000_000 // len(offsets))  # ~16 MB of points at a time
+    free = np.concatenate([
+        world.grid.free_at((c[:, None, :] + offsets[None, :, :]).reshape(-1, 2))
+        .reshape(len(c), -1).sum(axis=1)
+        for c in np.array_split(centres, max(1, math.ceil(len(centres) / chunk)))
+    ])  # fmt: skip
     floor_centre = np.array([fx + sx / 2, fy + sy / 2])
     dist = np.hypot(*(centres - floor_centre).T)
     best = np.lexsort((dist, -free))[0]
@@ -223,18 +184,22 @@ def record_grid(
         The recorded database, loaded back with :func:`topo_nav.paper.database.load_database`.
 
     Raises:
-        InputError: bad grid sizes, spacing, people count, lighting, or a non-empty out_dir.
+        InputError: bad grid sizes (more than :data:`MAX_GRID_CELLS` cells), spacing, people
+            count, lighting, or a non-empty out_dir (the message names the option).
         WorldSpecError: a bad world spec.
     """
-    for name, v in (("nx", nx), ("ny", ny)):
-        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-            raise InputError(f"expected {name} a positive int, got {v!r}")
-    if not (math.isfinite(spacing) and spacing > 0):
-        raise InputError(f"expected a positive spacing [m], got {spacing}")
-    if isinstance(people, bool) or not isinstance(people, int | np.integer) or people < 0:
-        raise InputError(f"expected people a count >= 0, got {people!r}")
-    if not math.isfinite(heading):
-        raise InputError(f"expected a finite heading [rad], got {heading}")
+    nx, ny, people = (int(v) if isinstance(v, np.integer) else v for v in (nx, ny, people))
+    check_value("--nx", nx, _CELLS)
+    check_value("--ny", ny, _CELLS)
+    if nx * ny > MAX_GRID_CELLS:
+        raise InputError(f"expected at most {MAX_GRID_CELLS} grid cells --nx x --ny, got "
+                         f"{nx} x {ny} = {nx * ny}")
+    check_value("--spacing [m]", spacing, _SPACING)
+    check_value("--people", people, COUNT)
+    check_value("heading [rad]", heading, Range())
+    if origin is not None:
+        for v in origin:
+            check_value("origin [m]", v, Range())
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError(f"expected an output folder, got the file {out}")

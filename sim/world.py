@@ -44,6 +44,7 @@ from sim.worldfile import (
     WorldSpec,
     load_world_file,
 )
+from topo_nav.checks import NON_NEGATIVE, POSITIVE, Range, check_value
 from topo_nav.errors import InputError, WorldSpecError
 from topo_nav.homing.panorama import make_ring_tables, remap_to_ring
 
@@ -57,6 +58,11 @@ PATH_MARGIN = 0.2
 
 #: Gap [m] a walking person keeps from a robot's footprint when stepping round it.
 PERSON_GAP = 0.15
+
+#: Most random positions one call draws, and most waypoints of a random route.
+MAX_POINTS = 1_000_000
+MAX_WAYPOINTS = 1000
+_WAYPOINTS = Range(2, MAX_WAYPOINTS, integer=True)
 
 
 def step_aside(
@@ -108,7 +114,11 @@ def resolve_spec(spec: str | Path | WorldSpec, *, seed: int | None = None) -> Wo
         try:
             value = int(raw)
         except ValueError:
-            raise WorldSpecError(f"world {text!r}: expected random:SEED with an int SEED") from None
+            value = None
+        if value is None or value < 0:
+            raise WorldSpecError(
+                f"world {text!r}: expected random:SEED with SEED an integer >= 0, got {raw!r}"
+            )
         if seed is not None and seed != value:
             raise WorldSpecError(f"world {text!r}: conflicting seed={seed}")
         return random_world_spec(value)
@@ -161,10 +171,9 @@ class World:
         grid_resolution: float = 0.05,
         time_step: float = 1.0 / 240.0,
     ) -> None:
-        if not (math.isfinite(robot_radius) and robot_radius >= 0):
-            raise InputError(f"expected robot_radius >= 0 [m], got {robot_radius}")
-        if not (math.isfinite(time_step) and time_step > 0):
-            raise InputError(f"expected time_step > 0 [s], got {time_step}")
+        check_value("World robot_radius [m]", robot_radius, NON_NEGATIVE)
+        check_value("World time_step [s]", time_step, POSITIVE)
+        gridlib.grid_shape(spec, grid_resolution)  # too large a grid fails before PyBullet
         self.spec = spec
         self.camera = camera or CameraParams()
         self.robot_radius = float(robot_radius)
@@ -504,8 +513,8 @@ class World:
         Returns:
             (n, 2) positions [m].
         """
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
-            raise InputError(f"expected a count n >= 0, got {n!r}")
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 0 <= n <= MAX_POINTS:
+            raise InputError(f"expected a count n in [0, {MAX_POINTS}], got {n!r}")
         rng = np.random.default_rng(rng)
         rows, cols = np.nonzero(self._reachable)
         if len(rows) == 0:
@@ -533,6 +542,8 @@ class World:
         """
         g = self.grid
         pts = np.asarray([start, goal], dtype=np.float64)
+        if pts.shape != (2, 2) or not np.isfinite(pts).all():
+            raise InputError(f"expected finite (x, y) start and goal [m], got {start} -> {goal}")
         i, j, inside = g.cells(pts)
         free = ~g.occupied
         if not (inside.all() and free[i, j].all()):
@@ -576,8 +587,7 @@ class World:
         Returns:
             [(x, y), ...] [m]; consecutive points are joined by free straight segments.
         """
-        if isinstance(n_waypoints, bool) or not isinstance(n_waypoints, int) or n_waypoints < 2:
-            raise InputError(f"expected n_waypoints >= 2, got {n_waypoints!r}")
+        check_value("the number of random waypoints", n_waypoints, _WAYPOINTS)
         pts = self.free_positions(n_waypoints, rng)
         route = [pts[0]]
         for a, b in itertools.pairwise(pts):

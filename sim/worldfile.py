@@ -1,257 +1,86 @@
 """World files: the TOML format (docs/world-format.md) parsed into frozen spec values.
 
-A :class:`WorldSpec` is a plain description of a world -- floor, walls, boxes, cylinders,
-meshes, people, lighting, a start pose and named places -- with no PyBullet in it. World files,
-the bundled worlds and the random generator all produce one; :class:`sim.world.World` builds the
-PyBullet scene from it.
+The values (:class:`~sim.spec.WorldSpec` and its parts) live in :mod:`sim.spec`; this module
+reads a file, checks every field and builds them. The names of :mod:`sim.spec` are importable
+from here too.
 
-Conventions: lengths in metres, world frame x/y on the floor and z up, the floor top at z = 0.
 Angles in the file are degrees (``yaw_deg``, ``theta_deg``), angles in the spec are radians.
-Every error is a :class:`~topo_nav.errors.WorldSpecError` naming the file, the entry and the
-field, e.g. ``office.toml: [[box]] #3: field 'size': expected 3 numbers, got 2``.
+Every number is range-checked (lengths > 0 and at most :data:`MAX_SIZE`, coordinates within
+:data:`MAX_COORD` of the origin, counts and seeds >= 0, no NaN or inf), and every error is a
+:class:`~topo_nav.errors.WorldSpecError` naming the file, the entry and the field, e.g.
+``office.toml: [[box]] #3: field 'size': expected 3 numbers, got 2``.
 """
 
 from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sim.spec import (
+    DEFAULT_WALL_HEIGHT,
+    PERSON_MODES,
+    Box,
+    Color,
+    Cylinder,
+    Floor,
+    ImageTexture,
+    Light,
+    Material,
+    Mesh,
+    Person,
+    Point,
+    ProceduralTexture,
+    Texture,
+    Wall,
+    WorldSpec,
+)
 from sim.textures import KINDS
+from topo_nav.checks import COUNT, NON_NEGATIVE, Range
 from topo_nav.errors import WorldSpecError
 
-Color = tuple[float, float, float]
-Point = tuple[float, float]
+__all__ = [
+    "MAX_COORD",
+    "MAX_SIZE",
+    "Box",
+    "Cylinder",
+    "Floor",
+    "ImageTexture",
+    "Light",
+    "Material",
+    "Mesh",
+    "Person",
+    "ProceduralTexture",
+    "Texture",
+    "Wall",
+    "WorldSpec",
+    "load_world_file",
+    "parse_world",
+]
 
-DEFAULT_WALL_HEIGHT = 2.5
-PERSON_MODES = ("loop", "pingpong")
+#: Largest length in a world file (a floor side, a wall height, a box side...) [m].
+MAX_SIZE = 200.0
+#: Largest distance of a coordinate (a position, a wall end, a waypoint) from the origin [m].
+MAX_COORD = 1000.0
+#: Largest side of a procedural texture tile [px].
+MAX_TEXTURE_PIXELS = 4096
 
-
-# --------------------------------------------------------------------------- spec values
-
-
-@dataclass(frozen=True)
-class ProceduralTexture:
-    """A texture generated from a seed at load time (see :mod:`sim.textures`).
-
-    Attributes:
-        kind: "noise", "checker", "stripes" or "bricks".
-        seed: pattern (and palette) seed.
-        scale: side of one texture tile on the surface [m]; the tile repeats.
-        pixels: side of the generated image [px].
-        colors: one or two RGB colours in [0, 1], or None for a palette from the seed.
-    """
-
-    kind: str
-    seed: int
-    scale: float = 1.0
-    pixels: int = 256
-    colors: tuple[Color, ...] | None = None
-
-
-@dataclass(frozen=True)
-class ImageTexture:
-    """A texture read from an image file (PNG, JPEG or TGA).
-
-    Attributes:
-        path: absolute path of the image.
-        scale: side of one tile on the surface [m] (ignored when ``fit``).
-        fit: stretch the image once over each face instead of tiling it.
-    """
-
-    path: Path
-    scale: float = 1.0
-    fit: bool = False
-
-
-Texture = ProceduralTexture | ImageTexture
-
-
-@dataclass(frozen=True)
-class Material:
-    """Surface appearance: a colour, optionally a texture tinted by that colour.
-
-    Attributes:
-        color: RGB in [0, 1]; multiplies the texture when there is one.
-        texture: the texture, or None for a plain colour.
-    """
-
-    color: Color = (0.7, 0.7, 0.7)
-    texture: Texture | None = None
-
-
-@dataclass(frozen=True)
-class Floor:
-    """The floor rectangle; its extent is also the world's extent for free-space queries.
-
-    Attributes:
-        size: (sx, sy) [m].
-        origin: (x, y) of the corner with the smallest coordinates [m].
-        material: appearance.
-    """
-
-    size: Point
-    origin: Point = (0.0, 0.0)
-    material: Material = Material(color=(0.55, 0.55, 0.55))
-
-
-@dataclass(frozen=True)
-class Wall:
-    """A straight wall from ``start`` to ``end`` (its centre line), standing on the floor.
-
-    Attributes:
-        start: (x, y) [m].
-        end: (x, y) [m].
-        height: [m].
-        thickness: [m].
-        material: appearance.
-    """
-
-    start: Point
-    end: Point
-    height: float = DEFAULT_WALL_HEIGHT
-    thickness: float = 0.1
-    material: Material = Material()
-
-
-@dataclass(frozen=True)
-class Box:
-    """An axis-aligned-then-yawed box.
-
-    Attributes:
-        center: (x, y) of the box centre [m].
-        size: (sx, sy, sz) [m], before the yaw.
-        yaw: rotation about z [rad], counter-clockwise.
-        z: height of the box bottom above the floor [m].
-        material: appearance.
-    """
-
-    center: Point
-    size: tuple[float, float, float]
-    yaw: float = 0.0
-    z: float = 0.0
-    material: Material = Material()
-
-
-@dataclass(frozen=True)
-class Cylinder:
-    """An upright cylinder.
-
-    Attributes:
-        center: (x, y) [m].
-        radius: [m].
-        height: [m].
-        z: height of the bottom above the floor [m].
-        material: appearance.
-    """
-
-    center: Point
-    radius: float
-    height: float
-    z: float = 0.0
-    material: Material = Material()
-
-
-@dataclass(frozen=True)
-class Mesh:
-    """A static OBJ mesh.
-
-    Attributes:
-        path: absolute path of the OBJ file.
-        position: (x, y, z) of the mesh origin [m].
-        yaw: rotation about z [rad].
-        scale: (sx, sy, sz) scale factors of the mesh coordinates.
-        collision: whether the robot collides with it (a concave triangle mesh).
-        material: appearance; a texture uses the OBJ's own texture coordinates.
-    """
-
-    path: Path
-    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    yaw: float = 0.0
-    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    collision: bool = True
-    material: Material = Material()
-
-
-@dataclass(frozen=True)
-class Person:
-    """A walking person: an upright cylinder moving along waypoints at a constant speed.
-
-    Attributes:
-        waypoints: ((x, y), ...) [m], at least two.
-        speed: walking speed [m/s] (0 stands still at the first waypoint plus ``offset``).
-        radius: [m].
-        height: [m].
-        mode: "loop" (back to the first waypoint and round again) or "pingpong" (there and
-            back).
-        offset: distance already walked along the path at time 0 [m].
-        material: appearance.
-    """
-
-    waypoints: tuple[Point, ...]
-    speed: float = 0.8
-    radius: float = 0.22
-    height: float = 1.7
-    mode: str = "pingpong"
-    offset: float = 0.0
-    material: Material = Material(color=(0.8, 0.3, 0.2))
-
-
-@dataclass(frozen=True)
-class Light:
-    """TinyRenderer lighting.
-
-    Attributes:
-        direction: (x, y, z) direction pointing from the scene towards the light.
-        color: RGB in [0, 1].
-        ambient: ambient coefficient.
-        diffuse: diffuse coefficient.
-        specular: specular coefficient.
-    """
-
-    direction: tuple[float, float, float] = (0.4, 0.3, 1.0)
-    color: Color = (1.0, 1.0, 1.0)
-    ambient: float = 0.6
-    diffuse: float = 0.4
-    specular: float = 0.05
-
-
-@dataclass(frozen=True)
-class WorldSpec:
-    """Everything a world is made of.
-
-    Attributes:
-        name: short name.
-        source: where it came from (a file path, or ``random:SEED``), for messages.
-        floor: the floor; its rectangle bounds the free space.
-        walls, boxes, cylinders, meshes: static geometry.
-        people: moving people.
-        light: lighting of the renders.
-        start: default start pose (x [m], y [m], theta [rad]).
-        places: named positions {name: (x, y)} [m] for routes.
-        description: free text.
-    """
-
-    name: str
-    source: str
-    floor: Floor
-    walls: tuple[Wall, ...] = ()
-    boxes: tuple[Box, ...] = ()
-    cylinders: tuple[Cylinder, ...] = ()
-    meshes: tuple[Mesh, ...] = ()
-    people: tuple[Person, ...] = ()
-    light: Light = Light()
-    start: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    places: Mapping[str, Point] = field(default_factory=dict)
-    description: str = ""
-
+LENGTH = Range(0.0, MAX_SIZE, lo_open=True)
+COORD = Range(-MAX_COORD, MAX_COORD)
+FINITE = Range()
+SPEED = Range(0.0, 10.0)  # [m/s], people walk
+SCALE = Range(0.0, 1000.0, lo_open=True)
+PIXELS = Range(16, MAX_TEXTURE_PIXELS, integer=True)
+UNIT = Range(0.0, 1.0)
 
 # --------------------------------------------------------------------------- parsing helpers
 
 _REQUIRED = object()
+
+
+def _is_number(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, int | float)
 
 
 class _Entry:
@@ -274,44 +103,35 @@ class _Entry:
     def has(self, name: str) -> bool:
         return name in self.table
 
-    def _get(self, name: str, default: Any) -> Any:
+    def get(self, name: str, default: Any = _REQUIRED) -> Any:
         if name in self.table:
             return self.table[name]
         if default is _REQUIRED:
             raise self.error(name, "missing (required)")
         return default
 
-    def number(
-        self, name: str, default: Any = _REQUIRED, *, positive: bool = False, nonneg: bool = False
-    ) -> float:
-        value = self._get(name, default)
-        if isinstance(value, bool) or not isinstance(value, int | float):
+    def number(self, name: str, default: Any = _REQUIRED, allowed: Range = FINITE) -> float:
+        value = self.get(name, default)
+        if not _is_number(value):
             raise self.error(name, f"expected a number, got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise self.error(name, f"expected a finite number, got {value}")
-        if positive and value <= 0:
-            raise self.error(name, f"expected a number > 0, got {value}")
-        if nonneg and value < 0:
-            raise self.error(name, f"expected a number >= 0, got {value}")
-        return value
+        if not allowed.contains(float(value)):
+            raise self.error(name, f"expected {allowed.describe()}, got {value!r}")
+        return float(value)
 
-    def integer(self, name: str, default: Any = _REQUIRED, *, minimum: int | None = None) -> int:
-        value = self._get(name, default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(name, f"expected an integer, got {value!r}")
-        if minimum is not None and value < minimum:
-            raise self.error(name, f"expected an integer >= {minimum}, got {value}")
+    def integer(self, name: str, default: Any = _REQUIRED, allowed: Range = COUNT) -> int:
+        value = self.get(name, default)
+        if not allowed.contains(value):
+            raise self.error(name, f"expected {allowed.describe()}, got {value!r}")
         return value
 
     def boolean(self, name: str, default: Any = _REQUIRED) -> bool:
-        value = self._get(name, default)
+        value = self.get(name, default)
         if not isinstance(value, bool):
             raise self.error(name, f"expected true or false, got {value!r}")
         return value
 
     def string(self, name: str, default: Any = _REQUIRED, *, choices: tuple = ()) -> str:
-        value = self._get(name, default)
+        value = self.get(name, default)
         if not isinstance(value, str):
             raise self.error(name, f"expected a string, got {value!r}")
         if choices and value not in choices:
@@ -319,13 +139,13 @@ class _Entry:
         return value
 
     def vector(
-        self, name: str, n: int, default: Any = _REQUIRED, *, positive: bool = False
+        self, name: str, n: int, default: Any = _REQUIRED, allowed: Range = COORD
     ) -> tuple[float, ...]:
-        value = self._get(name, default)
-        return _vector(value, n, lambda msg: self.error(name, msg), positive=positive)
+        value = self.get(name, default)
+        return _vector(value, n, lambda msg: self.error(name, msg), allowed)
 
     def points(self, name: str, min_count: int) -> tuple[Point, ...]:
-        value = self._get(name, _REQUIRED)
+        value = self.get(name, _REQUIRED)
         if not isinstance(value, list) or len(value) < min_count:
             got = f"{len(value)}" if isinstance(value, list) else repr(value)
             raise self.error(
@@ -333,30 +153,25 @@ class _Entry:
             )
         pts = []
         for i, item in enumerate(value, start=1):
-            pts.append(_vector(item, 2, lambda msg, i=i: self.error(name, f"point {i}: {msg}")))
+            pts.append(
+                _vector(item, 2, lambda msg, i=i: self.error(name, f"point {i}: {msg}"), COORD)
+            )
         return tuple(pts)  # type: ignore[arg-type]
 
 
-def _vector(value: Any, n: int, error: Any, *, positive: bool = False) -> tuple[float, ...]:
-    if not isinstance(value, list):
-        raise error(f"expected {n} numbers, got {value!r}")
-    if len(value) != n:
-        raise error(f"expected {n} numbers, got {len(value)}")
-    if any(isinstance(v, bool) or not isinstance(v, int | float) for v in value):
-        raise error(f"expected {n} numbers, got {value!r}")
-    out = tuple(float(v) for v in value)
-    if not all(math.isfinite(v) for v in out):
-        raise error(f"expected finite numbers, got {value!r}")
-    if positive and any(v <= 0 for v in out):
-        raise error(f"expected numbers > 0, got {value!r}")
-    return out
+def _vector(value: Any, n: int, error: Any, allowed: Range) -> tuple[float, ...]:
+    if not isinstance(value, list) or len(value) != n or not all(map(_is_number, value)):
+        got = len(value) if isinstance(value, list) and len(value) != n else repr(value)
+        raise error(f"expected {n} numbers, got {got}")
+    if not all(allowed.contains(float(v)) for v in value):
+        what = allowed.describe().replace("a finite number", "finite numbers")
+        what = what.replace("a number", "numbers", 1)
+        raise error(f"expected {what}, got {value!r}")
+    return tuple(float(v) for v in value)
 
 
 def _color(entry: _Entry, name: str, default: Color) -> Color:
-    c = entry.vector(name, 3, list(default))
-    if any(not 0.0 <= v <= 1.0 for v in c):
-        raise entry.error(name, f"expected RGB values in [0, 1], got {list(c)}")
-    return c  # type: ignore[return-value]
+    return entry.vector(name, 3, list(default), UNIT)  # type: ignore[return-value]
 
 
 _TEXTURE_FIELDS = ("procedural", "seed", "scale", "pixels", "colors", "file", "fit")
@@ -373,7 +188,7 @@ def _texture(entry: _Entry, base_dir: Path) -> Texture | None:
             "texture", f"expected an image path or a table {{procedural = ...}}, got {value!r}"
         )
     sub = _Entry(f"{entry.where}: field 'texture'", value, _TEXTURE_FIELDS)
-    scale = sub.number("scale", 1.0, positive=True)
+    scale = sub.number("scale", 1.0, LENGTH)
     if sub.has("procedural") == sub.has("file"):
         raise entry.error("texture", "expected exactly one of 'procedural' or 'file'")
     if sub.has("file"):
@@ -392,16 +207,14 @@ def _texture(entry: _Entry, base_dir: Path) -> Texture | None:
         if not isinstance(raw, list) or not 1 <= len(raw) <= 2:
             raise sub.error("colors", f"expected one or two [r, g, b] colours, got {raw!r}")
         colors = tuple(
-            _vector(c, 3, lambda msg, i=i: sub.error("colors", f"colour {i}: {msg}"))
+            _vector(c, 3, lambda msg, i=i: sub.error("colors", f"colour {i}: {msg}"), UNIT)
             for i, c in enumerate(raw, start=1)
         )
-        if any(not 0.0 <= v <= 1.0 for c in colors for v in c):
-            raise sub.error("colors", f"expected RGB values in [0, 1], got {raw!r}")
     return ProceduralTexture(
         kind=sub.string("procedural", choices=KINDS),
         seed=sub.integer("seed", 0),
         scale=scale,
-        pixels=sub.integer("pixels", 256, minimum=16),
+        pixels=sub.integer("pixels", 256, PIXELS),
         colors=colors,  # type: ignore[arg-type]
     )
 
@@ -412,11 +225,14 @@ def _material(entry: _Entry, base_dir: Path, default_color: Color) -> Material:
     return Material(color=color, texture=texture)
 
 
-def _entries(data: dict, key: str, label: str) -> list[tuple[str, Any]]:
+def _entries(data: dict, key: str, label: str, known: tuple[str, ...]) -> list[_Entry]:
     value = data.get(key, [])
     if not isinstance(value, list):
         raise WorldSpecError(f"{label}: [{key}]: expected an array of tables [[{key}]]")
-    return [(f"{label}: [[{key}]] #{i}", table) for i, table in enumerate(value, start=1)]
+    return [
+        _Entry(f"{label}: [[{key}]] #{i}", table, (*known, *_MAT))
+        for i, table in enumerate(value, start=1)
+    ]
 
 
 # --------------------------------------------------------------------------- the parser
@@ -426,6 +242,93 @@ _TOP = (
     "wall", "box", "cylinder", "mesh", "person",
 )  # fmt: skip
 _MAT = ("color", "texture")
+_LIGHT_NUMBERS = ("ambient", "diffuse", "specular")
+
+
+def _light(data: dict, label: str) -> Light:
+    light = Light()
+    if "light" not in data:
+        return light
+    le = _Entry(f"{label}: [light]", data["light"], ("direction", *_LIGHT_NUMBERS, "color"))
+    direction = le.vector("direction", 3, list(light.direction), FINITE)
+    if not any(direction):
+        raise le.error("direction", f"expected a direction other than [0, 0, 0], got {direction}")
+    return Light(
+        direction=direction,  # type: ignore[arg-type]
+        color=_color(le, "color", light.color),
+        **{k: le.number(k, getattr(light, k), NON_NEGATIVE) for k in _LIGHT_NUMBERS},
+    )
+
+
+def _places(data: dict, label: str) -> dict[str, Point]:
+    raw = data.get("places", {})
+    if not isinstance(raw, dict):
+        raise WorldSpecError(f"{label}: [places]: expected a table of name = [x, y]")
+    pe = _Entry(f"{label}: [places]", raw, tuple(raw))
+    return {name: pe.vector(name, 2) for name in pe.table}  # type: ignore[misc]
+
+
+def _wall(e: _Entry, base_dir: Path, wall_height: float) -> Wall:
+    start_pt, end_pt = e.vector("from", 2), e.vector("to", 2)
+    if math.dist(start_pt, end_pt) < 1e-6:
+        raise e.error("to", f"expected a wall of non-zero length, got from == to {end_pt}")
+    return Wall(
+        start=start_pt,  # type: ignore[arg-type]
+        end=end_pt,  # type: ignore[arg-type]
+        height=e.number("height", wall_height, LENGTH),
+        thickness=e.number("thickness", 0.1, LENGTH),
+        material=_material(e, base_dir, Wall.material.color),
+    )
+
+
+def _solid(e: _Entry, base_dir: Path, kind: type[Box] | type[Cylinder]) -> Box | Cylinder:
+    """A box (``size``, ``yaw_deg``) or a cylinder (``radius``, ``height``) standing at ``z``."""
+    if kind is Box:
+        shape: dict[str, Any] = {
+            "size": e.vector("size", 3, allowed=LENGTH),
+            "yaw": math.radians(e.number("yaw_deg", 0.0)),
+        }
+    else:
+        shape = {"radius": e.number("radius", allowed=LENGTH),
+                 "height": e.number("height", allowed=LENGTH)}  # fmt: skip
+    return kind(
+        center=e.vector("center", 2),  # type: ignore[arg-type]
+        z=e.number("z", 0.0, COORD),
+        material=_material(e, base_dir, kind.material.color),
+        **shape,
+    )
+
+
+def _mesh(e: _Entry, base_dir: Path) -> Mesh:
+    path = (base_dir / e.string("file")).resolve()
+    if not path.is_file():
+        raise e.error("file", f"mesh file not found: {path}")
+    if path.suffix.lower() != ".obj":
+        raise e.error("file", f"expected an .obj mesh file, got {path.name}")
+    if e.has("scale") and not isinstance(e.table["scale"], list):
+        scale = (e.number("scale", allowed=SCALE),) * 3
+    else:
+        scale = e.vector("scale", 3, [1.0, 1.0, 1.0], SCALE)
+    return Mesh(
+        path=path,
+        position=e.vector("position", 3),  # type: ignore[arg-type]
+        yaw=math.radians(e.number("yaw_deg", 0.0)),
+        scale=scale,  # type: ignore[arg-type]
+        collision=e.boolean("collision", True),
+        material=_material(e, base_dir, Mesh.material.color),
+    )
+
+
+def _person(e: _Entry, base_dir: Path) -> Person:
+    return Person(
+        waypoints=e.points("waypoints", 2),
+        speed=e.number("speed", Person.speed, SPEED),
+        radius=e.number("radius", Person.radius, LENGTH),
+        height=e.number("height", Person.height, LENGTH),
+        mode=e.string("mode", Person.mode, choices=PERSON_MODES),
+        offset=e.number("offset", 0.0, NON_NEGATIVE),
+        material=_material(e, base_dir, Person.material.color),
+    )
 
 
 def parse_world(data: dict, label: str, base_dir: Path) -> WorldSpec:
@@ -443,143 +346,43 @@ def parse_world(data: dict, label: str, base_dir: Path) -> WorldSpec:
         WorldSpecError: naming the file, the entry and the field.
     """
     top = _Entry(label, data, _TOP)
-    wall_height = top.number("wall_height", DEFAULT_WALL_HEIGHT, positive=True)
+    wall_height = top.number("wall_height", DEFAULT_WALL_HEIGHT, LENGTH)
 
-    floor_e = _Entry(f"{label}: [floor]", top._get("floor", _REQUIRED), ("size", "origin", *_MAT))
+    floor_e = _Entry(f"{label}: [floor]", top.get("floor"), ("size", "origin", *_MAT))
     floor = Floor(
-        size=floor_e.vector("size", 2, positive=True),  # type: ignore[arg-type]
+        size=floor_e.vector("size", 2, allowed=LENGTH),  # type: ignore[arg-type]
         origin=floor_e.vector("origin", 2, [0.0, 0.0]),  # type: ignore[arg-type]
         material=_material(floor_e, base_dir, (0.55, 0.55, 0.55)),
     )
 
-    light = Light()
-    if top.has("light"):
-        le = _Entry(
-            f"{label}: [light]",
-            data["light"],
-            ("direction", "color", "ambient", "diffuse", "specular"),
-        )
-        light = Light(
-            direction=le.vector("direction", 3, list(light.direction)),  # type: ignore[arg-type]
-            color=_color(le, "color", light.color),
-            ambient=le.number("ambient", light.ambient, nonneg=True),
-            diffuse=le.number("diffuse", light.diffuse, nonneg=True),
-            specular=le.number("specular", light.specular, nonneg=True),
-        )
-
     start = (floor.origin[0] + floor.size[0] / 2, floor.origin[1] + floor.size[1] / 2, 0.0)
     if top.has("start"):
         se = _Entry(f"{label}: [start]", data["start"], ("x", "y", "theta_deg"))
-        start = (se.number("x"), se.number("y"), math.radians(se.number("theta_deg", 0.0)))
+        start = (se.number("x", allowed=COORD), se.number("y", allowed=COORD),
+                 math.radians(se.number("theta_deg", 0.0)))  # fmt: skip
 
-    places: dict[str, Point] = {}
-    if top.has("places"):
-        raw = data["places"]
-        if not isinstance(raw, dict):
-            raise WorldSpecError(f"{label}: [places]: expected a table of name = [x, y]")
-        pe = _Entry(f"{label}: [places]", raw, tuple(raw))
-        for name in pe.table:
-            places[name] = pe.vector(name, 2)  # type: ignore[assignment]
-
-    walls = []
-    for where, table in _entries(data, "wall", label):
-        e = _Entry(where, table, ("from", "to", "height", "thickness", *_MAT))
-        start_pt, end_pt = e.vector("from", 2), e.vector("to", 2)
-        if math.dist(start_pt, end_pt) < 1e-6:
-            raise e.error("to", f"expected a wall of non-zero length, got from == to {end_pt}")
-        walls.append(
-            Wall(
-                start=start_pt,  # type: ignore[arg-type]
-                end=end_pt,  # type: ignore[arg-type]
-                height=e.number("height", wall_height, positive=True),
-                thickness=e.number("thickness", 0.1, positive=True),
-                material=_material(e, base_dir, Wall.material.color),
-            )
-        )
-
-    boxes = []
-    for where, table in _entries(data, "box", label):
-        e = _Entry(where, table, ("center", "size", "yaw_deg", "z", *_MAT))
-        boxes.append(
-            Box(
-                center=e.vector("center", 2),  # type: ignore[arg-type]
-                size=e.vector("size", 3, positive=True),  # type: ignore[arg-type]
-                yaw=math.radians(e.number("yaw_deg", 0.0)),
-                z=e.number("z", 0.0),
-                material=_material(e, base_dir, Box.material.color),
-            )
-        )
-
-    cylinders = []
-    for where, table in _entries(data, "cylinder", label):
-        e = _Entry(where, table, ("center", "radius", "height", "z", *_MAT))
-        cylinders.append(
-            Cylinder(
-                center=e.vector("center", 2),  # type: ignore[arg-type]
-                radius=e.number("radius", positive=True),
-                height=e.number("height", positive=True),
-                z=e.number("z", 0.0),
-                material=_material(e, base_dir, Cylinder.material.color),
-            )
-        )
-
-    meshes = []
-    for where, table in _entries(data, "mesh", label):
-        e = _Entry(where, table, ("file", "position", "yaw_deg", "scale", "collision", *_MAT))
-        path = (base_dir / e.string("file")).resolve()
-        if not path.is_file():
-            raise e.error("file", f"mesh file not found: {path}")
-        if path.suffix.lower() != ".obj":
-            raise e.error("file", f"expected an .obj mesh file, got {path.name}")
-        if e.has("scale") and not isinstance(e.table["scale"], list):
-            s = e.number("scale", positive=True)
-            scale = (s, s, s)
-        else:
-            scale = e.vector("scale", 3, [1.0, 1.0, 1.0], positive=True)
-        meshes.append(
-            Mesh(
-                path=path,
-                position=e.vector("position", 3),  # type: ignore[arg-type]
-                yaw=math.radians(e.number("yaw_deg", 0.0)),
-                scale=scale,  # type: ignore[arg-type]
-                collision=e.boolean("collision", True),
-                material=_material(e, base_dir, Mesh.material.color),
-            )
-        )
-
-    people = []
-    for where, table in _entries(data, "person", label):
-        e = _Entry(
-            where,
-            table,
-            ("waypoints", "speed", "radius", "height", "mode", "offset", *_MAT),
-        )
-        people.append(
-            Person(
-                waypoints=e.points("waypoints", 2),
-                speed=e.number("speed", Person.speed, nonneg=True),
-                radius=e.number("radius", Person.radius, positive=True),
-                height=e.number("height", Person.height, positive=True),
-                mode=e.string("mode", Person.mode, choices=PERSON_MODES),
-                offset=e.number("offset", 0.0, nonneg=True),
-                material=_material(e, base_dir, Person.material.color),
-            )
-        )
+    def entries(key: str, *known: str) -> list[_Entry]:
+        return _entries(data, key, label, known)
 
     return WorldSpec(
         name=top.string("name", Path(label).stem),
         source=label,
         floor=floor,
-        walls=tuple(walls),
-        boxes=tuple(boxes),
-        cylinders=tuple(cylinders),
-        meshes=tuple(meshes),
-        people=tuple(people),
-        light=light,
+        walls=tuple(_wall(e, base_dir, wall_height)
+                    for e in entries("wall", "from", "to", "height", "thickness")),
+        boxes=tuple(_solid(e, base_dir, Box) for e in entries("box", "center", "size",
+                                                               "yaw_deg", "z")),
+        cylinders=tuple(_solid(e, base_dir, Cylinder)
+                        for e in entries("cylinder", "center", "radius", "height", "z")),
+        meshes=tuple(_mesh(e, base_dir) for e in entries("mesh", "file", "position", "yaw_deg",
+                                                         "scale", "collision")),
+        people=tuple(_person(e, base_dir) for e in entries("person", "waypoints", "speed",
+                                                           "radius", "height", "mode", "offset")),
+        light=_light(data, label),
         start=start,
-        places=places,
+        places=_places(data, label),
         description=top.string("description", ""),
-    )
+    )  # fmt: skip
 
 
 def load_world_file(path: str | Path) -> WorldSpec:

@@ -159,7 +159,7 @@ BOX = "[[box]]\ncenter = [1, 1]\nsize = [1, 1, 1]\n"
         ("[[cylinder]]\ncenter = [1, 1]\nheight = 1\n", "[[cylinder]] #1", "radius", "missing"),
         ('[[wall]]\nfrom = [0, 0]\nto = [1, "a"]\n', "[[wall]] #1", "to", "expected 2 numbers"),
         ("[[wall]]\nfrom = [0, 0]\nto = [0, 0]\n", "[[wall]] #1", "to", "non-zero length"),
-        ("[[wall]]\nfrom = [0, 0]\nto = [2, 0]\nheight = -1\n", "[[wall]] #1", "height", "> 0"),
+        ("[[wall]]\nfrom = [0, 0]\nto = [2, 0]\nheight = -1\n", "[[wall]] #1", "height", "in (0, 200]"),
         ("[[box]]\ncenter = [1, 1]\nsize = [1, 1, 1]\ncolor = [1, 2, 0]\n", "[[box]] #1", "color",
          "[0, 1]"),
         ("[[box]]\ncenter = [1, 1]\nsize = [1, 1, 1]\ntexture = { procedural = \"marble\" }\n",
