@@ -38,10 +38,19 @@ def field_towards(poses, home_xy, rotate_deg=0.0, scale=1.0):
     return scale * np.column_stack((np.cos(ang), np.sin(ang)))
 
 
+def field_home(home_cell, seed=0, random_headings=True, skip=(), rotate_deg=0.0, scale=1.0):
+    """A grid (see :func:`grid`) and the field towards its cell ``home_cell``.
+
+    Returns:
+        cells, c, poses, index of the home cell, (N, 2) vectors.
+    """
+    cells, c, poses = grid(seed, random_headings, skip)
+    home = cells.index(home_cell)
+    return cells, c, poses, home, field_towards(poses, poses[home, :2], rotate_deg, scale)
+
+
 def test_perfect_field_zero_error_full_return():
-    cells, c, poses = grid()
-    home = cells.index((2, 4))
-    u = field_towards(poses, poses[home, :2], scale=3.7)
+    cells, c, poses, home, u = field_home((2, 4), scale=3.7)
     ae = angular_errors(u, poses, poses[home, :2])
     others = np.arange(len(cells)) != home
     assert np.nanmax(ae[others]) < 1e-9
@@ -72,9 +81,7 @@ def test_heading_is_taken_into_account():
 
 
 def test_vectors_pointing_away_never_return():
-    cells, c, poses = grid(seed=3)
-    home = cells.index((2, 4))
-    u = field_towards(poses, poses[home, :2], rotate_deg=180.0)
+    _, c, poses, home, u = field_home((2, 4), seed=3, rotate_deg=180.0)
     ok = returns_home(u, poses, c, home, SPACING)
     assert not ok.any()
 
@@ -82,9 +89,7 @@ def test_vectors_pointing_away_never_return():
 def test_failed_cell_stops_its_walk_only():
     # a far corner without a direction: its own walk fails; straight walks of the others
     # toward home never come near it
-    cells, c, poses = grid(seed=4, random_headings=False)
-    home = cells.index((1, 1))
-    u = field_towards(poses, poses[home, :2])
+    cells, c, poses, home, u = field_home((1, 1), seed=4, random_headings=False)
     corner = cells.index((NX - 1, NY - 1))
     u[corner] = np.nan
     ok = returns_home(u, poses, c, home, SPACING)
@@ -98,9 +103,7 @@ def test_failed_cell_stops_its_walk_only():
 def test_walk_uses_the_nearest_cell_and_skipped_cells():
     # cells skipped (as inside an obstacle) are stood in for by their neighbours
     skip = ((3, 3), (3, 4), (4, 4))
-    cells, c, poses = grid(seed=5, skip=skip)
-    home = cells.index((0, 0))
-    u = field_towards(poses, poses[home, :2])
+    cells, c, poses, home, u = field_home((0, 0), seed=5, skip=skip)
     ok = returns_home(u, poses, c, home, SPACING)
     assert ok[np.arange(len(cells)) != home].all()
     # every cell pointing along world +x, away from home at (0, 0): every walk leaves the grid
@@ -110,9 +113,7 @@ def test_walk_uses_the_nearest_cell_and_skipped_cells():
 
 
 def test_step_budget_limits_the_walk():
-    cells, c, poses = grid(seed=6, random_headings=False)
-    home = cells.index((0, 0))
-    u = field_towards(poses, poses[home, :2])
+    cells, c, poses, home, u = field_home((0, 0), seed=6, random_headings=False)
     far = cells.index((NX - 1, NY - 1))
     dist = math.hypot(NX - 1, NY - 1)  # in spacings; needs ceil(dist - 1) steps
     need = math.ceil(dist - 1.0)
@@ -173,16 +174,16 @@ def test_pipeline_shapes_counts_and_report(small_db, tmp_path):
     for m in methods:
         for s in ("on", "off"):
             f = res.field_of(small_db.name, m, s)
-            assert f.vectors.shape == (5, n, 2) and f.ae.shape == (5, n)
+            assert f.vectors.shape == (5, n, 2) and f.metrics.ae.shape == (5, n)
             own = [f.cells.index(c) for c in f.snapshots]
             assert np.all(np.isnan(f.vectors[np.arange(5), own]))
             # every pair is either failed or has an angular error, never both
-            has_ae = np.isfinite(f.ae)
+            has_ae = np.isfinite(f.metrics.ae)
             assert not np.any(has_ae & f.failed)
             assert has_ae.sum() + f.failed.sum() == f.n_pairs == 5 * (n - 1)
             assert f.row()["pairs"] == 5 * (n - 1)
     # the scale laws point home better than chance (90 deg) with outlier rejection
-    assert res.field_of(small_db.name, "ssvs", "on").stats.taae < math.radians(60)
+    assert res.field_of(small_db.name, "ssvs", "on").metrics.stats.taae < math.radians(60)
     files = {p.name for p in write_report(res, tmp_path)}
     assert {"table1.md", "table1.json", "aae.json"} <= files
     assert f"fig9_vectors_{small_db.name}_on.png" in files
@@ -205,8 +206,8 @@ def test_vote_heading_against_true_heading(small_db):
 
     vote = evaluate_homing([small_db], ("bovs",), "on", snapshots=4, heading="vote")
     truth = evaluate_homing([small_db], ("bovs",), "on", snapshots=4, heading="truth")
-    tv = vote.field_of(small_db.name, "bovs", "on").stats.taae
-    tt = truth.field_of(small_db.name, "bovs", "on").stats.taae
+    tv = vote.field_of(small_db.name, "bovs", "on").metrics.stats.taae
+    tt = truth.field_of(small_db.name, "bovs", "on").metrics.stats.taae
     assert tt < math.radians(35)
     assert tt < tv < math.radians(75)
 
@@ -243,5 +244,5 @@ def test_ssvs_with_outlier_rejection_beats_hsvs_in_office(tmp_path):
     ssvs = res.field_of(db.name, "ssvs", "on")
     hsvs = res.field_of(db.name, "hsvs", "on")
     assert ssvs.n_failed == hsvs.n_failed == 0
-    assert ssvs.stats.taae < hsvs.stats.taae
+    assert ssvs.metrics.stats.taae < hsvs.metrics.stats.taae
     assert ssvs.return_ratio >= 0.95

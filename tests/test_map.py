@@ -44,6 +44,18 @@ def digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def assert_refused_unchanged(path: Path, match: str, readonly: tuple[bool, ...] = (False,)):
+    """Opening ``path`` fails naming it, and leaves it and its folder byte for byte as they were."""
+    before = digest(path)
+    listing = sorted(f.name for f in path.parent.iterdir())
+    for ro in readonly:
+        with pytest.raises(MapFileError, match=match) as e:
+            TopoMap.open(path, readonly=ro)
+        assert str(path) in str(e.value)
+    assert digest(path) == before
+    assert sorted(f.name for f in path.parent.iterdir()) == listing
+
+
 @pytest.fixture(scope="module")
 def real_keyframes():
     panos = [synthetic_panorama(seed=s) for s in range(4)]
@@ -158,11 +170,7 @@ def test_missing_file_is_not_created(tmp_path):
 def test_not_a_map_left_unchanged(tmp_path, content, message):
     p = tmp_path / "x.map"
     p.write_bytes(content)
-    before = digest(p)
-    with pytest.raises(MapFileError, match=message) as e:
-        TopoMap.open(p)
-    assert str(p) in str(e.value)
-    assert digest(p) == before
+    assert_refused_unchanged(p, message)
     assert sorted(f.name for f in tmp_path.iterdir()) == ["x.map"]
 
 
@@ -173,10 +181,7 @@ def test_other_sqlite_database_left_unchanged(tmp_path):
     con.execute("INSERT INTO photos(name) VALUES ('cat')")
     con.commit()
     con.close()
-    before = digest(p)
-    with pytest.raises(MapFileError, match="not a topo-nav map"):
-        TopoMap.open(p)
-    assert digest(p) == before
+    assert_refused_unchanged(p, "not a topo-nav map")
     assert sorted(f.name for f in tmp_path.iterdir()) == ["other.db"]
 
 
@@ -187,12 +192,7 @@ def test_other_schema_version_left_unchanged(map_path):
     con.execute("UPDATE meta SET value = '99' WHERE key = 'schema_version'")
     con.commit()
     con.close()
-    before = digest(map_path)
-    with pytest.raises(MapFileError, match="schema version 99"):
-        TopoMap.open(map_path)
-    with pytest.raises(MapFileError, match="schema version 99"):
-        TopoMap.open(map_path, readonly=True)
-    assert digest(map_path) == before
+    assert_refused_unchanged(map_path, "schema version 99", readonly=(False, True))
     assert sorted(f.name for f in map_path.parent.iterdir()) == [map_path.name]
 
 
@@ -206,11 +206,7 @@ def test_truncated_map_left_unchanged(map_path, tmp_path, keep):
     cut = int(len(data) * keep) if keep < 1 else keep
     short = tmp_path / "short.map"
     short.write_bytes(data[:cut])
-    before = digest(short)
-    with pytest.raises(MapFileError, match="truncated") as e:
-        TopoMap.open(short)
-    assert str(short) in str(e.value)
-    assert digest(short) == before
+    assert_refused_unchanged(short, "truncated")
 
 
 def test_create_in_a_missing_folder_is_a_map_file_error(tmp_path):

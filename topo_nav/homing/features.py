@@ -27,6 +27,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from topo_nav.checks import COUNT, NON_NEGATIVE, POSITIVE, POSITIVE_COUNT, Range, check_fields
 from topo_nav.errors import InputError
 from topo_nav.homing.panorama import bearing_of_column, check_panorama
 
@@ -172,18 +173,9 @@ class FeatureParams:
     mutual: bool = True
 
     def __post_init__(self) -> None:
-        if self.n_features < 0 or self.pad_columns < 0 or self.n_octave_layers < 1:
-            raise InputError(
-                "expected n_features >= 0, pad_columns >= 0, n_octave_layers >= 1, got "
-                f"{self.n_features}, {self.pad_columns}, {self.n_octave_layers}"
-            )
-        if not 0.0 < self.ratio <= 1.0:
-            raise InputError(f"expected a ratio in (0, 1], got {self.ratio}")
-        if self.sigma <= 0 or self.contrast_threshold < 0 or self.edge_threshold <= 0:
-            raise InputError(
-                "expected sigma > 0, contrast_threshold >= 0, edge_threshold > 0, got "
-                f"{self.sigma}, {self.contrast_threshold}, {self.edge_threshold}"
-            )
+        check_fields(self, n_features=COUNT, n_octave_layers=POSITIVE_COUNT, pad_columns=COUNT)
+        check_fields(self, contrast_threshold=NON_NEGATIVE, edge_threshold=POSITIVE, sigma=POSITIVE)
+        check_fields(self, ratio=Range(0.0, 1.0, lo_open=True))
 
 
 # --------------------------------------------------------------------------- extraction

@@ -323,10 +323,17 @@ def unwrap(ring_image: NDArray[np.uint8], tables: UnwrapTables) -> NDArray[np.ui
             f"expected a ring image of shape {tuple(tables.source_shape)} (+ optional 3 "
             f"channels) as the unwrap tables were built for, got {ring_image.shape}"
         )
+    return _remap_bilinear(ring_image, tables.map_x, tables.map_y)
+
+
+def _remap_bilinear(
+    image: NDArray[np.uint8], map_x: NDArray[np.float32], map_y: NDArray[np.float32]
+) -> NDArray[np.uint8]:
+    """``image`` sampled at ``(map_x, map_y)`` [px], bilinear, 0 outside the image."""
     return cv2.remap(
-        ring_image,
-        tables.map_x,
-        tables.map_y,
+        image,
+        map_x,
+        map_y,
         interpolation=cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_CONSTANT,
         borderValue=0,
@@ -408,14 +415,7 @@ def remap_to_ring(panorama: NDArray[np.uint8], tables: RingTables) -> NDArray[np
             f"channels) as the ring tables were built for, got {panorama.shape}"
         )
     extended = np.concatenate([panorama, panorama[:, :1]], axis=1)
-    return cv2.remap(
-        extended,
-        tables.map_x,
-        tables.map_y,
-        interpolation=cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_CONSTANT,
-        borderValue=0,
-    )
+    return _remap_bilinear(extended, tables.map_x, tables.map_y)
 
 
 def ring_from_panorama(

@@ -180,8 +180,8 @@ def vector_field_figure(
         hx, hy = f.snapshot_poses[a, :2]
         ax.plot(hx, hy, "*", color="tab:red", ms=12, label="home")
         ax.set_title(
-            f"{method}: AAE {math.degrees(f.aae[a]):.1f} deg, RR {f.rr[a]:.2f}"
-            if np.isfinite(f.aae[a])
+            f"{method}: AAE {math.degrees(f.metrics.aae[a]):.1f} deg, RR {f.metrics.rr[a]:.2f}"
+            if np.isfinite(f.metrics.aae[a])
             else f"{method}: no vectors",
             fontsize=9,
         )
@@ -217,7 +217,9 @@ def aae_map_figure(result: EvalResult, database: str, outliers: str) -> Figure:
     rows, cols = _panels(len(result.methods))
     fig = Figure(figsize=(3.2 * cols + 0.6, 4.2 * rows), dpi=_DPI, layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False)
-    allv = np.concatenate([result.field_of(database, m, outliers).aae for m in result.methods])
+    allv = np.concatenate(
+        [result.field_of(database, m, outliers).metrics.aae for m in result.methods]
+    )
     fin = allv[np.isfinite(allv)]
     vmax = math.degrees(float(fin.max())) if fin.size else 1.0
     mesh = None
@@ -226,7 +228,7 @@ def aae_map_figure(result: EvalResult, database: str, outliers: str) -> Figure:
         f = result.field_of(database, method, outliers)
         grid = np.full((len(xe) - 1, len(ye) - 1), np.nan)
         for s, cell in enumerate(f.snapshots):
-            grid[index[cell]] = math.degrees(f.aae[s])
+            grid[index[cell]] = math.degrees(f.metrics.aae[s])
         mesh = ax.pcolormesh(xe, ye, grid.T, cmap="magma_r", vmin=0.0, vmax=vmax)
         ax.set_title(f"{method}: TAAE {_fmt(f.row()['TAAE'])} deg", fontsize=9)
         _style_panel(ax)
@@ -278,8 +280,10 @@ def write_report(
     for (d, m, s), f in result.fields.items():
         details.setdefault(d, {}).setdefault(m, {})[s] = {
             "snapshots": [list(c) for c in f.snapshots],
-            "aae_deg": [None if not np.isfinite(v) else round(math.degrees(v), 3) for v in f.aae],
-            "rr": [round(float(v), 4) for v in f.rr],
+            "aae_deg": [
+                None if not np.isfinite(v) else round(math.degrees(v), 3) for v in f.metrics.aae
+            ],
+            "rr": [round(float(v), 4) for v in f.metrics.rr],
             "failed": [int(v) for v in f.failed.sum(axis=1)],
         }
     p = out / "aae.json"

@@ -33,6 +33,7 @@ from typing import Literal
 
 import numpy as np
 
+from topo_nav.checks import NON_NEGATIVE, check_fields
 from topo_nav.errors import DegenerateInputError, InputError
 from topo_nav.homing.laws import METHODS, homing_vector
 from topo_nav.homing.outliers import reject_outliers
@@ -163,10 +164,7 @@ class Noise:
     scale_rel_std: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("bearing_std", "scale_rel_std"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise InputError(f"expected {name} >= 0, got {v!r}")
+        check_fields(self, bearing_std=NON_NEGATIVE, scale_rel_std=NON_NEGATIVE)
 
     @property
     def active(self) -> bool:

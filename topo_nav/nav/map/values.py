@@ -49,12 +49,8 @@ class MapParams:
     thumbnail_height: int = 43
 
     def __post_init__(self) -> None:
-        check_fields(
-            self,
-            max_features=COUNT,
-            thumbnail_width=POSITIVE_COUNT,
-            thumbnail_height=POSITIVE_COUNT,
-        )
+        check_fields(self, max_features=COUNT)
+        check_fields(self, thumbnail_width=POSITIVE_COUNT, thumbnail_height=POSITIVE_COUNT)
 
 
 Pose = tuple[float, float, float]

@@ -51,7 +51,7 @@ class DynamicResult:
 
     def errors(self, method: str, outliers: str) -> NDArray[np.float64]:
         """(K,) angular errors [rad] of every pair where the law gave a direction."""
-        ae = self.result.field_of(self.database, method, outliers).ae
+        ae = self.result.field_of(self.database, method, outliers).metrics.ae
         return ae[np.isfinite(ae)]
 
     def summary(self) -> dict[str, Any]:

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from topo_nav.paper.database import Cell
-from topo_nav.paper.evaluate.metrics import AAEStats, FieldMetrics
+from topo_nav.paper.evaluate.metrics import FieldMetrics
 
 __all__ = ["EvalResult", "EvalTiming", "FieldResult"]
 
@@ -38,8 +38,7 @@ class FieldResult:
         n_matches: (S, N) matches the law used (the vote's inliers when outliers are on).
         failed: (S, N) bool, True where the law gave no direction (never for the own cell).
         metrics: AE, AAE, return walks, RR and the AAE statistics of ``vectors``
-            (:class:`~topo_nav.paper.evaluate.metrics.FieldMetrics`); the properties ``ae``,
-            ``aae``, ``returned``, ``rr`` and ``stats`` read them.
+            (:class:`~topo_nav.paper.evaluate.metrics.FieldMetrics`).
     """
 
     database: str
@@ -56,31 +55,6 @@ class FieldResult:
     metrics: FieldMetrics
 
     @property
-    def ae(self) -> NDArray[np.float64]:
-        """(S, N) angular errors [rad], NaN where ``vectors`` is NaN."""
-        return self.metrics.ae
-
-    @property
-    def aae(self) -> NDArray[np.float64]:
-        """(S,) AAE per snapshot [rad]."""
-        return self.metrics.aae
-
-    @property
-    def returned(self) -> NDArray[np.bool_]:
-        """(S, N) bool, the walk from cv reached ss (see :func:`returns_home`)."""
-        return self.metrics.returned
-
-    @property
-    def rr(self) -> NDArray[np.float64]:
-        """(S,) return ratio per snapshot."""
-        return self.metrics.rr
-
-    @property
-    def stats(self) -> AAEStats:
-        """TAAE, min, max, std of AAE [rad]."""
-        return self.metrics.stats
-
-    @property
     def n_pairs(self) -> int:
         """Snapshot/current-view pairs with distinct cells."""
         own = sum(1 for s in self.snapshots if s in self.cells)
@@ -94,7 +68,7 @@ class FieldResult:
     @property
     def return_ratio(self) -> float:
         """RR of the database: mean over snapshots of RR(ss)."""
-        return float(np.mean(self.rr)) if self.rr.size else float("nan")
+        return float(np.mean(self.metrics.rr)) if self.metrics.rr.size else float("nan")
 
     def row(self) -> dict[str, Any]:
         """Table I entries: TAAE, min, max, std [deg], RR [-], fails and pairs."""
@@ -103,10 +77,10 @@ class FieldResult:
             return None if not math.isfinite(v) else round(math.degrees(v), 3)
 
         return {
-            "TAAE": deg(self.stats.taae),
-            "min": deg(self.stats.aae_min),
-            "max": deg(self.stats.aae_max),
-            "std": deg(self.stats.aae_std),
+            "TAAE": deg(self.metrics.stats.taae),
+            "min": deg(self.metrics.stats.aae_min),
+            "max": deg(self.metrics.stats.aae_max),
+            "std": deg(self.metrics.stats.aae_std),
             "RR": round(self.return_ratio, 4),
             "failed": self.n_failed,
             "pairs": self.n_pairs,

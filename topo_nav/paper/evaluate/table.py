@@ -24,7 +24,7 @@ from topo_nav.homing.laws import METHODS
 from topo_nav.paper.database import Cell, ImageDatabase, cell_name, load_database
 from topo_nav.paper.evaluate.metrics import field_metrics
 from topo_nav.paper.evaluate.results import EvalResult, EvalTiming, FieldResult
-from topo_nav.paper.evaluate.vectors import Progress, pair_vectors
+from topo_nav.paper.evaluate.vectors import PairVectors, Progress, pair_vectors
 
 __all__ = ["OUTLIER_SETTINGS", "evaluate_homing"]
 
@@ -62,28 +62,10 @@ def _settings(outliers: str) -> tuple[str, ...]:
     return table[outliers]
 
 
-def _evaluate_database(
-    db: ImageDatabase,
-    methods: Sequence[str],
-    settings: Sequence[str],
-    snapshots: Sequence[Cell],
-    *,
-    heading: str,
-    params: FeatureParams,
-    threshold: float,
-    max_steps: int | None,
-    progress: Progress | None,
+def _field_results(
+    db: ImageDatabase, snapshots: Sequence[Cell], pv: PairVectors, max_steps: int | None
 ) -> tuple[dict[tuple[str, str, str], FieldResult], EvalTiming]:
-    pv = pair_vectors(
-        db,
-        methods,
-        settings,
-        snapshots,
-        heading=heading,
-        params=params,
-        threshold=threshold,
-        progress=progress,
-    )
+    """One :class:`FieldResult` per law and setting of one database, and the timing with metrics."""
     t3 = time.perf_counter()
     spacing = db.current_views().spacing
     out: dict[tuple[str, str, str], FieldResult] = {}
@@ -175,17 +157,18 @@ def evaluate_homing(
     fields: dict[tuple[str, str, str], FieldResult] = {}
     timing = EvalTiming()
     for db in dbs:
-        out, t = _evaluate_database(
+        chosen = _pick_snapshots(db, snapshots)
+        pv = pair_vectors(
             db,
             methods,
             settings,
-            _pick_snapshots(db, snapshots),
+            chosen,
             heading=heading,
             params=params,
             threshold=threshold,
-            max_steps=max_steps,
             progress=progress,
         )
+        out, t = _field_results(db, chosen, pv, max_steps)
         fields.update(out)
         timing = timing + t
     if snapshots is None or isinstance(snapshots, int | np.integer):

@@ -127,15 +127,9 @@ class StudyParams:
 
     def __post_init__(self) -> None:
         at_least_2 = Range(2, integer=True)
-        check_fields(
-            self,
-            n_landmarks=POSITIVE_COUNT,
-            target_iters=at_least_2,
-            max_iters=POSITIVE_COUNT,
-            tol=POSITIVE,
-            dt=POSITIVE,
-            grid_cells=at_least_2,
-        )
+        check_fields(self, n_landmarks=POSITIVE_COUNT, max_iters=POSITIVE_COUNT)
+        check_fields(self, target_iters=at_least_2, grid_cells=at_least_2)
+        check_fields(self, tol=POSITIVE, dt=POSITIVE)
         if self.max_iters <= self.target_iters:
             raise InputError(
                 f"expected 2 <= target_iters < max_iters, got {self.target_iters}, {self.max_iters}"
