@@ -122,7 +122,7 @@ def control_cycle(repeats: int = 40) -> dict:
             a = compare_views(f, kf_a, p.compare)
             compare_views(f, kf_b, p.compare)
             _, lateral = route_frame(a.direction, a.rotation)
-            follow_command(a.rotation, lateral, p.cruise, p)
+            follow_command(a.rotation, lateral, p.follow.cruise, p)
 
         for key, threads in (("serial", 1), ("serial_2t", 2)):
             cv2.setNumThreads(threads)

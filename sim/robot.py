@@ -1,10 +1,12 @@
 """The simulated differential-drive robot (``sim/robot.urdf``) with a panoramic camera.
 
-``SimRobot`` implements :class:`topo_nav.nav.robot.Robot`: ``panorama()``, ``set_velocity(v,
-omega)``, ``step(dt)`` and ``odometry()``. The wheels are driven through PyBullet
-``VELOCITY_CONTROL`` motors with a torque limit, so the robot really pushes against walls and
-obstacles (and stops there, wheels slipping). Odometry integrates the wheel joint angles read
-after every physics step, with optional Gaussian noise on each wheel increment.
+``SimRobot`` implements :class:`topo_nav.nav.robot.Robot` (``panorama()``, ``set_velocity(v,
+omega)``, ``step(dt)``) and the optional abilities ``Odometry`` (``odometry()``), ``Bumper``
+(``collided()``), ``BumpBearing`` (``bump_bearing()``) and ``FrameLatency`` (``latency``). The
+wheels are driven through PyBullet ``VELOCITY_CONTROL`` motors with a torque limit, so the
+robot really pushes against walls and obstacles (and stops there, wheels slipping). Odometry
+integrates the wheel joint angles read after every physics step, with optional Gaussian noise on
+each wheel increment.
 
 ``ground_truth_pose()`` is for evaluation only; a navigator must never need it.
 """
@@ -23,7 +25,9 @@ from numpy.typing import NDArray
 from sim._bullet import p
 from sim.camera import CameraParams
 from sim.world import World
+from topo_nav.checks import NON_NEGATIVE, POSITIVE, check_fields
 from topo_nav.errors import InputError
+from topo_nav.homing.drive import Pose, clip_command, wheel_speeds
 
 URDF_PATH = Path(__file__).parent / "robot.urdf"
 
@@ -90,34 +94,23 @@ class RobotParams:
     camera: CameraParams = field(default_factory=CameraParams)
 
     def __post_init__(self) -> None:
-        for name in (
-            "max_speed", "max_turn_rate", "max_wheel_speed", "max_wheel_torque",
-            "max_wheel_accel",
-        ):  # fmt: skip
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise InputError(f"expected RobotParams.{name} > 0, got {v!r}")
-        if not (math.isfinite(self.odometry_noise) and self.odometry_noise >= 0):
-            raise InputError(f"expected RobotParams.odometry_noise >= 0, got {self.odometry_noise}")
+        check_fields(self, max_speed=POSITIVE, max_turn_rate=POSITIVE, max_wheel_speed=POSITIVE,
+                     max_wheel_torque=POSITIVE, max_wheel_accel=POSITIVE,
+                     odometry_noise=NON_NEGATIVE)  # fmt: skip
 
 
-def wheel_speeds(
+def body_to_wheels(
     v: float, omega: float, geometry: RobotGeometry, params: RobotParams
 ) -> tuple[float, float]:
-    """Wheel speeds (left, right) [rad/s] for a body velocity, clipped to the limits.
+    """Wheel speeds (left, right) [rad/s] for a body velocity, within the robot's limits.
 
-    ``v`` is clipped to ``max_speed``, ``omega`` to ``max_turn_rate``; then both wheel speeds
-    are scaled by one factor if either exceeds ``max_wheel_speed``.
+    ``v`` is clipped to ``max_speed``, ``omega`` to ``max_turn_rate``
+    (:func:`~topo_nav.homing.drive.clip_command`); then both wheel speeds are scaled by one
+    factor if either exceeds ``max_wheel_speed`` (:func:`~topo_nav.homing.drive.wheel_speeds`).
     """
-    v = min(max(v, -params.max_speed), params.max_speed)
-    omega = min(max(omega, -params.max_turn_rate), params.max_turn_rate)
-    half = geometry.wheel_separation / 2
-    left = (v - omega * half) / geometry.wheel_radius
-    right = (v + omega * half) / geometry.wheel_radius
-    peak = max(abs(left), abs(right))
-    if peak > params.max_wheel_speed:
-        left, right = left * params.max_wheel_speed / peak, right * params.max_wheel_speed / peak
-    return left, right
+    v, omega = clip_command(v, omega, params.max_speed, params.max_turn_rate)
+    return wheel_speeds(v, omega, geometry.wheel_radius, geometry.wheel_separation,
+                        params.max_wheel_speed)  # fmt: skip
 
 
 def integrate_odometry(
@@ -125,7 +118,7 @@ def integrate_odometry(
     d_left: float,
     d_right: float,
     geometry: RobotGeometry,
-) -> tuple[float, float, float]:
+) -> Pose:
     """Dead-reckon one step from wheel angle increments (midpoint heading).
 
     Args:
@@ -140,7 +133,7 @@ def integrate_odometry(
     ds = geometry.wheel_radius * (d_left + d_right) / 2
     dth = geometry.wheel_radius * (d_right - d_left) / geometry.wheel_separation
     mid = th + dth / 2
-    return x + ds * math.cos(mid), y + ds * math.sin(mid), th + dth
+    return Pose(x + ds * math.cos(mid), y + ds * math.sin(mid), th + dth)
 
 
 def _finite_float(value, name: str) -> float:
@@ -213,7 +206,7 @@ class SimRobot:
         self._motor = (0.0, 0.0)  # wheel speeds [rad/s] the motors currently aim at
         self._apply_motors(0.0, 0.0)
         self._phi = self._wheel_angles()
-        self._odom = (0.0, 0.0, 0.0)
+        self._odom = Pose(0.0, 0.0, 0.0)
         self._collided = False
         self._bump: float | None = None
         self._static_others = set(world.body_ids["floor"])
@@ -252,7 +245,7 @@ class SimRobot:
         v = _finite_float(v, "v [m/s]")
         omega = _finite_float(omega, "omega [rad/s]")
         self._command = (v, omega)
-        self._target = wheel_speeds(v, omega, self.geometry, self.params)
+        self._target = body_to_wheels(v, omega, self.geometry, self.params)
 
     def step(self, dt: float) -> None:
         """Advance the world by ``dt`` [s] (> 0), driving with the last commanded velocity."""
@@ -279,14 +272,14 @@ class SimRobot:
         if self._camera is not None:
             self._camera.shutdown()
 
-    def odometry(self) -> tuple[float, float, float]:
+    def odometry(self) -> Pose:
         """Dead-reckoned pose (x [m], y [m], theta [rad]) in the odometry (start) frame."""
         x, y, th = self._odom
-        return x, y, math.remainder(th, 2 * math.pi)
+        return Pose(x, y, math.remainder(th, 2 * math.pi))
 
     # ------------------------------------------------------------------ extras
 
-    def ground_truth_pose(self) -> tuple[float, float, float]:
+    def ground_truth_pose(self) -> Pose:
         """True pose (x [m], y [m], theta [rad]) in the world frame -- for evaluation only.
 
         Read after every :meth:`step` (never while the camera thread renders)."""
@@ -308,10 +301,10 @@ class SimRobot:
 
     # ------------------------------------------------------------------ internals
 
-    def _read_pose(self) -> tuple[float, float, float]:
+    def _read_pose(self) -> Pose:
         pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
         yaw = p.getEulerFromQuaternion(orn)[2]
-        return float(pos[0]), float(pos[1]), float(yaw)
+        return Pose(float(pos[0]), float(pos[1]), float(yaw))
 
     def _render(self, pose: tuple[float, float, float]) -> NDArray[np.uint8]:
         return self.world.render_panorama(*pose, camera=self.params.camera)

@@ -26,12 +26,12 @@ from sim.people import random_people
 from sim.robot import RobotParams, SimRobot
 from sim.world import World, resolve_spec
 from topo_nav.errors import InputError
+from topo_nav.homing.drive import Pose, turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav.map import TopoMap
 from topo_nav.nav.navigate import Cycle, Navigator, NavParams
 from topo_nav.nav.teach import Teacher, TeachParams
 
-Pose = tuple[float, float, float]
 Progress = Callable[[int, int, str], None]
 
 
@@ -114,9 +114,8 @@ def drive_route(
             break
         seg, target = _lookahead_point(pts, pos, seg, p.lookahead)
         alpha = float(wrap_angle(math.atan2(target[1] - y, target[0] - x) - th))
-        omega = p.k_omega * alpha
+        v, omega = turn_and_drive(alpha, p.speed, p.k_omega, p.turn_in_place)
         dist = np.hypot(*(pts[-1] - pos)) if seg >= len(pts) - 2 else math.inf
-        v = 0.0 if abs(alpha) > p.turn_in_place else p.speed * math.cos(alpha)
         v = min(v, 1.5 * dist) if dist < math.inf else v
         robot.set_velocity(v, omega)
         robot.step(p.dt)
@@ -263,14 +262,15 @@ class BlindRobot:
     """A :class:`SimRobot` seen through the Robot protocol only: no pose of any kind.
 
     The navigator gets panoramas, gives velocities, lets time pass, and may ask whether it
-    bumped into something (a bumper a real robot would have). Odometry is passed through
-    only when ``odometry=True``.
+    bumped into something and where (a bumper ring a real robot would have) and how old the
+    frame is. It is a :class:`~topo_nav.nav.robot.Bumper`, a
+    :class:`~topo_nav.nav.robot.BumpBearing` and a :class:`~topo_nav.nav.robot.FrameLatency`,
+    not an :class:`~topo_nav.nav.robot.Odometry` (:class:`BlindOdometryRobot` is; see
+    :func:`blind`).
     """
 
-    def __init__(self, robot: SimRobot, odometry: bool = False) -> None:
+    def __init__(self, robot: SimRobot) -> None:
         self._robot = robot
-        if odometry:
-            self.odometry = robot.odometry
 
     def panorama(self) -> np.ndarray:
         return self._robot.panorama()
@@ -291,6 +291,19 @@ class BlindRobot:
     def latency(self) -> float:
         """Age of the last panorama [s] (the camera thread's frame is one step old)."""
         return self._robot.latency
+
+
+class BlindOdometryRobot(BlindRobot):
+    """A :class:`BlindRobot` with wheel odometry (dead reckoning, never the true pose)."""
+
+    def odometry(self) -> Pose:
+        return self._robot.odometry()
+
+
+def blind(robot: SimRobot, odometry: bool = False) -> BlindRobot:
+    """``robot`` without its pose: a :class:`BlindRobot`, with odometry a
+    :class:`BlindOdometryRobot`."""
+    return BlindOdometryRobot(robot) if odometry else BlindRobot(robot)
 
 
 @dataclass(frozen=True)
@@ -383,7 +396,8 @@ def goto(
         target: node id or label.
         world_spec: the world; default the one the map was taught in.
         options: start pose, people, seed, tolerances, trajectory file.
-        progress: ``progress(cycle, max_cycles, phase)``.
+        progress: ``progress(nodes reached, nodes in the path, phase)`` after every cycle
+            (the current path: a re-plan starts a new one; ``(0, 0, ...)`` before the first).
     """
     o = options or GotoOptions()
     wall0 = time.perf_counter()
@@ -416,9 +430,9 @@ def goto(
                              c.matches, c.inliers, round(c.v, 4), round(c.omega, 4),
                              round(c.error, 4), round(c.rotation, 4)))
                 if progress is not None:
-                    progress(len(rows), int(o.nav.max_time / o.nav.dt), c.phase)
+                    progress(c.path_done, c.path_length, c.phase)
 
-            nav = Navigator(topomap, BlindRobot(robot, o.odometry), o.nav, on_cycle)
+            nav = Navigator(topomap, blind(robot, o.odometry), o.nav, on_cycle)
             try:
                 res = nav.goto(goal)
             finally:

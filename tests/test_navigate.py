@@ -57,7 +57,7 @@ def test_follow_command_holds_heading_and_corrects_laterally():
     assert follow_command(-0.3, 0.0, 0.25, P)[1] > 0
     # route to the left (lateral > 0), aligned: turn left, by at most max_approach * k_heading
     v, omega = follow_command(0.0, 1.0, 0.25, P)
-    assert omega == pytest.approx(P.k_heading * P.max_approach) and 0 < v < 0.25
+    assert omega == pytest.approx(P.follow.k_heading * P.follow.max_approach) and 0 < v < 0.25
     # far off the heading: turn on the spot
     v, omega = follow_command(2.0, 0.0, 0.25, P)
     assert v == 0.0 and omega < 0
@@ -70,12 +70,12 @@ def test_node_passed_rules():
     assert node_passed(_view(5, False), _view(40), 1.0, 0, 0, P)[0]
     # next has more inliers: pass after pass_cycles consecutive cycles
     ahead = 0
-    for k in range(P.pass_cycles):
+    for k in range(P.follow.pass_cycles):
         passed, ahead = node_passed(_view(50), _view(60), 1.0, 0, ahead, P)
-        assert passed == (k == P.pass_cycles - 1)
+        assert passed == (k == P.follow.pass_cycles - 1)
     # along-route component negative: pass only after min_node_cycles
-    assert not node_passed(_view(60), _view(50), -0.5, P.min_node_cycles - 1, 0, P)[0]
-    assert node_passed(_view(60), _view(50), -0.5, P.min_node_cycles, 0, P)[0]
+    assert not node_passed(_view(60), _view(50), -0.5, P.follow.min_node_cycles - 1, 0, P)[0]
+    assert node_passed(_view(60), _view(50), -0.5, P.follow.min_node_cycles, 0, P)[0]
     # neither rule before min_driven (half the edge) has been driven, but a lost view does;
     # cycles spent turning on the spot do not count
     assert not node_passed(_view(60), _view(50), -0.5, 20, 0, P, driven=0.29, min_driven=0.3)[0]
@@ -218,8 +218,8 @@ def test_arrival_check_names_the_node_the_robot_is_really_at(cell_map):
     with TopoMap.open(cell_map, readonly=True) as m:
         # stopped in place 1 believing it is at the goal (node 3, place 2): node 2 matches
         nav = Navigator(m, PoselessRobot((1.0, 0.0, 0.3)))
-        assert nav._rival(3) == 2
+        assert nav.arrival_rival(3) == 2
         # at the goal: no node more than check_min_distance away matches better; node 10, the
         # same place on the other route (a loop closure), does not count as elsewhere
         nav = Navigator(m, PoselessRobot((2.0, 0.0, -0.2)))
-        assert nav._rival(3) is None and nav._rival(10) is None
+        assert nav.arrival_rival(3) is None and nav.arrival_rival(10) is None

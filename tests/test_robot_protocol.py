@@ -11,8 +11,13 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import InputError
+from topo_nav.homing.drive import Pose
 from topo_nav.nav.robot import (
+    BumpBearing,
+    Bumper,
     FakeRobot,
+    FrameLatency,
+    Odometry,
     OdometryRobot,
     Robot,
     check_robot,
@@ -163,7 +168,7 @@ def test_a_minimal_good_robot_passes():
         (_AcceptsNegativeDt(), "step(nan) was accepted"),
         (_StuckOdometry(), "did not change after driving"),
         (_CreepingOdometry(), "moved while the robot was stopped"),
-        (_NoStep(), "no method step()"),
+        (_NoStep(), "and step(dt)"),
     ],
 )
 def test_contract_violations_are_named(robot, words):
@@ -180,3 +185,69 @@ def test_fake_robot_rejects_bad_commands():
             robot.set_velocity(*bad)
     with pytest.raises(InputError):
         robot.step(0.0)
+
+
+# --------------------------------------------------------------------------- optional abilities
+
+
+class _Equipped(_Good):
+    """A good robot with every optional ability: bumper, bump bearing, frame latency, odometry."""
+
+    latency = 0.2
+
+    def collided(self):
+        return False
+
+    def bump_bearing(self):
+        return None
+
+    def odometry(self):
+        return Pose(self.x, 0.0, 0.0)
+
+
+class _BumperSaysYes(_Good):
+    def collided(self):
+        return "yes"
+
+
+class _BearingNaN(_Good):
+    def bump_bearing(self):
+        return math.nan
+
+
+class _NegativeLatency(_Good):
+    latency = -0.1
+
+
+def test_abilities_are_declared_protocols():
+    fake, equipped, plain = FakeRobot(), _Equipped(), _Good()
+    assert isinstance(fake, Odometry) and not isinstance(fake, Bumper)
+    assert not isinstance(fake, FrameLatency) and not isinstance(fake, BumpBearing)
+    for ability in (Bumper, BumpBearing, FrameLatency, Odometry):
+        assert isinstance(equipped, ability), ability.__name__
+        assert not isinstance(plain, ability), ability.__name__
+    check_robot(equipped)
+
+
+def test_odometry_is_a_pose_that_unpacks():
+    robot = FakeRobot(pose=(0.0, 0.0, 0.0))
+    robot.set_velocity(0.5, 0.0)
+    robot.step(1.0)
+    pose = robot.odometry()
+    assert isinstance(pose, Pose)
+    x, y, th = pose  # still unpacks as a tuple
+    assert (pose.x, pose.y, pose.theta) == (x, y, th) == pytest.approx((0.5, 0.0, 0.0))
+
+
+@pytest.mark.parametrize(
+    ("robot", "words"),
+    [
+        (_BumperSaysYes(), "collided() returned 'yes', expected a bool"),
+        (_BearingNaN(), "bump_bearing() returned nan"),
+        (_NegativeLatency(), "latency is -0.1"),
+    ],
+)
+def test_ability_violations_are_named(robot, words):
+    with pytest.raises(InputError) as err:
+        check_robot(robot)
+    assert words in str(err.value) and type(robot).__name__ in str(err.value)

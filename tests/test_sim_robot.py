@@ -13,14 +13,14 @@ from sim.robot import (
     RobotGeometry,
     RobotParams,
     SimRobot,
+    body_to_wheels,
     integrate_odometry,
     read_geometry,
-    wheel_speeds,
 )
 from sim.world import World
 from sim.worldfile import Floor, Material, Person, Wall, WorldSpec
 from topo_nav.errors import InputError
-from topo_nav.nav.robot import Robot, check_robot
+from topo_nav.nav.robot import BumpBearing, Bumper, FrameLatency, Odometry, Robot, check_robot
 
 SMALL = CameraParams(width=128, height=24)
 WALL_X = 6.0  # centre line of the test wall [m]; thickness 0.1
@@ -61,17 +61,26 @@ def _in_start_frame(start, pose):
     return c * dx + s * dy, -s * dx + c * dy, math.remainder(pose[2] - start[2], 2 * math.pi)
 
 
+def _drive_straight(robot: SimRobot, v: float, steps: int, settle: float) -> None:
+    """Drive at ``v`` [m/s] for ``steps`` steps of 0.1 s, stop, and let ``settle`` [s] pass."""
+    robot.set_velocity(v, 0.0)
+    for _ in range(steps):
+        robot.step(0.1)
+    robot.set_velocity(0.0, 0.0)
+    robot.step(settle)
+
+
 def test_geometry_is_read_from_the_urdf():
     g = read_geometry()
     assert g == RobotGeometry(wheel_radius=0.05, wheel_separation=0.32, radius=pytest.approx(0.21))
 
 
-def test_wheel_speeds_known_answers():
+def test_body_to_wheels_known_answers():
     g, params = read_geometry(), RobotParams()
-    assert wheel_speeds(0.3, 0.0, g, params) == pytest.approx((6.0, 6.0))  # v / r
-    assert wheel_speeds(0.0, 1.0, g, params) == pytest.approx((-3.2, 3.2))  # omega * b/2 / r
-    assert wheel_speeds(9.0, 0.0, g, params) == pytest.approx((10.0, 10.0))  # v clipped to 0.5
-    left, right = wheel_speeds(0.5, 2.0, g, params)  # (3.6, 16.4) scaled to max 12 rad/s
+    assert body_to_wheels(0.3, 0.0, g, params) == pytest.approx((6.0, 6.0))  # v / r
+    assert body_to_wheels(0.0, 1.0, g, params) == pytest.approx((-3.2, 3.2))  # omega * b/2 / r
+    assert body_to_wheels(9.0, 0.0, g, params) == pytest.approx((10.0, 10.0))  # v clipped to 0.5
+    left, right = body_to_wheels(0.5, 2.0, g, params)  # (3.6, 16.4) scaled to max 12 rad/s
     assert right == pytest.approx(12.0) and left / right == pytest.approx(3.6 / 16.4)
 
 
@@ -96,11 +105,7 @@ def test_equal_wheel_speeds_go_straight_and_odometry_agrees(make_robot):
     robot = make_robot(pose=(1.0, 3.0, 0.4))
     start = robot.ground_truth_pose()
     odo0 = robot.odometry()
-    robot.set_velocity(0.4, 0.0)
-    for _ in range(30):
-        robot.step(0.1)
-    robot.set_velocity(0.0, 0.0)
-    robot.step(0.5)
+    _drive_straight(robot, 0.4, 30, 0.5)
     fwd, lat, dth = _in_start_frame(start, robot.ground_truth_pose())
     assert fwd > 1.0  # it really drove (about 1.1 m with the acceleration ramps)
     assert abs(dth) < 1e-3  # heading change tiny [rad] (measured: 3e-5)
@@ -120,11 +125,7 @@ def test_noisy_odometry_is_seeded_and_within_its_predicted_spread(world):
         )
         robot.step(0.3)
         start = robot.ground_truth_pose()
-        robot.set_velocity(0.4, 0.0)
-        for _ in range(20):
-            robot.step(0.1)
-        robot.set_velocity(0.0, 0.0)
-        robot.step(0.4)
+        _drive_straight(robot, 0.4, 20, 0.4)
         truth = _in_start_frame(start, robot.ground_truth_pose())
         results.append((robot.odometry(), truth))
         p.removeBody(robot.body, physicsClientId=robot.world.client)
@@ -263,3 +264,18 @@ def test_a_person_walks_round_a_parked_robot():
             closest = min(closest, math.dist((px, py), robot.ground_truth_pose()[:2]))
         assert math.dist(robot.ground_truth_pose()[:2], (3.0, 5.0)) < 0.01
         assert closest == pytest.approx(person.radius + robot.geometry.radius + 0.15, abs=0.02)
+
+
+def test_blind_robot_declares_its_abilities_but_no_pose(make_robot):
+    from sim.runs import BlindOdometryRobot, BlindRobot, blind
+
+    robot = make_robot()
+    plain, with_odometry = blind(robot), blind(robot, odometry=True)
+    assert type(plain) is BlindRobot and type(with_odometry) is BlindOdometryRobot
+    assert isinstance(robot, Odometry) and isinstance(with_odometry, Odometry)
+    assert not isinstance(plain, Odometry)  # odometry only on demand
+    for r in (robot, plain, with_odometry):
+        assert isinstance(r, Bumper) and isinstance(r, BumpBearing) and isinstance(r, FrameLatency)
+        assert not hasattr(r, "pose")
+    assert not hasattr(plain, "ground_truth_pose") and not hasattr(plain, "odometry")
+    check_robot(with_odometry)

@@ -24,10 +24,13 @@ from topo_nav.errors import InputError
 __all__ = [
     "ANGLE",
     "COUNT",
+    "FINITE",
     "FRACTION",
     "NON_NEGATIVE",
     "POSITIVE",
+    "POSITIVE_ANGLE",
     "POSITIVE_COUNT",
+    "POSITIVE_FRACTION",
     "Range",
     "check_fields",
     "check_value",
@@ -76,10 +79,13 @@ class Range:
         return f"{kind} in {left}{self.lo:g}, {self.hi:g}{right}"
 
 
+FINITE = Range()
 POSITIVE = Range(0.0, lo_open=True)
 NON_NEGATIVE = Range(0.0)
 FRACTION = Range(0.0, 1.0)
+POSITIVE_FRACTION = Range(0.0, 1.0, lo_open=True)
 ANGLE = Range(0.0, math.pi)
+POSITIVE_ANGLE = Range(0.0, math.pi, lo_open=True)
 COUNT = Range(0, integer=True)
 POSITIVE_COUNT = Range(1, integer=True)
 

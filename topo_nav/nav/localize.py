@@ -41,6 +41,7 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
+from topo_nav.checks import COUNT, FRACTION, POSITIVE_ANGLE, POSITIVE_COUNT, check_fields
 from topo_nav.errors import DegenerateInputError, InputError, RobotLost
 from topo_nav.homing.features import FeatureParams, Features, extract_features, match_features
 from topo_nav.homing.outliers import reject_outliers
@@ -78,10 +79,7 @@ class DescriptorParams:
     harmonics: int = 16
 
     def __post_init__(self) -> None:
-        for name in ("bands", "harmonics"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise InputError(f"expected DescriptorParams.{name} a positive int, got {v!r}")
+        check_fields(self, bands=POSITIVE_COUNT, harmonics=POSITIVE_COUNT)
 
 
 def global_descriptor(
@@ -150,24 +148,11 @@ class LocalizeParams:
     cache_size: int = 512
 
     def __post_init__(self) -> None:
-        for name in ("shortlist", "min_inliers", "exclude_hops", "cache_size"):
-            v = getattr(self, name)
-            if (
-                isinstance(v, bool)
-                or not isinstance(v, int)
-                or v < (1 if name == "shortlist" else 0)
-            ):
-                raise InputError(
-                    f"expected LocalizeParams.{name} an int >= 0 (shortlist >= 1), got {v!r}"
-                )
-        for name in ("min_inlier_ratio", "min_confidence"):
-            v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
-                raise InputError(f"expected LocalizeParams.{name} in [0, 1], got {v!r}")
-        if not 0.0 < self.outlier_threshold <= np.pi:
-            raise InputError(
-                f"expected an outlier threshold in (0, pi] rad, got {self.outlier_threshold}"
-            )
+        check_fields(
+            self, shortlist=POSITIVE_COUNT, min_inliers=COUNT, min_inlier_ratio=FRACTION,
+            min_confidence=FRACTION, exclude_hops=COUNT, outlier_threshold=POSITIVE_ANGLE,
+            cache_size=COUNT,
+        )  # fmt: skip
 
 
 @dataclass(frozen=True)

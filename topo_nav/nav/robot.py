@@ -1,11 +1,19 @@
-"""The robot the navigator talks to: a small protocol, a contract checker and a fake robot.
+"""The robot the navigator talks to: a small protocol, its optional abilities, a contract
+checker and a fake robot.
 
-The navigator needs only ``panorama()`` (what the camera sees now), ``set_velocity(v, omega)``
-(forward speed [m/s], turn rate [rad/s], counter-clockwise positive) and ``step(dt)`` (let
-``dt`` seconds pass; a real robot sleeps, a simulator integrates). ``odometry()`` is optional,
-and so is a ``latency`` attribute: the age [s] of the frame ``panorama()`` returns (a camera
-that delivers a frame while the last one is processed hands over one a control period old);
-the navigator then adds what it has turned since the frame was taken to the visual compass.
+The navigator needs only :class:`Robot`: ``panorama()`` (what the camera sees now),
+``set_velocity(v, omega)`` (forward speed [m/s], turn rate [rad/s], counter-clockwise positive)
+and ``step(dt)`` (let ``dt`` seconds pass; a real robot sleeps, a simulator integrates). A robot
+may have more, each a small runtime-checkable protocol that :func:`check_robot` checks and the
+navigator tests with ``isinstance``:
+
+- :class:`Bumper`: ``collided()``, whether it touched something during the last step;
+- :class:`BumpBearing`: ``bump_bearing()``, where (a bumper ring);
+- :class:`FrameLatency`: ``latency``, the age [s] of the frame ``panorama()`` returns (a camera
+  that delivers a frame while the last one is processed hands over one a control period old;
+  the navigator then adds what it has turned since the frame was taken to the visual compass);
+- :class:`Odometry`: ``odometry()``, the dead-reckoned :class:`~topo_nav.homing.drive.Pose`.
+
 ``sim.robot.SimRobot`` is one implementation, :class:`FakeRobot` another (for tests, no
 simulator), a real robot later a third. :func:`check_robot` exercises any object against the
 contract, as Gymnasium's ``env_checker`` does for environments.
@@ -23,8 +31,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from topo_nav.errors import InputError
+from topo_nav.homing.drive import Pose, arc, clip_command
 
-__all__ = ["FakeRobot", "OdometryRobot", "Robot", "check_robot", "rolled_panorama_renderer"]
+__all__ = [
+    "BumpBearing",
+    "Bumper",
+    "FakeRobot",
+    "FrameLatency",
+    "Odometry",
+    "OdometryRobot",
+    "Robot",
+    "check_robot",
+    "rolled_panorama_renderer",
+]
 
 
 @runtime_checkable
@@ -49,11 +68,45 @@ class Robot(Protocol):
 
 
 @runtime_checkable
-class OdometryRobot(Robot, Protocol):
+class Odometry(Protocol):
+    """Dead-reckoned odometry."""
+
+    def odometry(self) -> Pose:
+        """Pose (x [m], y [m], theta [rad]) in the robot's odometry frame (its start pose)."""
+        ...
+
+
+@runtime_checkable
+class OdometryRobot(Robot, Odometry, Protocol):
     """A robot that also reports dead-reckoned odometry."""
 
-    def odometry(self) -> tuple[float, float, float]:
-        """Pose (x [m], y [m], theta [rad]) in the robot's odometry frame."""
+
+@runtime_checkable
+class Bumper(Protocol):
+    """A contact sensor."""
+
+    def collided(self) -> bool:
+        """Whether the robot touched anything (but the floor) during the last step."""
+        ...
+
+
+@runtime_checkable
+class BumpBearing(Protocol):
+    """A contact sensor that tells where (a bumper ring)."""
+
+    def bump_bearing(self) -> float | None:
+        """Bearing [rad] of the last step's contact in the robot frame (0 ahead,
+        counter-clockwise positive), None without a contact."""
+        ...
+
+
+@runtime_checkable
+class FrameLatency(Protocol):
+    """A camera whose frames are not of this instant."""
+
+    @property
+    def latency(self) -> float:
+        """Age [s] of the frame ``panorama()`` returns now (>= 0)."""
         ...
 
 
@@ -89,8 +142,11 @@ def check_robot(robot: object, *, dt: float = 0.1, speed: float = 0.1) -> None:
     Checks: the methods exist; ``panorama()`` returns a non-empty uint8 (H, W) or (H, W, 3)
     array of the same shape on every call and not the same buffer twice; ``set_velocity``
     accepts ints and floats and rejects NaN and infinity with a ``ValueError``; ``step``
-    accepts a positive ``dt`` and rejects NaN and negative ones; with ``odometry()``, the pose is
-    three finite floats and changes after driving at ``speed`` [m/s] for a few steps and does
+    accepts a positive ``dt`` and rejects NaN and negative ones. The optional abilities, where
+    the robot declares them: a :class:`Bumper`'s ``collided()`` is a bool; a
+    :class:`BumpBearing`'s ``bump_bearing()`` is None or a finite angle; a
+    :class:`FrameLatency`'s ``latency`` is a finite number >= 0; an :class:`Odometry`'s pose is
+    three finite floats, changes after driving at ``speed`` [m/s] for a few steps and does
     not change while stopped (a stopped robot's odometry is still).
 
     Args:
@@ -101,10 +157,13 @@ def check_robot(robot: object, *, dt: float = 0.1, speed: float = 0.1) -> None:
     Raises:
         InputError: naming what is wrong.
     """
-    for name in ("panorama", "set_velocity", "step"):
-        if not callable(getattr(robot, name, None)):
-            raise _fail(robot, f"no method {name}()")
-    r: Robot = robot  # type: ignore[assignment]
+    if not isinstance(robot, Robot):
+        raise _fail(robot, "expected methods panorama(), set_velocity(v, omega) and step(dt)")
+    r: Robot = robot
+    for name, method in (("panorama", r.panorama), ("set_velocity", r.set_velocity),
+                         ("step", r.step)):  # fmt: skip
+        if not callable(method):
+            raise _fail(robot, f"{name} is not a method")
     first = r.panorama()
     shape = _check_panorama(robot, first, "panorama()")
     r.set_velocity(0, 0)
@@ -127,9 +186,32 @@ def check_robot(robot: object, *, dt: float = 0.1, speed: float = 0.1) -> None:
         raise _fail(robot, f"panorama() changed shape from {shape} to {second.shape}")
     if second is first or np.shares_memory(first, second):
         raise _fail(robot, "panorama() returned the same buffer twice (copy it)")
-    odometry = getattr(robot, "odometry", None)
-    if odometry is None:
-        return
+    _check_abilities(robot)
+    if isinstance(robot, Odometry):
+        _check_odometry(r, robot, dt, speed)
+
+
+def _check_abilities(robot: object) -> None:
+    """The bumper, its bearing and the frame latency, where the robot declares them."""
+    if isinstance(robot, Bumper):
+        hit = robot.collided()
+        if not isinstance(hit, bool | np.bool_):
+            raise _fail(robot, f"collided() returned {hit!r}, expected a bool")
+    if isinstance(robot, BumpBearing):
+        bearing = robot.bump_bearing()
+        if bearing is not None and not (
+            isinstance(bearing, int | float | np.number) and math.isfinite(bearing)
+        ):
+            raise _fail(robot, f"bump_bearing() returned {bearing!r}, expected None or [rad]")
+    if isinstance(robot, FrameLatency):
+        latency = robot.latency
+        if not (isinstance(latency, int | float | np.number) and math.isfinite(latency)
+                and latency >= 0):  # fmt: skip
+            raise _fail(robot, f"latency is {latency!r}, expected a finite number >= 0 [s]")
+
+
+def _check_odometry(r: Robot, robot: Odometry, dt: float, speed: float) -> None:
+    odometry = robot.odometry
     if not callable(odometry):
         raise _fail(robot, "odometry is not a method")
     before = _check_pose(robot, odometry())
@@ -197,7 +279,7 @@ class FakeRobot:
     def __init__(
         self,
         render: Callable[[float, float, float], NDArray[np.uint8]] | None = None,
-        pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        pose: tuple[float, float, float] = Pose(0.0, 0.0, 0.0),
         *,
         max_speed: float = 0.5,
         max_turn_rate: float = 2.0,
@@ -205,14 +287,14 @@ class FakeRobot:
         seed: int | np.random.Generator | None = 0,
     ) -> None:
         self._render = render or rolled_panorama_renderer()
-        self._pose = tuple(float(v) for v in pose)
+        self._pose = Pose(*(float(v) for v in pose))
         self._start = self._pose
         self.max_speed = float(max_speed)
         self.max_turn_rate = float(max_turn_rate)
         self.odometry_noise = float(odometry_noise)
         self._rng = np.random.default_rng(seed)
         self._cmd = (0.0, 0.0)
-        self._odom = (0.0, 0.0, 0.0)
+        self._odom = Pose(0.0, 0.0, 0.0)
         self.time = 0.0
 
     def panorama(self) -> NDArray[np.uint8]:
@@ -228,43 +310,27 @@ class FakeRobot:
             if not math.isfinite(value):
                 raise InputError(f"expected {name} a finite number, got {value}")
             vals.append(float(value))
-        self._cmd = (
-            min(max(vals[0], -self.max_speed), self.max_speed),
-            min(max(vals[1], -self.max_turn_rate), self.max_turn_rate),
-        )
+        self._cmd = clip_command(vals[0], vals[1], self.max_speed, self.max_turn_rate)
 
     def step(self, dt: float) -> None:
         """Move along the arc of the commanded velocity for ``dt`` [s] (> 0)."""
         if not (isinstance(dt, int | float | np.number) and math.isfinite(dt) and dt > 0):
             raise InputError(f"expected dt > 0 [s], got {dt!r}")
         v, omega = self._cmd
-        self._pose = _arc(self._pose, v * dt, omega * dt)
+        self._pose = arc(self._pose, v * dt, omega * dt)
         ds, dth = v * dt, omega * dt
         if self.odometry_noise > 0:
             e = self._rng.normal(0.0, self.odometry_noise, size=2)
             ds, dth = ds * (1 + e[0]), dth * (1 + e[1])
-        self._odom = _arc(self._odom, ds, dth)
+        self._odom = arc(self._odom, ds, dth)
         self.time += float(dt)
 
-    def odometry(self) -> tuple[float, float, float]:
+    def odometry(self) -> Pose:
         """Dead-reckoned pose in the start frame (x [m], y [m], theta [rad])."""
         x, y, th = self._odom
-        return x, y, math.remainder(th, 2 * math.pi)
+        return Pose(x, y, math.remainder(th, 2 * math.pi))
 
-    def ground_truth_pose(self) -> tuple[float, float, float]:
+    def ground_truth_pose(self) -> Pose:
         """True pose in the world (x [m], y [m], theta [rad]) -- for evaluation only."""
         x, y, th = self._pose
-        return x, y, math.remainder(th, 2 * math.pi)
-
-
-def _arc(pose, ds: float, dth: float) -> tuple[float, float, float]:
-    """Exact unicycle motion: distance ``ds`` [m] along an arc turning ``dth`` [rad]."""
-    x, y, th = pose
-    if abs(dth) < 1e-9:
-        return x + ds * math.cos(th), y + ds * math.sin(th), th
-    r = ds / dth
-    return (
-        x + r * (math.sin(th + dth) - math.sin(th)),
-        y - r * (math.cos(th + dth) - math.cos(th)),
-        th + dth,
-    )
+        return Pose(x, y, math.remainder(th, 2 * math.pi))

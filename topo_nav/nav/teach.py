@@ -30,13 +30,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from topo_nav.checks import NON_NEGATIVE, POSITIVE, POSITIVE_COUNT, check_fields
 from topo_nav.errors import InputError
+from topo_nav.homing.drive import Pose
 from topo_nav.homing.features import Features, extract_features
 from topo_nav.nav.keyframe import CompareParams, ViewComparison, compare_views
 from topo_nav.nav.localize import LocalizeParams, Localizer, global_descriptor
 from topo_nav.nav.map import TopoMap, keep_strongest
-
-Pose = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -67,8 +67,11 @@ class TeachParams:
     compare: CompareParams = field(default_factory=CompareParams)
 
     def __post_init__(self) -> None:
-        if not self.keyframe_error > 0:
-            raise InputError(f"expected keyframe_error > 0, got {self.keyframe_error}")
+        check_fields(
+            self, keyframe_error=POSITIVE, keyframe_inliers=POSITIVE_COUNT,
+            closure_min_inliers=POSITIVE_COUNT, closure_min_route_distance=NON_NEGATIVE,
+            closure_cost=NON_NEGATIVE, closure_max_odometry_gap=POSITIVE,
+        )  # fmt: skip
         if self.keyframe_inliers <= self.compare.min_inliers:
             raise InputError(
                 f"expected keyframe_inliers > compare.min_inliers ({self.compare.min_inliers}), "

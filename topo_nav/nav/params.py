@@ -1,0 +1,224 @@
+"""The navigator's parameters, in validated groups.
+
+:class:`NavParams` holds the control period and the time budget, and one group per concern:
+
+- :class:`FollowParams`: steering along the route and when a node counts as passed;
+- :class:`GoalParams`: stopping at the goal, docking, the final heading alignment and the
+  arrival check;
+- :class:`RecoveryParams`: lost views, edge budgets, bumps, re-localization and re-planning;
+- :class:`~topo_nav.nav.localize.LocalizeParams` (localization),
+  :class:`~topo_nav.nav.keyframe.CompareParams` (how a view is compared with a keyframe) and
+  :class:`~topo_nav.homing.drive.DriveParams` (turn-rate limit).
+
+Every group is a frozen dataclass that rejects an out-of-range value where it is made
+(:func:`topo_nav.checks.check_fields`, an ``InputError`` naming the field, the range and the
+value). Why each default has the value it has -- the measurement that chose it, or "not
+measured, a guess" -- is the table "Navigator parameters" in ``docs/teach.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from topo_nav.checks import (
+    ANGLE,
+    COUNT,
+    FINITE,
+    FRACTION,
+    NON_NEGATIVE,
+    POSITIVE,
+    POSITIVE_ANGLE,
+    POSITIVE_COUNT,
+    POSITIVE_FRACTION,
+    check_fields,
+)
+from topo_nav.homing.drive import DriveParams
+from topo_nav.nav.keyframe import CompareParams
+from topo_nav.nav.localize import LocalizeParams
+
+__all__ = ["FollowParams", "GoalParams", "NavParams", "RecoveryParams"]
+
+
+@dataclass(frozen=True)
+class FollowParams:
+    """Steering along the route, and when an intermediate node counts as passed.
+
+    Attributes:
+        cruise: forward speed between nodes [m/s].
+        approach_gain: at the goal (and into a sharp corner), speed per unit of the
+            scale-error measure [m/s].
+        min_speed: least forward speed of the goal approach [m/s].
+        k_heading: turn rate per radian of heading error against the desired heading [1/s].
+        k_lateral: desired heading off the taught heading per unit of lateral error [rad].
+        max_approach: largest angle to the taught heading the lateral correction asks [rad].
+        turn_in_place: above this heading error the robot only turns [rad].
+        smoothing: weight of the newest (along, lateral) in their running mean (1 = none);
+            also the weight of the newest offset while docking.
+        lateral_clip: one cycle's lateral error is clipped to +-this before the running mean
+            (a single bad homing vector must not steer).
+        corner_angle: where the route turns by more than this at a node [rad] (the compass
+            against it and against the next node differ by as much), the robot slows into
+            the node as into the goal, ...
+        corner_speed: ... down to this speed [m/s].
+        pass_along: an intermediate node is passed when the along-route error is below this.
+        pass_cycles: ... or when the next node has had more inliers for this many cycles.
+        min_node_cycles: cycles on a node before its along-route error can pass it (and
+            before the goal can be reached by its along-route error).
+        pass_fraction: no node is passed (but for a lost view) before the robot has been
+            commanded forward this fraction of the edge into it.
+    """
+
+    cruise: float = 0.25
+    approach_gain: float = 2.5
+    min_speed: float = 0.05
+    k_heading: float = 1.5
+    k_lateral: float = 0.6
+    max_approach: float = math.radians(25.0)
+    turn_in_place: float = math.radians(60.0)
+    smoothing: float = 0.3
+    lateral_clip: float = 1.0
+    corner_angle: float = math.radians(60.0)
+    corner_speed: float = 0.1
+    pass_along: float = 0.0
+    pass_cycles: int = 2
+    min_node_cycles: int = 3
+    pass_fraction: float = 0.5
+
+    def __post_init__(self) -> None:
+        check_fields(
+            self, cruise=POSITIVE, approach_gain=POSITIVE, min_speed=NON_NEGATIVE,
+            k_heading=POSITIVE, k_lateral=NON_NEGATIVE, max_approach=ANGLE,
+            turn_in_place=POSITIVE_ANGLE, smoothing=POSITIVE_FRACTION, lateral_clip=POSITIVE,
+            corner_angle=ANGLE, corner_speed=NON_NEGATIVE, pass_along=FINITE,
+            pass_cycles=POSITIVE_COUNT, min_node_cycles=COUNT, pass_fraction=FRACTION,
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class GoalParams:
+    """Stopping at the goal, docking, the final alignment and the arrival check.
+
+    Attributes:
+        goal_along: the goal is reached when the along-route error is below this ...
+        goal_near_error: ... and the scale-error measure is, or was earlier on this approach,
+            below this (within ~0.3 m).
+        goal_error: the goal is reached below this scale error.
+        settle_error: at the goal, a stalled error below this counts as reached ...
+        settle_cycles: ... after this many cycles without improvement (also: docking ends
+            after this many creeping cycles without progress).
+        dock_offset: docking at the goal ends when the smoothed bearing-parallax offset
+            (:attr:`~topo_nav.nav.keyframe.ViewComparison.offset`) is below this (~5 cm).
+        dock_time: time budget of docking [s].
+        dock_speed: forward or backward speed while docking [m/s].
+        heading_tolerance: final heading alignment tolerance [rad].
+        align_gain: turn rate per radian of compass error while aligning [1/s].
+        check_radius: after aligning at the goal, the view is compared with every node up to
+            this far from the goal along the map's edges [m] (loop closures count 0) ...
+        check_min_distance: ... and a node more than this [m] from the goal that ...
+        check_margin: ... has more than this many times the goal's inliers means the robot
+            stopped at the wrong place (a look-alike view, a node passed early): re-plan from
+            there, ...
+        max_checks: ... at most this many times per run.
+    """
+
+    goal_along: float = 0.0
+    goal_near_error: float = 0.07
+    goal_error: float = 0.012
+    settle_error: float = 0.03
+    settle_cycles: int = 15
+    dock_offset: float = 0.025
+    dock_time: float = 15.0
+    dock_speed: float = 0.05
+    heading_tolerance: float = math.radians(3.0)
+    align_gain: float = 1.5
+    check_radius: float = 2.0
+    check_min_distance: float = 0.4
+    check_margin: float = 1.25
+    max_checks: int = 2
+
+    def __post_init__(self) -> None:
+        check_fields(
+            self, goal_along=FINITE, goal_near_error=POSITIVE, goal_error=POSITIVE,
+            settle_error=POSITIVE, settle_cycles=POSITIVE_COUNT, dock_offset=POSITIVE,
+            dock_time=NON_NEGATIVE, dock_speed=POSITIVE, heading_tolerance=POSITIVE_ANGLE,
+            align_gain=POSITIVE, check_radius=NON_NEGATIVE, check_min_distance=NON_NEGATIVE,
+            check_margin=POSITIVE, max_checks=COUNT,
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class RecoveryParams:
+    """Lost views, edge budgets, bumps, re-localization and re-planning.
+
+    Attributes:
+        coast_cycles: cycles a lost robot keeps creeping on its last command at half speed
+            before stopping.
+        lost_cycles: cycles with too few inliers before re-localizing (also: the final
+            alignment fails after this many).
+        edge_time_per_m: time budget of an edge per metre of its cost [s/m] ...
+        edge_time_min: ... plus this [s] (the budget of the first edge).
+        max_replans: re-plans before giving up (each bump by a walking person is one, so
+            generous; ``NavParams.max_time`` bounds the run).
+        relocalize_attempts: a failed localization is retried this many more times after
+            waiting ``relocalize_wait`` [s] (a person in front of the camera moves on).
+        relocalize_wait: see ``relocalize_attempts`` [s].
+        back_off: distance reversed after a bump ahead, before re-localizing [m].
+        yield_bearing: a bump reported farther than this from straight ahead (side or back:
+            somebody walked into the robot) only makes it stand still for ``yield_wait`` [s]
+            and go on; only a bump ahead fails the edge [rad] -- or the ``max_yields + 1``-th
+            such bump on one edge (a contact that stays: the robot rubs along furniture).
+        yield_wait: see ``yield_bearing`` [s].
+        max_yields: see ``yield_bearing``.
+        bump_wait: time waited after backing off [s]; it grows by this much with every bump
+            in a row without reaching a new node (a person pacing across the route), up to 3x.
+    """
+
+    coast_cycles: int = 3
+    lost_cycles: int = 8
+    edge_time_per_m: float = 20.0
+    edge_time_min: float = 30.0
+    max_replans: int = 30
+    relocalize_attempts: int = 3
+    relocalize_wait: float = 3.0
+    back_off: float = 0.3
+    yield_bearing: float = math.radians(60.0)
+    yield_wait: float = 1.0
+    max_yields: int = 3
+    bump_wait: float = 4.0
+
+    def __post_init__(self) -> None:
+        check_fields(
+            self, coast_cycles=COUNT, lost_cycles=POSITIVE_COUNT, edge_time_per_m=NON_NEGATIVE,
+            edge_time_min=POSITIVE, max_replans=COUNT, relocalize_attempts=COUNT,
+            relocalize_wait=NON_NEGATIVE, back_off=POSITIVE, yield_bearing=ANGLE,
+            yield_wait=NON_NEGATIVE, max_yields=COUNT, bump_wait=NON_NEGATIVE,
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class NavParams:
+    """Everything the navigator is tuned by: the control period, the budget, the groups.
+
+    Attributes:
+        dt: control period [s] (robot time per cycle).
+        max_time: total time budget [s] (robot time: the sum of ``dt``).
+        follow: steering and node passing.
+        goal: goal stop, docking, alignment, arrival check.
+        recovery: lost views, bumps, budgets, re-planning.
+        compare: how views are compared with keyframes (law, vote threshold, min inliers).
+        localize: localization thresholds.
+        drive: the turn-rate limit (``omega_max``) of every command.
+    """
+
+    dt: float = 0.2
+    max_time: float = 900.0
+    follow: FollowParams = field(default_factory=FollowParams)
+    goal: GoalParams = field(default_factory=GoalParams)
+    recovery: RecoveryParams = field(default_factory=RecoveryParams)
+    compare: CompareParams = field(default_factory=CompareParams)
+    localize: LocalizeParams = field(default_factory=LocalizeParams)
+    drive: DriveParams = field(default_factory=lambda: DriveParams(k_v=6.0, v_max=0.35))
+
+    def __post_init__(self) -> None:
+        check_fields(self, dt=POSITIVE, max_time=POSITIVE)

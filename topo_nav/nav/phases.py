@@ -1,0 +1,365 @@
+"""The navigator's state machine: its phases, its state, what it sees and what it commands.
+
+Values only (frozen dataclasses and an enum); the pure step functions over them are in
+:mod:`topo_nav.nav.steps`, the loop that looks and acts is :class:`topo_nav.nav.navigate.Navigator`.
+
+Phases (:class:`Phase`) and their transitions:
+
+- ``LOCALIZE``: global appearance-only localization, up to :data:`LOCALIZE_ATTEMPTS` looks,
+  turning a little between them. Localized -> plan -> ``FOLLOW``; not -> ``WAIT`` while
+  ``relocalize_attempts`` remain (and time), else ``FAILED`` ("not localized").
+- ``WAIT``: stand still ``relocalize_wait`` (a person in front of the camera moves on) ->
+  ``LOCALIZE``.
+- ``RELOCALIZE``: after a failure, the node near the last one homed on (within 3 hops) whose
+  keyframe matches best -> plan -> ``FOLLOW``, or none -> ``LOCALIZE``.
+- ``FOLLOW``: home along the planned path node by node (recorded as 'follow', and 'converge'
+  on the goal); a node is passed by :func:`node_passed` or at once across a loop closure; a
+  view with too few inliers coasts at half speed for ``coast_cycles`` (recorded as 'lost'),
+  ``lost_cycles`` of them fail. The goal stop -> ``DOCK`` (bearing steering) or ``ALIGN``; a
+  bump from the side -> ``YIELD``; a bump ahead or the edge over its budget blocks the edge and
+  fails; out of time fails.
+- ``YIELD``: stand still ``yield_wait`` -> ``FOLLOW``.
+- ``BACK_OFF``: (after any failure whose last step bumped) reverse ``back_off`` away from the
+  bump, the other way once if still touching -> ``PAUSE``.
+- ``PAUSE``: stand still ``bump_wait`` x bumps in a row (up to 3x) -> re-plan.
+- ``DOCK``: close the last centimetres by the bearing-parallax offset -> ``ALIGN``.
+- ``ALIGN``: turn on the spot by the compass -> ``CHECK``; lost -> fails.
+- ``CHECK``: the arrival check: a rival node matching clearly better fails ("not at the goal"),
+  and re-localization starts near it; else ``DONE``.
+- ``DONE`` (reached) and ``FAILED`` end the run.
+
+A failure (a value: :func:`topo_nav.nav.steps.fail`, never an exception) stops the robot,
+backs off if the last step bumped, then re-plans: ``replans + 1``, give up beyond
+``max_replans`` or out of time, else ``RELOCALIZE`` (or ``LOCALIZE`` without a last target).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+from topo_nav.homing.drive import turn_and_drive
+from topo_nav.homing.panorama import wrap_angle
+from topo_nav.nav.keyframe import ViewComparison
+from topo_nav.nav.params import NavParams
+
+__all__ = [
+    "LOCALIZE_ATTEMPTS",
+    "Command",
+    "Look",
+    "NavContext",
+    "NavState",
+    "Observation",
+    "Phase",
+    "Track",
+    "follow_command",
+    "heading_now",
+    "node_passed",
+]
+
+#: Global localization looks per round before waiting and retrying.
+LOCALIZE_ATTEMPTS = 12
+#: Turn rate between failed localization looks [rad/s] (another part of the scene).
+LOCALIZE_TURN = 0.5
+#: Hops from the last node homed on within which re-localization looks first.
+RELOCALIZE_HOPS = 3
+#: Backing-off speed after a bump [m/s].
+BACK_OFF_SPEED = 0.15
+
+
+class Phase(enum.Enum):
+    """What the navigator is doing (see the module docstring for the transitions)."""
+
+    LOCALIZE = "localize"
+    WAIT = "wait"
+    RELOCALIZE = "relocalize"
+    FOLLOW = "follow"
+    YIELD = "yield"
+    BACK_OFF = "back_off"
+    PAUSE = "pause"
+    DOCK = "dock"
+    ALIGN = "align"
+    CHECK = "check"
+    DONE = "done"
+    FAILED = "failed"
+
+    @property
+    def terminal(self) -> bool:
+        """The run is over."""
+        return self in (Phase.DONE, Phase.FAILED)
+
+
+@dataclass(frozen=True)
+class Track:
+    """Running means of the along-route and lateral errors against the node homed on.
+
+    Attributes:
+        along: smoothed along-route component of the direction to the node (inf before the
+            first view).
+        lateral: smoothed lateral component, > 0 = the route is to the left.
+        cycles: views of the node folded in.
+        ahead: consecutive cycles in which the next node had more inliers.
+        driven: distance commanded forward while homing on this node [m].
+    """
+
+    along: float = math.inf
+    lateral: float = 0.0
+    cycles: int = 0
+    ahead: int = 0
+    driven: float = 0.0
+
+    def next_node(self) -> Track:
+        """The track of the next node: the lateral error carries over (same route)."""
+        return Track(lateral=self.lateral)
+
+    def update(self, cmp: ViewComparison, backward: bool, weight: float, clip: float) -> Track:
+        """Fold in one view (its ``route_direction``, reversed when driving backward)."""
+        along, lateral = (float(v) for v in cmp.route_direction * (-1.0 if backward else 1.0))
+        lateral = float(np.clip(lateral, -clip, clip))
+        mean = along if self.cycles == 0 else self.along + weight * (along - self.along)
+        return replace(self, along=mean, lateral=self.lateral + weight * (lateral - self.lateral),
+                       cycles=self.cycles + 1)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class NavState:
+    """Everything that changes during a run (replaced, never mutated).
+
+    Attributes:
+        phase: what the navigator is doing.
+        t: robot time [s] (the sum of the control periods commanded).
+        cycles: control cycles run (commands that let ``dt`` pass).
+        omega: the turn rate last commanded [rad/s] (carries a late frame's compass to now).
+        start_node: the node first localized at.
+        visited: nodes reached, in order.
+        blocked: edges blocked during this run.
+        replans: re-plans so far; checks: arrival checks that found a rival.
+        reason: why the run ended, or the last failure.
+        last_target: the node last homed on (re-localization looks near it first).
+        attempt: localization looks in this round; retries: rounds waited and retried.
+        path: the planned path (node ids); k: index of the node homed on.
+        track: running means against ``path[k]``.
+        lost: consecutive unusable views (following or aligning).
+        yields: side bumps waited out on this edge.
+        edge_start: when the robot started on the edge into ``path[k]`` [s] ...
+        edge_budget: ... and the time it may take [s].
+        follow_v: the last forward speed commanded while following [m/s] (coasting halves it).
+        best, since: the goal's best scale error on this approach and cycles since it improved.
+        bumps: bumps in a row without reaching a new node.
+        count: cycles spent in a timed phase (wait, yield, back-off leg, pause, dock, align).
+        view: the view a yield shows in its cycle records.
+        sign: direction of backing off (-1 backward, +1 forward); leg: 0, or 1 once reversed.
+        dock_mean: running mean of the docking offset (keyframe frame), None before the first.
+        dock_best, dock_since: its smallest size and cycles of creeping since it improved.
+        dock_v: the last docking speed [m/s].
+    """
+
+    phase: Phase = Phase.LOCALIZE
+    t: float = 0.0
+    cycles: int = 0
+    omega: float = 0.0
+    start_node: int | None = None
+    visited: tuple[int, ...] = ()
+    blocked: frozenset[tuple[int, int]] = frozenset()
+    replans: int = 0
+    checks: int = 0
+    reason: str = ""
+    last_target: int | None = None
+    attempt: int = 0
+    retries: int = 0
+    path: tuple[int, ...] = ()
+    k: int = 0
+    track: Track = field(default_factory=Track)
+    lost: int = 0
+    yields: int = 0
+    edge_start: float = 0.0
+    edge_budget: float = 0.0
+    follow_v: float = 0.0
+    best: float = math.inf
+    since: int = 0
+    bumps: int = 0
+    count: int = 0
+    view: ViewComparison | None = None
+    sign: float = -1.0
+    leg: int = 0
+    dock_mean: tuple[float, float] | None = None
+    dock_best: float = math.inf
+    dock_since: int = 0
+    dock_v: float = 0.0
+
+    @property
+    def reached(self) -> bool:
+        """At the goal, aligned, the arrival check passed."""
+        return self.phase is Phase.DONE
+
+    def progress(self) -> tuple[int, int]:
+        """(nodes of the current path reached, nodes in it); (0, 0) before a plan."""
+        at_goal = self.phase in (Phase.DOCK, Phase.ALIGN, Phase.CHECK, Phase.DONE)
+        return (len(self.path) if at_goal else self.k), len(self.path)
+
+
+@dataclass(frozen=True)
+class Look:
+    """What the next step needs to see.
+
+    Attributes:
+        nodes: keyframes to compare the view with, in order.
+        localize: also localize the view globally.
+    """
+
+    nodes: tuple[int, ...] = ()
+    localize: bool = False
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the robot saw and sensed in one cycle (a value; no image).
+
+    Attributes:
+        views: the view against each node of the :class:`Look`, in its order.
+        localized: the node global localization found (None: not asked, or not localized).
+        collided: the bumper fired during the last step (False without a bumper).
+        bump_bearing: bearing of the contact in the robot frame [rad] (0 ahead, CCW), None
+            without a bump or a bumper that tells.
+        latency: age of the frame the views come from [s].
+    """
+
+    views: Mapping[int, ViewComparison] = field(default_factory=dict)
+    localized: int | None = None
+    collided: bool = False
+    bump_bearing: float | None = None
+    latency: float = 0.0
+
+
+@dataclass(frozen=True)
+class Command:
+    """What the loop does after a step.
+
+    Attributes:
+        v, omega: velocity to command [m/s, rad/s].
+        wait: let one control period pass (a cycle, recorded); False: only set the velocity
+            (the stop before re-planning or after the last localization look).
+        label: the cycle's phase name in records ('follow', 'converge', 'lost', ...).
+        target: the node homed on, for records.
+        view: the view against the target, for records.
+    """
+
+    v: float
+    omega: float
+    wait: bool = True
+    label: str = ""
+    target: int | None = None
+    view: ViewComparison | None = None
+
+
+#: Stop without letting time pass.
+STOP = Command(0.0, 0.0, wait=False)
+
+
+@dataclass(frozen=True)
+class NavContext:
+    """What stays fixed during a run: the map's graph, the goal, the parameters.
+
+    Attributes:
+        graph: the map's graph (edges with ``cost`` [m] and ``kind``); read only.
+        goal: goal node id.
+        params: navigation parameters.
+    """
+
+    graph: nx.Graph
+    goal: int
+    params: NavParams = field(default_factory=NavParams)
+
+    def edge(self, a: int, b: int) -> dict[str, Any]:
+        """The attributes of edge (a, b)."""
+        return self.graph.edges[a, b]
+
+
+def follow_command(
+    heading: float, lateral: float, speed: float, params: NavParams
+) -> tuple[float, float]:
+    """Teach-and-repeat steering: hold the taught heading, correct the lateral error.
+
+    The desired heading is the travel direction turned toward the route by
+    ``clip(k_lateral * lateral, +-max_approach)``; then the one drive law
+    (:func:`~topo_nav.homing.drive.turn_and_drive`): turn at ``k_heading`` times the heading
+    error, drive at ``speed * cos(error)``, turn on the spot above ``turn_in_place``.
+
+    Args:
+        heading: robot heading relative to the travel direction [rad] (compass).
+        lateral: lateral error in the travel frame
+            (:attr:`~topo_nav.nav.keyframe.ViewComparison.route_direction`), > 0 = move left.
+        speed: forward speed wanted [m/s].
+        params: gains and limits.
+
+    Returns:
+        ``(v [m/s], omega [rad/s])``.
+    """
+    f = params.follow
+    desired = float(np.clip(f.k_lateral * lateral, -f.max_approach, f.max_approach))
+    err = float(wrap_angle(desired - heading))
+    return turn_and_drive(err, speed, f.k_heading, f.turn_in_place, params.drive.omega_max)
+
+
+def node_passed(
+    current: ViewComparison,
+    nxt: ViewComparison,
+    along: float,
+    cycles: int,
+    ahead: int,
+    params: NavParams,
+    driven: float = math.inf,
+    min_driven: float = 0.0,
+) -> tuple[bool, int]:
+    """The arrival criterion of an intermediate node: is node ``k`` behind, home on ``k + 1``?
+
+    Node ``k`` is passed when the next node's view is usable and
+
+    - the view against ``k`` is no longer usable (too few inliers), or
+    - the next node has had more inliers than ``k`` for ``pass_cycles`` cycles in a row (the
+      robot is nearer to it: inliers fall off with the distance to a keyframe), or
+    - after ``min_node_cycles`` cycles on ``k``, the smoothed along-route component of the
+      direction to ``k`` is below ``pass_along`` (``k`` is abeam or behind);
+
+    the last two only once the robot has been commanded ``min_driven`` metres forward while
+    homing on ``k`` (the navigator asks for half the edge into ``k``: with poor views both
+    rules can fire on noise, and passing nodes faster than the robot moves runs it off the
+    route; counting distance, not time, a turn on the spot at a corner does not count).
+
+    Args:
+        current: the view against node ``k``.
+        nxt: the view against node ``k + 1``.
+        along: smoothed along-route component toward ``k`` (:attr:`ViewComparison.route_direction`).
+        cycles: control cycles spent homing on ``k``.
+        ahead: consecutive earlier cycles in which ``k + 1`` had more inliers.
+        params: thresholds.
+        driven: distance commanded forward while homing on ``k`` [m] (the sum of ``v * dt``).
+        min_driven: distance before the inlier and along rules may pass ``k`` [m].
+
+    Returns:
+        ``(passed, ahead)`` with the updated count.
+    """
+    f = params.follow
+    if not nxt.usable:
+        return False, 0
+    if not current.usable:
+        return True, 0
+    ahead = ahead + 1 if nxt.inliers > current.inliers else 0
+    if driven < min_driven:
+        return False, ahead
+    if ahead >= f.pass_cycles:
+        return True, ahead
+    return cycles >= f.min_node_cycles and along < f.pass_along, ahead
+
+
+def heading_now(rotation: float, omega: float, latency: float) -> float:
+    """The compass ``rotation`` [rad] of a frame ``latency`` [s] old carried to now with the
+    turn rate ``omega`` [rad/s] commanded since (a camera thread hands over frames one control
+    period old; without this the heading loop lags and overshoots in turns)."""
+    return float(wrap_angle(rotation + omega * latency))

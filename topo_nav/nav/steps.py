@@ -1,0 +1,511 @@
+"""The navigator's pure step functions: ``(state, observation, context) -> (state, command)``.
+
+:func:`needs` says what the state wants to see next (a :class:`~topo_nav.nav.phases.Look`, or
+None: nothing, only the bumper); :func:`step` dispatches to the phase's step function. They
+touch no robot, no image and no map file: the graph, the goal and the parameters come in the
+:class:`~topo_nav.nav.phases.NavContext`, the views as
+:class:`~topo_nav.nav.keyframe.ViewComparison` values, so every transition can be driven by a
+test with made-up views. The phases and transitions are listed in :mod:`topo_nav.nav.phases`.
+
+Steps that end a timed phase check at their start (``count >= n``) and return no command; the
+loop then takes the next step without looking, so the sequence of looks and commands is the
+one of a plain loop.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+
+import networkx as nx
+import numpy as np
+
+from topo_nav.errors import DegenerateInputError
+from topo_nav.homing.panorama import wrap_angle
+from topo_nav.nav.keyframe import BEARINGS, toward_keyframe
+from topo_nav.nav.phases import (
+    BACK_OFF_SPEED,
+    LOCALIZE_ATTEMPTS,
+    LOCALIZE_TURN,
+    RELOCALIZE_HOPS,
+    STOP,
+    Command,
+    Look,
+    NavContext,
+    NavState,
+    Observation,
+    Phase,
+    Track,
+    follow_command,
+    heading_now,
+    node_passed,
+)
+from topo_nav.nav.plan import plan_path
+
+__all__ = ["align_cycles", "check_nodes", "fail", "needs", "relocalize_nodes", "step"]
+
+Step = tuple[NavState, Command | None]
+
+
+# --------------------------------------------------------------------------- what to look at
+
+
+def needs(s: NavState, ctx: NavContext) -> Look | None:
+    """What the next :func:`step` of ``s`` needs to see (None: no view, only the bumper)."""
+    p = ctx.params
+    if s.phase is Phase.LOCALIZE:
+        return None if _localize_over(s, ctx) else Look(localize=True)
+    if s.phase is Phase.RELOCALIZE:
+        return Look(relocalize_nodes(s, ctx))
+    if s.phase is Phase.FOLLOW:
+        if _out_of_time(s, ctx):
+            return None
+        return Look(s.path[s.k : s.k + 2])
+    if s.phase is Phase.DOCK:
+        return None if s.count >= round(p.goal.dock_time / p.dt) else Look((ctx.goal,))
+    if s.phase is Phase.ALIGN:
+        return None if s.count >= align_cycles(ctx) else Look((ctx.goal,))
+    if s.phase is Phase.CHECK:
+        nodes = check_nodes(s, ctx)
+        return Look((ctx.goal, *nodes)) if nodes else None
+    return None
+
+
+def relocalize_nodes(s: NavState, ctx: NavContext) -> tuple[int, ...]:
+    """The nodes within :data:`RELOCALIZE_HOPS` of the last target, nearest first."""
+    near = nx.single_source_shortest_path_length(ctx.graph, s.last_target, cutoff=RELOCALIZE_HOPS)
+    return tuple(near)
+
+
+def check_nodes(s: NavState, ctx: NavContext) -> tuple[int, ...]:
+    """The arrival check's candidates: nodes farther than ``check_min_distance`` and at most
+    ``check_radius`` from the goal along the map (a loop closure joins two views of one place,
+    so it counts no distance); none once ``max_checks`` rivals were found."""
+    g = ctx.params.goal
+    if s.checks >= g.max_checks:
+        return ()
+    near = nx.single_source_dijkstra_path_length(
+        ctx.graph, ctx.goal, cutoff=g.check_radius,
+        weight=lambda _a, _b, e: 0.0 if e.get("kind") == "loop_closure" else e["cost"],
+    )  # fmt: skip
+    return tuple(n for n, d in near.items() if d > g.check_min_distance)
+
+
+def align_cycles(ctx: NavContext) -> int:
+    """Cycles the final alignment may take: two full turns at the slowest rate, plus 20."""
+    p = ctx.params
+    return int(4 * math.pi / (p.goal.align_gain * p.goal.heading_tolerance * p.dt)) + 20
+
+
+# --------------------------------------------------------------------------- shared pieces
+
+
+def _out_of_time(s: NavState, ctx: NavContext) -> bool:
+    return s.t >= ctx.params.max_time
+
+
+def _act(
+    s: NavState,
+    ctx: NavContext,
+    label: str,
+    target: int | None,
+    view,
+    v: float,
+    omega: float,
+    **changes,
+) -> Step:
+    """Command (v, omega) for one control period: time passes in the state."""
+    s = replace(s, t=s.t + ctx.params.dt, cycles=s.cycles + 1, omega=omega, **changes)
+    return s, Command(v, omega, label=label, target=target, view=view)
+
+
+def fail(s: NavState, obs: Observation, ctx: NavContext, reason: str) -> Step:
+    """An ordinary failure: stop; back off if the last step bumped; else re-plan."""
+    s = replace(s, reason=reason)
+    if obs.collided:
+        bearing = obs.bump_bearing
+        sign = 1.0 if bearing is not None and math.cos(bearing) < 0 else -1.0  # away from it
+        return replace(s, phase=Phase.BACK_OFF, count=0, leg=0, sign=sign), STOP
+    return _replan(s, ctx), STOP
+
+
+def _replan(s: NavState, ctx: NavContext) -> NavState:
+    """Count a re-plan; give up beyond ``max_replans`` or out of time, else re-localize
+    (first near the last target; a target 0 counts as none, as it always has)."""
+    replans = s.replans + 1
+    if replans > ctx.params.recovery.max_replans or _out_of_time(s, ctx):
+        return replace(s, phase=Phase.FAILED, replans=replans,
+                       reason=f"gave up after {replans - 1} re-plans: {s.reason}")  # fmt: skip
+    phase = Phase.RELOCALIZE if s.last_target else Phase.LOCALIZE
+    return replace(s, phase=phase, replans=replans, attempt=0, retries=0)
+
+
+def _planned(s: NavState, node: int, ctx: NavContext) -> NavState:
+    """Localized at ``node``: plan to the goal leaving out blocked edges (all of them again
+    if every way is blocked: the blockage may have moved), and follow."""
+    s = replace(s, start_node=node if s.start_node is None else s.start_node)
+    blocked = s.blocked
+    try:
+        path = plan_path(ctx.graph, node, ctx.goal, blocked=blocked)
+    except DegenerateInputError as exc:
+        if not blocked:
+            return replace(s, phase=Phase.FAILED, reason=f"no path: {exc}")
+        blocked = frozenset()
+        path = plan_path(ctx.graph, node, ctx.goal)
+    path = tuple(path)
+    return replace(
+        s, phase=Phase.FOLLOW, blocked=blocked, path=path, k=0, track=Track(), lost=0, yields=0,
+        edge_start=s.t, edge_budget=_budget(ctx, path, 0), follow_v=0.0, best=math.inf, since=0,
+    )  # fmt: skip
+
+
+def _budget(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
+    """Time the edge into ``path[k]`` may take [s]."""
+    r = ctx.params.recovery
+    if k == 0:
+        return r.edge_time_min
+    cost = ctx.edge(path[k - 1], path[k]).get("cost", 1.0)
+    return r.edge_time_min + r.edge_time_per_m * float(cost)
+
+
+def _min_driven(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
+    """Distance [m] to drive on node ``path[k]`` before it can be passed: half its edge."""
+    if k == 0:
+        return 0.0
+    edge = ctx.edge(path[k - 1], path[k])
+    if edge.get("kind") == "loop_closure":
+        return 0.0
+    return ctx.params.follow.pass_fraction * float(edge.get("cost", 0.0))
+
+
+def backward(ctx: NavContext, path: tuple[int, ...], k: int) -> bool:
+    """Whether ``path[k]`` is passed against the direction it was taught in.
+
+    A route edge joins a node to the next one taught (higher id); going from the higher to
+    the lower id is going backward, and the keyframe's heading is then opposite to the
+    travel direction. Decided by the path's edge out of ``path[k]`` (into it for the last
+    node); a loop-closure edge says nothing, so the other neighbour edge decides; with
+    neither, forward.
+    """
+    pairs = []
+    if k + 1 < len(path):
+        pairs.append((path[k], path[k + 1]))
+    if k > 0:
+        pairs.append((path[k - 1], path[k]))
+    for a, b in pairs:
+        if ctx.edge(a, b).get("kind") == "route":
+            return b < a
+    return False
+
+
+def _at_goal(s: NavState, ctx: NavContext) -> NavState:
+    """The goal stop fired: dock (bearing steering) or align."""
+    dock = ctx.params.compare.steer_method == BEARINGS
+    return replace(
+        s, phase=Phase.DOCK if dock else Phase.ALIGN, visited=(*s.visited, ctx.goal), count=0,
+        lost=0, dock_mean=None, dock_best=math.inf, dock_since=0, dock_v=0.0,
+    )  # fmt: skip
+
+
+# --------------------------------------------------------------------------- localization
+
+
+def _localize_over(s: NavState, ctx: NavContext) -> bool:
+    return s.attempt >= LOCALIZE_ATTEMPTS or (s.attempt > 0 and _out_of_time(s, ctx))
+
+
+def _localize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """One global localization look; localized -> plan; else turn a little and look again.
+    After the last look: stop, then wait and retry, or fail."""
+    r = ctx.params.recovery
+    if _localize_over(s, ctx):
+        if s.retries < r.relocalize_attempts and not _out_of_time(s, ctx):
+            return replace(s, phase=Phase.WAIT, count=0, retries=s.retries + 1), STOP
+        return replace(s, phase=Phase.FAILED, reason="not localized"), STOP
+    if obs.localized is not None:
+        s, cmd = _act(s, ctx, "localize", obs.localized, None, 0.0, 0.0)
+        return _planned(s, obs.localized, ctx), cmd
+    # a little turn shows the localizer a different part of the scene... and costs time
+    return _act(s, ctx, "localize", None, None, 0.0, LOCALIZE_TURN, attempt=s.attempt + 1)
+
+
+def _wait(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """Stand still ``relocalize_wait`` (let people walk on), then localize again."""
+    p = ctx.params
+    if s.count >= round(p.recovery.relocalize_wait / p.dt):
+        return replace(s, phase=Phase.LOCALIZE, attempt=0, count=0), None
+    return _act(s, ctx, "localize", None, None, 0.0, 0.0, count=s.count + 1)
+
+
+def _relocalize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """After a failure the robot is still near the node it homed on: the node within a few
+    hops whose keyframe matches best (at least ``localize.min_inliers``). In a repetitive
+    place (a corridor) this succeeds where global localization cannot tell look-alikes apart."""
+    best, best_inliers = None, ctx.params.localize.min_inliers - 1
+    for node, cmp in obs.views.items():
+        if cmp.inliers > best_inliers:
+            best, best_inliers = node, cmp.inliers
+    s, cmd = _act(s, ctx, "localize", best, None, 0.0, 0.0)
+    if best is None:
+        return replace(s, phase=Phase.LOCALIZE, attempt=0), cmd
+    return _planned(s, best, ctx), cmd
+
+
+# --------------------------------------------------------------------------- following
+
+
+def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """One cycle homing on ``path[k]``: pass nodes, coast through lost views, stop at the goal,
+    yield to side bumps, fail an edge (bump ahead, over budget), or steer."""
+    p, f, g, r = ctx.params, ctx.params.follow, ctx.params.goal, ctx.params.recovery
+    if _out_of_time(s, ctx):
+        return fail(s, obs, ctx, "out of time")
+    path, k, track = s.path, s.k, s.track
+    cmp = nxt = obs.views[path[k]]
+    if k < len(path) - 1:
+        nxt = obs.views[path[k + 1]]
+        passed, ahead = node_passed(cmp, nxt, track.along, track.cycles, track.ahead, p,
+                                    track.driven, _min_driven(ctx, path, k))  # fmt: skip
+        track = replace(track, ahead=ahead)
+        # a loop closure joins two views of one place: on to the other route at once
+        closure = ctx.edge(path[k], path[k + 1]).get("kind") == "loop_closure"
+        if passed or (closure and nxt.usable):
+            # node k is behind: home on k + 1 from this very view
+            s = replace(s, visited=(*s.visited, path[k]), bumps=0, edge_start=s.t,
+                        edge_budget=_budget(ctx, path, k + 1), yields=0)  # fmt: skip
+            k, cmp, track = k + 1, nxt, track.next_node()
+    target, last = path[k], k == len(path) - 1
+    s = replace(s, k=k, track=track, last_target=target)
+    if not cmp.usable:
+        lost = s.lost + 1
+        if lost >= r.lost_cycles:
+            return fail(replace(s, lost=lost), obs, ctx, f"{cmp.inliers} inliers to node {target}")
+        # keep the last heading briefly, slowly: a person or a blur passes
+        v = 0.5 * s.follow_v if lost <= r.coast_cycles else 0.0
+        track = replace(track, driven=track.driven + max(v, 0.0) * p.dt)
+        return _act(s, ctx, "lost", target, cmp, v, 0.0, lost=lost, track=track)
+    back = backward(ctx, path, k)
+    track = track.update(cmp, back, f.smoothing, f.lateral_clip)
+    s = replace(s, lost=0, track=track)
+    # the goal is abeam or behind, and the robot is or has been near it (the error grows
+    # again once it has driven past: the frame it stopped on may already be beyond)
+    if last and track.cycles >= f.min_node_cycles and (
+        (track.along < g.goal_along and min(cmp.error, s.best) < g.goal_near_error)
+        or cmp.error < g.goal_error
+    ):
+        return _at_goal(s, ctx), None
+    bearing = obs.bump_bearing if obs.collided else None
+    in_budget = s.t - s.edge_start <= s.edge_budget
+    if (bearing is not None and abs(bearing) > r.yield_bearing and s.yields < r.max_yields
+            and in_budget):
+        # hit from the side or behind (someone walked into the robot): the way ahead is not
+        # blocked; stand still a moment and go on homing. A contact that stays (the robot rubs
+        # along furniture) fails the edge after max_yields of these.
+        return replace(s, phase=Phase.YIELD, yields=s.yields + 1, count=0, view=cmp), None
+    if s.t - s.edge_start > s.edge_budget or obs.collided:
+        return _edge_failed(s, obs, ctx)
+    heading = float(wrap_angle(heading_now(cmp.rotation, s.omega, obs.latency)
+                               - (math.pi if back else 0.0)))  # fmt: skip
+    speed = f.cruise
+    if last:
+        speed = float(np.clip(f.approach_gain * cmp.error, f.min_speed, f.cruise))
+    elif (nxt is not cmp and nxt.usable  # (nxt is cmp on the cycle a node is passed)
+          and abs(wrap_angle(cmp.rotation - nxt.rotation)) > f.corner_angle):
+        # the route turns sharply at this node (the two keyframes' headings differ by the
+        # difference of the compasses): slow into it as into a goal, or the robot overshoots
+        # the corner before the next node takes over
+        speed = float(np.clip(f.approach_gain * cmp.error, f.corner_speed, f.cruise))
+    v, omega = follow_command(heading, track.lateral, speed, p)
+    track = replace(track, driven=track.driven + v * p.dt)
+    s, cmd = _act(s, ctx, "converge" if last else "follow", target, cmp, v, omega,
+                  follow_v=v, track=track)  # fmt: skip
+    if last:
+        s = _settle(s, cmp.error, ctx)
+        if s.best < g.settle_error and s.since >= g.settle_cycles:
+            s = _at_goal(s, ctx)
+    return s, cmd
+
+
+def _settle(s: NavState, error: float, ctx: NavContext) -> NavState:
+    """Track the goal's best error and the cycles since it last improved (by 1e-3)."""
+    if error < s.best - 1e-3:
+        return replace(s, best=error, since=0)
+    return replace(s, since=s.since + 1)
+
+
+def _edge_failed(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """Block the edge the robot is on (from ``path[k - 1]`` to ``path[k]``; before the first
+    node is passed it is already heading out along the first edge) and fail."""
+    path, k = s.path, s.k
+    edge = None
+    if k > 0:
+        edge = (path[k - 1], path[k])
+    elif len(path) > 1:
+        edge = (path[0], path[1])
+    if edge is not None:
+        s = replace(s, blocked=s.blocked | {edge})
+    why = "collided" if obs.collided else "over its time budget"
+    return fail(s, obs, ctx, f"edge {edge} {why}")
+
+
+def _yield(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """Stand still ``yield_wait``, then go on homing."""
+    p = ctx.params
+    if s.count >= round(p.recovery.yield_wait / p.dt):
+        return replace(s, phase=Phase.FOLLOW, count=0, view=None), None
+    return _act(s, ctx, "yield", s.path[s.k], s.view, 0.0, 0.0, count=s.count + 1)
+
+
+# --------------------------------------------------------------------------- bumps
+
+
+def _back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """Move ``back_off`` metres away from the bump slowly (backward, unless the bump was
+    behind); still touching after that, the other way once; then pause."""
+    p = ctx.params
+    n = max(1, round(p.recovery.back_off / (BACK_OFF_SPEED * p.dt)))
+    if s.count < n:
+        return _act(s, ctx, "back_off", None, None, s.sign * BACK_OFF_SPEED, 0.0,
+                    count=s.count + 1)  # fmt: skip
+    if s.leg == 0 and obs.collided:
+        return replace(s, leg=1, sign=-s.sign, count=0), None
+    return replace(s, phase=Phase.PAUSE, bumps=s.bumps + 1, count=0), None
+
+
+def _pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """Wait ``bump_wait`` per bump in a row (up to 3): a person walking into the robot or
+    standing in the way moves on. Then re-plan."""
+    p = ctx.params
+    if s.count >= round(min(s.bumps, 3) * p.recovery.bump_wait / p.dt):
+        return _replan(replace(s, count=0), ctx), None
+    return _act(s, ctx, "back_off", None, None, 0.0, 0.0, count=s.count + 1)
+
+
+# --------------------------------------------------------------------------- at the goal
+
+
+def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """Close the last few centimetres to the goal. The goal stop fires on the along-route
+    criterion, often 0.1-0.3 m off (ahead, behind or beside). The robot's offset from the goal
+    keyframe by bearing parallax (keyframe frame, so turning does not disturb its running mean)
+    says which way the goal lies; the robot turns toward it, or away when backing is the
+    shorter turn, and creeps at ``dock_speed`` until the smoothed offset is below
+    ``dock_offset``, stops improving over ``settle_cycles`` cycles of creeping, or
+    ``dock_time`` is spent. Then align."""
+    p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
+    align = replace(s, phase=Phase.ALIGN, count=0, lost=0)
+    if s.count >= round(g.dock_time / p.dt):
+        return align, None
+    cmp = obs.views[ctx.goal]
+    if not cmp.usable or not cmp.offset.any():
+        return align, None
+    if s.dock_mean is None:
+        mean = cmp.offset.copy()
+    else:
+        prev = np.array(s.dock_mean)
+        mean = prev + f.smoothing * (cmp.offset - prev)
+    size = float(np.hypot(*mean))
+    best, since = s.dock_best, s.dock_since
+    if s.dock_v != 0.0:  # progress counts while creeping: the turn toward the goal is noise
+        if size < best - 1e-3:
+            best, since = size, 0
+        else:
+            since += 1
+    if size < g.dock_offset or since >= g.settle_cycles:
+        return align, None
+    # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
+    ux, uy = toward_keyframe(mean, heading_now(cmp.rotation, s.omega, obs.latency))
+    angle = math.atan2(uy, ux)
+    sign = 1.0
+    if abs(angle) > math.pi / 2:  # the goal is behind: back up to it
+        angle, sign = float(wrap_angle(angle - math.pi)), -1.0
+    omax = p.drive.omega_max
+    omega = float(np.clip(f.k_heading * angle, -omax, omax))
+    v = sign * g.dock_speed if abs(angle) < math.radians(20.0) else 0.0
+    return _act(s, ctx, "dock", ctx.goal, cmp, v, omega, count=s.count + 1,
+                dock_mean=(float(mean[0]), float(mean[1])), dock_best=best, dock_since=since,
+                dock_v=v)  # fmt: skip
+
+
+def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """Turn on the spot until the compass against the goal is within ``heading_tolerance``,
+    then check the arrival. A view with too few inliers (a person in front of the camera)
+    stops the turn; ``lost_cycles`` of them in a row, or no alignment in
+    :func:`align_cycles`, fail (not at the goal after all)."""
+    g = ctx.params.goal
+    goal = ctx.goal
+    why = f"heading alignment at node {goal} failed"
+    if s.count >= align_cycles(ctx):
+        return fail(s, obs, ctx, why)
+    cmp = obs.views[goal]
+    if not cmp.usable:
+        lost = s.lost + 1
+        if lost >= ctx.params.recovery.lost_cycles:
+            return fail(replace(s, lost=lost), obs, ctx, why)
+        return _act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=lost, count=s.count + 1)
+    rotation = heading_now(cmp.rotation, s.omega, obs.latency)
+    if abs(rotation) < g.heading_tolerance:
+        s, cmd = _act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=0, count=s.count + 1)
+        return replace(s, phase=Phase.CHECK), cmd
+    omax = ctx.params.drive.omega_max
+    omega = float(np.clip(-g.align_gain * rotation, -omax, omax))
+    return _act(s, ctx, "align", goal, cmp, 0.0, omega, lost=0, count=s.count + 1)
+
+
+def arrival_rival(views, goal: int, candidates, margin: float) -> int | None:
+    """The node among ``candidates`` whose view has more than ``margin`` times the goal's
+    inliers (the most of them), or None. ``views`` maps node -> ViewComparison."""
+    best, best_inliers = None, margin * views[goal].inliers
+    for node in candidates:
+        inliers = views[node].inliers
+        if inliers > best_inliers:
+            best, best_inliers = node, inliers
+    return best
+
+
+def _check(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """The arrival check: a node that matches the view at the goal clearly better than the goal
+    does while lying more than ``check_min_distance`` from it means the robot stopped at the
+    wrong place (inliers fall with the distance to a keyframe): fail, re-localize near it."""
+    nodes = check_nodes(s, ctx)
+    rival = arrival_rival(obs.views, ctx.goal, nodes, ctx.params.goal.check_margin) if nodes \
+        else None
+    if rival is None:
+        return replace(s, phase=Phase.DONE, reason="reached"), None
+    s = replace(s, checks=s.checks + 1, visited=s.visited[:-1], last_target=rival)
+    return fail(s, obs, ctx, f"not at the goal: node {rival} matches the view better")
+
+
+def _over(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    return s, None
+
+
+_STEPS: dict[Phase, Callable[[NavState, Observation, NavContext], Step]] = {
+    Phase.LOCALIZE: _localize,
+    Phase.WAIT: _wait,
+    Phase.RELOCALIZE: _relocalize,
+    Phase.FOLLOW: _follow,
+    Phase.YIELD: _yield,
+    Phase.BACK_OFF: _back_off,
+    Phase.PAUSE: _pause,
+    Phase.DOCK: _dock,
+    Phase.ALIGN: _align,
+    Phase.CHECK: _check,
+    Phase.DONE: _over,
+    Phase.FAILED: _over,
+}
+
+
+def step(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """One step of the state machine: the phase's step function.
+
+    Args:
+        s: the state.
+        obs: what :func:`needs` asked for, and the bumper.
+        ctx: graph, goal, parameters.
+
+    Returns:
+        ``(state, command)``; command None: nothing to do, take the next step at once.
+    """
+    return _STEPS[s.phase](s, obs, ctx)
