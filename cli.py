@@ -1,9 +1,19 @@
 """The ``topo-nav`` command line: thin typer commands over the topo_nav library.
 
-Each command parses its options, calls one library function and prints a short summary. Library
-errors (:class:`topo_nav.errors.TopoNavError`) become a message on stderr and exit code 2, the
-same code click gives a bad option. Add a command as a function decorated with ``@app.command()``
-that does the same.
+Each command parses its options, calls one library function and prints a short summary (or, with
+``--json``, the result as JSON) on stdout; messages go to stderr. One error handler,
+:class:`TopoNavGroup`, turns every exception a command lets out into a message and an exit code:
+
+- 0: done (``goto``, ``demo``: the goal reached);
+- 1: ran but did not reach the goal (``goto``, ``demo``; a lost robot);
+- 2: bad input: a usage error or bad option value (click's own exit code), a bad world, map,
+  database or route, a missing optional dependency, or a file or folder that cannot be used;
+  the message says which;
+- 3: an internal error, a bug in topo-nav: one line on stderr names the file holding the
+  traceback (under ``$XDG_CACHE_HOME/topo-nav``, default ``~/.cache/topo-nav``).
+
+Add a command as a function decorated with ``@app.command()`` (or on a sub-app) that parses its
+options and calls one library function; raise nothing but what the library raises.
 """
 
 from __future__ import annotations
@@ -16,35 +26,117 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import json
 import math
+import sys
+import tempfile
+import time
+import traceback
 from contextlib import contextmanager
+from enum import IntEnum, StrEnum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    TextColumn,
-    TimeElapsedColumn,
-)
+from rich.progress import BarColumn, Progress, ProgressColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
+from rich.text import Text
+from typer.core import TyperGroup
 
-from topo_nav.errors import InputError, TopoNavError
+from sim.people import MAX_PEOPLE
+from sim.spec import LIGHTING_PRESETS, Light, parse_lighting
+from topo_nav.checks import Range, check_value
+from topo_nav.errors import InputError, RobotLost, TopoNavError
+from topo_nav.homing.laws import METHODS
+from topo_nav.nav.keyframe import BEARINGS
+from topo_nav.paper.evaluate import OUTLIER_SETTINGS
+
+
+class ExitCode(IntEnum):
+    """The exit codes of every command (the module docstring says when)."""
+
+    DONE = 0
+    NOT_REACHED = 1
+    BAD_INPUT = 2
+    INTERNAL_ERROR = 3
+
+
+EXIT_LIBRARY_ERROR = ExitCode.BAD_INPUT  # the name the tests used before the table
+
+EPILOG = (
+    "Exit codes: 0 done (goto, demo: the goal reached); 1 ran but did not reach the goal; "
+    "2 bad input (a usage error, a bad option, world, map, database or route; the message says "
+    "which); 3 an internal error, a bug in topo-nav (one line names the file with the "
+    "traceback)."
+)
+
+#: Errors that are a result of a run, not bad input: exit 1.
+RESULT_ERRORS: tuple[type[TopoNavError], ...] = (RobotLost,)
+
+_err = Console(stderr=True)
+
+
+def crash_dir() -> Path:
+    """Folder of the traceback files of internal errors (``$XDG_CACHE_HOME/topo-nav``)."""
+    cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(cache) / "topo-nav"
+
+
+def _write_traceback() -> Path:
+    """Write the current exception's traceback to a new timestamped file; return its path."""
+    text = (f"topo-nav internal error at {time.strftime('%Y-%m-%d %H:%M:%S')}\n"
+            f"command: topo-nav {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}")
+    name = f"crash-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.txt"
+    for folder in (crash_dir(), Path(tempfile.gettempdir()) / "topo-nav"):
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            path = folder / name
+            path.write_text(text, encoding="utf-8")
+            return path
+        except OSError:
+            continue
+    raise OSError("could not write a traceback file")  # pragma: no cover - no writable folder
+
+
+def _message(prefix: str, err: BaseException) -> None:
+    text = " ".join(str(err).split()) or type(err).__name__
+    _err.print(f"[bold red]{prefix}:[/] {escape(text)}", highlight=False, soft_wrap=True)
+
+
+class TopoNavGroup(TyperGroup):
+    """The root command group: the one error handler of every command (see the module doc)."""
+
+    def invoke(self, ctx: Any) -> Any:
+        try:
+            return super().invoke(ctx)
+        except (typer.Exit, typer.Abort, typer.TyperException):
+            raise  # exits, aborts and usage errors (exit 2): typer reports them
+        except RESULT_ERRORS as err:
+            _message("not reached", err)
+            raise typer.Exit(ExitCode.NOT_REACHED) from None
+        except TopoNavError as err:
+            _message("error", err)
+            raise typer.Exit(ExitCode.BAD_INPUT) from None
+        except OSError as err:  # a path given that cannot be read or written
+            _message("error", err)
+            raise typer.Exit(ExitCode.BAD_INPUT) from None
+        except Exception as err:
+            where = _write_traceback()
+            summary = " ".join(f"{type(err).__name__}: {err}".split())[:200]
+            typer.echo(f"topo-nav: internal error ({summary}); this is a bug in topo-nav, "
+                       f"the full traceback is in {where}", err=True)
+            raise typer.Exit(ExitCode.INTERNAL_ERROR) from None
+
 
 app = typer.Typer(
     name="topo-nav",
+    cls=TopoNavGroup,
     help="Visual topological navigation with a panoramic camera: scale-based visual homing.",
+    epilog=EPILOG,
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-
-EXIT_LIBRARY_ERROR = 2
-
-_err = Console(stderr=True)
 
 
 @app.callback()
@@ -52,23 +144,93 @@ def main() -> None:
     """Visual topological navigation with a panoramic camera: scale-based visual homing."""
 
 
-def _fail(err: TopoNavError) -> typer.Exit:
-    _err.print(f"[bold red]error:[/] {escape(str(err))}", highlight=False, soft_wrap=True)
-    return typer.Exit(EXIT_LIBRARY_ERROR)
+# --------------------------------------------------------------------------- shared options
+
+Steer = StrEnum("Steer", [(m, m) for m in (BEARINGS, *METHODS)])
+Outliers = StrEnum("Outliers", [(m, m) for m in (*OUTLIER_SETTINGS, "both")])
+
+
+def _finite(value: float | None) -> float | None:
+    if value is not None and not math.isfinite(value):
+        raise typer.BadParameter(f"expected a finite number, got {value}")
+    return value
+
+
+def _laws(values: list[str]) -> list[str]:
+    laws = [m.strip() for v in values for m in v.split(",") if m.strip()]
+    bad = [m for m in laws if m not in METHODS]
+    if bad or not laws:
+        raise typer.BadParameter(f"expected laws from {', '.join(METHODS)}, got "
+                                 f"{', '.join(map(repr, bad)) or 'none'}")
+    return laws
+
+
+def _lighting(value: str | None) -> str | None:
+    if value is not None:
+        try:
+            parse_lighting(value, Light())
+        except InputError as err:
+            raise typer.BadParameter(str(err)) from None
+    return value
+
+
+def _laws_option(default_help: str) -> Any:
+    return typer.Option(
+        "--methods", callback=_laws, metavar="LAW[,LAW...]",
+        help=f"Homing laws ({', '.join(METHODS)}); repeat the option or separate by commas "
+             f"(default: {default_help}).",
+    )  # fmt: skip
+
+
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print the result as JSON to stdout.")]
+PeopleOpt = Annotated[int, typer.Option(min=0, max=MAX_PEOPLE, help="Moving people added to "
+                                        "the world.")]  # fmt: skip
+WorldOpt = Annotated[
+    str, typer.Option(help="World: a bundled name (office, corridor_loop, two_rooms), a .toml "
+                      "world file, or random:SEED (SEED >= 0).")
+]
+MapOpt = Annotated[Path, typer.Option("--map", help="The map file (SQLite).")]
+
+
+def _emit(as_json: bool, result: Any, text: str | None = None) -> None:
+    """Print ``result`` as JSON with ``--json``, else ``text`` (rich markup) when given."""
+    if as_json:
+        typer.echo(json.dumps(result, indent=2, default=str))
+    elif text is not None:
+        Console().print(text, highlight=False)
+
+
+class _Count(ProgressColumn):
+    """``done/total``, or ``<unit> done of total`` (``node 3 of 7``)."""
+
+    def __init__(self, unit: str = "") -> None:
+        super().__init__()
+        self.unit = unit
+
+    def render(self, task: Any) -> Text:
+        total = "?" if task.total is None else f"{task.total:.0f}"
+        done = f"{task.completed:.0f}"
+        return Text(f"{self.unit} {done} of {total}" if self.unit else f"{done}/{total}")
 
 
 @contextmanager
-def _progress(label: str):
-    """A rich progress bar on stderr; yields the library's ``progress(done, total, label)``."""
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-               TimeElapsedColumn())
-    with Progress(*columns, console=_err, transient=True) as bar:
+def _progress(label: str, unit: str = ""):
+    """A rich progress bar on stderr; yields the library's ``progress(done, total, text)``.
+
+    The bar shows ``label: text``, the bar and ``done/total`` (``unit done of total`` with a
+    unit, e.g. ``node 3 of 7``).
+    """
+    columns = (TextColumn("{task.description}"), BarColumn(), _Count(unit), TimeElapsedColumn())
+    with Progress(*columns, console=_err, transient=True, disable=not _err.is_terminal) as bar:
         task = bar.add_task(label, total=None)
 
         def progress(done: int, total: int, text: str) -> None:
-            bar.update(task, completed=done, total=total, description=text)
+            bar.update(task, completed=done, total=total or None, description=f"{label}: {text}")
 
         yield progress
+
+
+# --------------------------------------------------------------------------- the study
 
 
 @app.command()
@@ -81,41 +243,29 @@ def study(
     ] = 0,
     envs: Annotated[
         int,
-        typer.Option(min=1, help="Random worlds for the unit-vs-true-distance figure (Fig. 6)."),
+        typer.Option(min=1, max=100_000,
+                     help="Random worlds for the unit-vs-true-distance figure (Fig. 6)."),
     ] = 100,
     noise: Annotated[
         float,
         typer.Option(
-            min=0.0,
+            min=0.0, max=1.0, callback=_finite,
             help="Measurement noise: bearing std \\[rad] and relative scale std, e.g. 0.01.",
         ),
     ] = 0.0,
     as_json: Annotated[
         bool, typer.Option("--json", help="Print study.json to stdout instead of the summary.")
     ] = False,
-    quick: Annotated[
-        bool, typer.Option("--quick", hidden=True, help="Coarse grids and short runs (tests).")
-    ] = False,
 ) -> None:
     """Reproduce the paper's simulation study (Figs. 4-7) in a point-landmark world."""
     from topo_nav.paper.pointworld import Noise
-    from topo_nav.paper.study import StudyParams, run_study
+    from topo_nav.paper.study import run_study
 
-    params = StudyParams(grid_cells=8, target_iters=60, max_iters=400) if quick else None
-    try:
-        with _progress("study") as progress:
-            result = run_study(
-                out,
-                seed=seed,
-                n_envs=envs,
-                noise=Noise(bearing_std=noise, scale_rel_std=noise),
-                progress=progress,
-                params=params,
-            )
-    except TopoNavError as err:
-        raise _fail(err) from None
+    with _progress("study") as progress:
+        result = run_study(out, seed=seed, n_envs=envs, progress=progress,
+                           noise=Noise(bearing_std=noise, scale_rel_std=noise))
     if as_json:
-        typer.echo(json.dumps(result.summary, indent=2))
+        _emit(True, result.summary)
         return
     _print_study_summary(result.summary, result.out_dir)
 
@@ -156,7 +306,6 @@ def _print_study_summary(s: dict, out_dir: Path) -> None:
     console.print(f"Wrote {len(s['files'])} files to {out_dir} in {s['elapsed_s']:.1f} s")
 
 
-
 # --------------------------------------------------------------------------- image databases
 
 record_app = typer.Typer(help="Record image databases in a simulated world.", no_args_is_help=True)
@@ -167,61 +316,54 @@ app.add_typer(record_app, name="record")
 app.add_typer(eval_app, name="eval")
 app.add_typer(map_app, name="map")
 
-WorldOpt = Annotated[
-    str, typer.Option(help="World: a bundled name (office, corridor_loop, two_rooms), a .toml "
-                      "world file, or random:SEED.")
-]
-
 
 @record_app.command("grid")
 def record_grid_command(
     world: WorldOpt,
     out: Annotated[Path, typer.Option(help="Database folder to create (new or empty).")],
-    nx: Annotated[int, typer.Option(min=1, help="Grid cells along x.")] = 10,
-    ny: Annotated[int, typer.Option(min=1, help="Grid cells along y.")] = 17,
-    spacing: Annotated[float, typer.Option(min=1e-3, help="Grid spacing \\[m].")] = 0.3,
+    nx: Annotated[int, typer.Option(min=1, max=1000, help="Grid cells along x.")] = 10,
+    ny: Annotated[int, typer.Option(min=1, max=1000, help="Grid cells along y.")] = 17,
+    spacing: Annotated[
+        float, typer.Option(min=1e-3, max=200.0, callback=_finite, help="Grid spacing \\[m].")
+    ] = 0.3,
     random_headings: Annotated[
         bool, typer.Option("--random-headings", help="A random heading for every image.")
     ] = False,
-    people: Annotated[
-        int, typer.Option(min=0, help="Walking people; records a current/ set with them moved.")
-    ] = 0,
+    people: Annotated[int, typer.Option(min=0, max=MAX_PEOPLE, help="Walking people; records "
+                                        "a current/ set with them moved.")] = 0,
     lighting: Annotated[
         str | None,
-        typer.Option(help="Changed light of a current/ set: dim, bright, side, warm, or "
-                     "field=value,... (ambient, diffuse, specular, direction=x:y:z, "
-                     "color=r:g:b)."),
+        typer.Option(callback=_lighting, metavar="PRESET|FIELD=VALUE[,...]",
+                     help=f"Changed light of a current/ set: a preset "
+                     f"({', '.join(LIGHTING_PRESETS)}) or field=value (ambient, diffuse, specular "
+                     ">= 0, direction=x:y:z, color=r:g:b in \\[0, 1]), comma-separated."),
     ] = None,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the headings and the people.")] = 0,
+    as_json: JsonOpt = False,
 ) -> None:
     """Record a grid image database (Vardy's layout: <i>_<j>.png, poses.csv, meta.json)."""
     from sim.record import record_grid
 
-    try:
-        with _progress("record") as progress:
-            db = record_grid(world, out, nx=nx, ny=ny, spacing=spacing,
-                             random_headings=random_headings, people=people, lighting=lighting,
-                             seed=seed, progress=progress)
-    except TopoNavError as err:
-        raise _fail(err) from None
+    with _progress("record") as progress:
+        db = record_grid(world, out, nx=nx, ny=ny, spacing=spacing,
+                         random_headings=random_headings, people=people, lighting=lighting,
+                         seed=seed, progress=progress)
+    meta = db.metadata
+    summary = {"out": str(out), "images": len(db), "current": db.current is not None,
+               "world": meta.get("world"), "grid": meta.get("grid"),
+               "skipped": meta.get("skipped", [])}
     current = " and a current/ set" if db.current is not None else ""
-    typer.echo(f"Recorded {len(db)} images{current} to {out} "
-               f"({len(db.metadata.get('skipped', []))} cells not free, skipped)")
-
-
-def _methods(text: str) -> list[str]:
-    return [m.strip() for m in text.split(",") if m.strip()]
+    _emit(as_json, summary, f"Recorded {len(db)} images{current} to {escape(str(out))} "
+          f"({len(summary['skipped'])} cells not free, skipped)")
 
 
 @eval_app.command("homing")
 def eval_homing_command(
     databases: Annotated[list[Path], typer.Argument(help="Database folders.")],
-    methods: Annotated[
-        str, typer.Option(help="Comma-separated laws: ssvs,ssvs_norm,hsvs,sovs,bovs,sbvs,alv.")
-    ] = "ssvs,ssvs_norm,hsvs,sovs,bovs,sbvs,alv",
+    methods: Annotated[list[str], _laws_option("all")] = list(METHODS),  # noqa: B006
     outliers: Annotated[
-        str, typer.Option(help="Rotation-vote outlier rejection: on, off or both.")
-    ] = "on",
+        Outliers, typer.Option(help="Rotation-vote outlier rejection (both: a table for each).")
+    ] = Outliers.on,
     out: Annotated[
         Path, typer.Option(help="Folder for table1.md/.json, aae.json and the figures.")
     ] = Path("out/eval"),
@@ -233,14 +375,11 @@ def eval_homing_command(
     from topo_nav.paper.evalplots import table_markdown, write_report
     from topo_nav.paper.evaluate import evaluate_homing
 
-    try:
-        with _progress("eval") as progress:
-            result = evaluate_homing(databases, _methods(methods), outliers, progress=progress)
-        files = write_report(result, out)
-    except TopoNavError as err:
-        raise _fail(err) from None
+    with _progress("eval") as progress:
+        result = evaluate_homing(databases, methods, outliers.value, progress=progress)
+    files = write_report(result, out)
     if as_json:
-        typer.echo(json.dumps(result.table(), indent=2))
+        _emit(True, result.table())
         return
     typer.echo(table_markdown(result))
     rates = result.timing.rates()
@@ -252,7 +391,7 @@ def eval_homing_command(
 @eval_app.command("dynamic")
 def eval_dynamic_command(
     database: Annotated[Path, typer.Argument(help="A database recorded with --people N.")],
-    methods: Annotated[str, typer.Option(help="Comma-separated laws.")] = "bovs,hsvs,ssvs",
+    methods: Annotated[list[str], _laws_option("bovs,hsvs,ssvs")] = ["bovs", "hsvs", "ssvs"],  # noqa: B006
     out: Annotated[Path, typer.Option(help="Folder for the figures and tables.")] = Path(
         "out/dynamic"
     ),
@@ -263,12 +402,9 @@ def eval_dynamic_command(
     from topo_nav.paper.evalplots import write_dynamic_report
     from topo_nav.paper.evaluate import dynamic_study
 
-    try:
-        with _progress("dynamic") as progress:
-            dyn = dynamic_study(load_database(database), _methods(methods), progress=progress)
-        files = write_dynamic_report(dyn, out)
-    except TopoNavError as err:
-        raise _fail(err) from None
+    with _progress("dynamic") as progress:
+        dyn = dynamic_study(load_database(database), methods, progress=progress)
+    files = write_dynamic_report(dyn, out)
     md = next((f for f in files if f.suffix == ".md"), None)
     js = next((f for f in files if f.suffix == ".json"), None)
     if as_json and js is not None:
@@ -280,8 +416,6 @@ def eval_dynamic_command(
 
 
 # --------------------------------------------------------------------------- maps
-
-MapOpt = Annotated[Path, typer.Option("--map", help="The map file (SQLite).")]
 
 
 def _open_map(path: Path, readonly: bool = True):
@@ -296,13 +430,10 @@ def map_info(
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Summary of a map: nodes, edges, routes, labels, bytes per node, world."""
-    try:
-        with _open_map(path) as m:
-            info = m.info()
-    except TopoNavError as err:
-        raise _fail(err) from None
+    with _open_map(path) as m:
+        info = m.info()
     if as_json:
-        typer.echo(json.dumps(info, indent=2, default=str))
+        _emit(True, info)
         return
     t = Table(title=str(path), show_header=False)
     for key in ("schema_version", "nodes", "edges", "edges_by_kind", "blocked_edges", "routes",
@@ -317,33 +448,30 @@ def map_info(
 def map_show(
     path: Annotated[Path, typer.Argument(help="The map file.")],
     out: Annotated[Path | None, typer.Option(help="PNG to write (default: MAP.png).")] = None,
+    as_json: JsonOpt = False,
 ) -> None:
     """Draw the graph at the recorded poses, with labels, to a PNG."""
     from topo_nav.nav.mapplot import save_map_figure
 
     target = out or path.with_suffix(".png")
-    try:
-        with _open_map(path) as m:
-            save_map_figure(m, target)
-    except TopoNavError as err:
-        raise _fail(err) from None
-    typer.echo(f"wrote {target}")
+    with _open_map(path) as m:
+        save_map_figure(m, target)
+    _emit(as_json, {"map": str(path), "wrote": str(target)}, f"wrote {escape(str(target))}")
 
 
 @map_app.command("export")
 def map_export(
     path: Annotated[Path, typer.Argument(help="The map file.")],
     out: Annotated[Path, typer.Option(help="Output file: .graphml or .json (node-link).")],
+    as_json: JsonOpt = False,
 ) -> None:
     """Export the graph to GraphML or node-link JSON for other tools."""
     if out.suffix not in (".graphml", ".json"):
-        raise _fail(InputError(f"expected --out ending in .graphml or .json, got {out.name!r}"))
-    try:
-        with _open_map(path) as m:
-            (m.to_graphml if out.suffix == ".graphml" else m.to_node_link_json)(out)
-    except TopoNavError as err:
-        raise _fail(err) from None
-    typer.echo(f"wrote {out}")
+        raise typer.BadParameter(f"expected a file ending in .graphml or .json, got {out.name!r}",
+                                 param_hint="'--out'")
+    with _open_map(path) as m:
+        (m.to_graphml if out.suffix == ".graphml" else m.to_node_link_json)(out)
+    _emit(as_json, {"map": str(path), "wrote": str(out)}, f"wrote {escape(str(out))}")
 
 
 @map_app.command("label")
@@ -351,14 +479,14 @@ def map_label(
     path: Annotated[Path, typer.Argument(help="The map file.")],
     node: Annotated[int, typer.Argument(help="Node id.")],
     label: Annotated[str, typer.Argument(help="New label; '-' removes the label.")],
+    as_json: JsonOpt = False,
 ) -> None:
     """Name a node (a goto TARGET can then be the label)."""
-    try:
-        with _open_map(path, readonly=False) as m:
-            m.set_label(node, None if label == "-" else label)
-    except TopoNavError as err:
-        raise _fail(err) from None
-    typer.echo(f"node {node}: label {label!r}" if label != "-" else f"node {node}: no label")
+    new = None if label == "-" else label
+    with _open_map(path, readonly=False) as m:
+        m.set_label(node, new)
+    _emit(as_json, {"map": str(path), "node": node, "label": new},
+          escape(f"node {node}: label {label!r}" if new is not None else f"node {node}: no label"))
 
 
 # --------------------------------------------------------------------------- teach and repeat
@@ -372,7 +500,8 @@ def teach(
     ] = None,
     route: Annotated[
         str | None,
-        typer.Option(help="Waypoints 'x,y;x,y;...' \\[m], or random:N for N random waypoints."),
+        typer.Option(help="Waypoints 'x,y;x,y;...' \\[m], or random:N for N random waypoints "
+                     "(2 to 1000)."),
     ] = None,
     from_images: Annotated[
         Path | None,
@@ -386,41 +515,35 @@ def teach(
     label_end: Annotated[str | None, typer.Option(help="Label of the last node.")] = None,
     seed: Annotated[int, typer.Option(min=0, help="Seed of random routes and odometry noise.")]
     = 0,
-    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    as_json: JsonOpt = False,
 ) -> None:
     """Teach: drive a route (scripted driver) or replay images, building the map."""
-    try:
-        if from_images is not None:
-            from topo_nav.nav.imagelog import teach_from_images
+    if from_images is not None:
+        from topo_nav.nav.imagelog import teach_from_images
 
-            with _progress("teach") as progress:
-                res = teach_from_images(from_images, map_path, append=append,
-                                        label_start=label_start, label_end=label_end,
-                                        progress=progress)
-            summary = {"map": str(map_path), "nodes": list(res.nodes),
-                       "closures": [list(c) for c in res.closures], "images": res.images}
-        else:
-            if world is None or route is None:
-                raise InputError("expected --world and --route (or --from-images DIR), got "
-                                 f"world={world!r}, route={route!r}")
-            from sim.runs import teach_route
+        with _progress("teach", "image") as progress:
+            res = teach_from_images(from_images, map_path, append=append,
+                                    label_start=label_start, label_end=label_end,
+                                    progress=progress)
+        summary = {"map": str(map_path), "nodes": list(res.nodes),
+                   "closures": [list(c) for c in res.closures], "images": res.images}
+    else:
+        if world is None or route is None:
+            raise typer.BadParameter("expected --world and --route (or --from-images DIR), got "
+                                     f"world={world!r}, route={route!r}")
+        from sim.runs import teach_route
 
-            with _progress("teach") as progress:
-                res = teach_route(world, route, map_path, append=append,
-                                  label_start=label_start, label_end=label_end, seed=seed,
-                                  progress=progress)
-            summary = {"map": str(map_path), "route": res.route_id, "nodes": list(res.nodes),
-                       "closures": [list(c) for c in res.closures],
-                       "length_m": round(res.length, 3), "sim_time_s": round(res.sim_time, 2),
-                       "wall_time_s": round(res.wall_time, 2)}
-    except TopoNavError as err:
-        raise _fail(err) from None
-    if as_json:
-        typer.echo(json.dumps(summary, indent=2))
-        return
-    typer.echo(f"{map_path}: {len(summary['nodes'])} nodes written"
-               + (f", {len(summary['closures'])} loop closures" if summary["closures"] else "")
-               + (f", route {summary['length_m']} m" if "length_m" in summary else ""))
+        with _progress("teach") as progress:
+            res = teach_route(world, route, map_path, append=append, label_start=label_start,
+                              label_end=label_end, seed=seed, progress=progress)
+        summary = {"map": str(map_path), "route": res.route_id, "nodes": list(res.nodes),
+                   "closures": [list(c) for c in res.closures],
+                   "length_m": round(res.length, 3), "sim_time_s": round(res.sim_time, 2),
+                   "wall_time_s": round(res.wall_time, 2)}
+    _emit(as_json, summary, escape(
+        f"{map_path}: {len(summary['nodes'])} nodes written"
+        + (f", {len(summary['closures'])} loop closures" if summary["closures"] else "")
+        + (f", route {summary['length_m']} m" if "length_m" in summary else "")))
 
 
 def _parse_pose(text: str) -> tuple[float, float, float]:
@@ -430,8 +553,15 @@ def _parse_pose(text: str) -> tuple[float, float, float]:
             raise ValueError
         x, y, *th = (float(p) for p in parts)
     except ValueError:
-        raise InputError(f"expected --start x,y[,theta] [m, m, rad], got {text!r}") from None
+        raise typer.BadParameter(f"expected x,y[,theta] [m, m, rad], got {text!r}",
+                                 param_hint="'--start'") from None
+    for v in (x, y, *th):
+        check_value("--start x,y[,theta]", v, Range())
     return x, y, th[0] if th else 0.0
+
+
+def _verdict(success: bool) -> str:
+    return "[green]reached[/]" if success else "[red]not reached[/]"
 
 
 @app.command()
@@ -445,7 +575,7 @@ def goto(
         str | None, typer.Option(help="Start pose x,y[,theta] \\[m, m, rad] (default: the map's "
                                  "first node).")
     ] = None,
-    people: Annotated[int, typer.Option(min=0, help="Moving people added to the world.")] = 0,
+    people: PeopleOpt = 0,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the people and odometry noise.")] = 0,
     trajectory: Annotated[
         Path | None, typer.Option(help="CSV with one row per control cycle (ground truth).")
@@ -455,11 +585,10 @@ def goto(
                            "frames one control period old, as from a real camera).")
     ] = False,
     steer: Annotated[
-        str, typer.Option(help="What steers between nodes: bearings (bearing parallax, the "
-                          "default) or a homing law: ssvs, ssvs_norm, hsvs, sovs, bovs, sbvs, "
-                          "alv (docs/teach.md compares them).")
-    ] = "bearings",
-    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+        Steer, typer.Option(help="What steers between nodes: bearings (bearing parallax) or a "
+                            "homing law (docs/teach.md compares them).")
+    ] = Steer.bearings,
+    as_json: JsonOpt = False,
 ) -> None:
     """Repeat: go to a node by visual homing (simulated robot), judged on ground truth.
 
@@ -470,30 +599,22 @@ def goto(
     from topo_nav.nav.keyframe import CompareParams
     from topo_nav.nav.navigate import NavParams
 
-    try:
-        nav = NavParams(compare=CompareParams(steer_method=steer))
-        opts = GotoOptions(start=_parse_pose(start) if start else None, people=people,
-                           seed=seed, trajectory=trajectory, pipelined=camera_thread, nav=nav)
-        target_id: int | str = int(target) if target.isdigit() else target
-        with _progress("goto") as progress:
-            res = run_goto(map_path, target_id, world, opts, progress=progress)
-    except TopoNavError as err:
-        raise _fail(err) from None
-    d = res.to_json()
-    if as_json:
-        typer.echo(json.dumps(d, indent=2, default=str))
-    else:
-        verdict = "[green]reached[/]" if res.success else "[red]not reached[/]"
-        Console().print(
-            f"{verdict} node {res.target}{f' ({res.target_label})' if res.target_label else ''}:"
-            f" {res.position_error:.3f} m, {math.degrees(res.heading_error):.1f} deg from its "
-            f"recorded pose; path {res.path_length:.2f} m (SPL {res.spl:.2f}), "
-            f"{len(res.nodes_visited)} nodes, {res.replans} re-plans, "
-            f"{res.sim_time:.1f} s simulated in {res.wall_time:.1f} s "
-            f"({res.cycle_rate:.1f} frames/s)"
-            + ("" if res.success else f"; navigator: {escape(res.reason)}")
-        )
-    raise typer.Exit(0 if res.success else 1)
+    nav = NavParams(compare=CompareParams(steer_method=steer.value))
+    opts = GotoOptions(start=_parse_pose(start) if start else None, people=people,
+                       seed=seed, trajectory=trajectory, pipelined=camera_thread, nav=nav)
+    target_id: int | str = int(target) if target.isdigit() else target
+    with _progress("goto", "node") as progress:
+        res = run_goto(map_path, target_id, world, opts, progress=progress)
+    label = f" ({res.target_label})" if res.target_label else ""
+    _emit(as_json, res.to_json(),
+          f"{_verdict(res.success)} node {res.target}{escape(label)}:"
+          f" {res.position_error:.3f} m, {math.degrees(res.heading_error):.1f} deg from its "
+          f"recorded pose; path {res.path_length:.2f} m (SPL {res.spl:.2f}), "
+          f"{len(res.nodes_visited)} nodes, {res.replans} re-plans, "
+          f"{res.sim_time:.1f} s simulated in {res.wall_time:.1f} s "
+          f"({res.cycle_rate:.1f} frames/s)"
+          + ("" if res.success else f"; navigator: {escape(res.reason)}"))
+    raise typer.Exit(ExitCode.DONE if res.success else ExitCode.NOT_REACHED)
 
 
 @app.command()
@@ -508,25 +629,21 @@ def demo(
     """Teach a route into maps/, go to its far end and back, and draw the result."""
     from sim.demo import run_demo
 
-    try:
-        with _progress("demo") as progress:
-            res = run_demo(world, out_dir=out, seed=seed, progress=progress)
-    except TopoNavError as err:
-        raise _fail(err) from None
-    if as_json:
-        typer.echo(json.dumps(res.summary, indent=2, default=str))
-    else:
-        t = res.summary["taught"]
-        Console().print(f"taught {t['nodes']} nodes along {t['length_m']} m into {res.map_path}")
-        for name, r in (("there", res.there), ("back", res.back)):
-            verdict = "[green]reached[/]" if r.success else "[red]not reached[/]"
-            Console().print(
-                f"{name}: {verdict} {r.target_label}: {r.position_error:.3f} m, "
-                f"{math.degrees(r.heading_error):.1f} deg, SPL {r.spl:.2f}, "
-                f"{r.sim_time:.0f} s simulated, {r.cycle_rate:.1f} frames/s"
-            )
-        Console().print(f"picture: {res.picture}")
-    raise typer.Exit(0 if res.there.success and res.back.success else 1)
+    with _progress("demo") as progress:
+        res = run_demo(world, out_dir=out, seed=seed, progress=progress)
+    t = res.summary["taught"]
+    lines = [f"taught {t['nodes']} nodes along {t['length_m']} m into {escape(str(res.map_path))}"]
+    for name, r in (("there", res.there), ("back", res.back)):
+        lines.append(
+            f"{name}: {_verdict(r.success)} {escape(str(r.target_label))}: "
+            f"{r.position_error:.3f} m, {math.degrees(r.heading_error):.1f} deg, SPL {r.spl:.2f}, "
+            f"{r.sim_time:.0f} s simulated, {r.cycle_rate:.1f} frames/s"
+        )
+    lines.append(f"picture: {escape(str(res.picture))}")
+    _emit(as_json, res.summary, "\n".join(lines))
+    reached = res.there.success and res.back.success
+    raise typer.Exit(ExitCode.DONE if reached else ExitCode.NOT_REACHED)
+
 
 
 if __name__ == "__main__":

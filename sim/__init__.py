@@ -9,7 +9,8 @@ load their module (and PyBullet) on first use.
         robot = SimRobot(world)
         pano = robot.panorama()
 
-Modules: ``worldfile`` (TOML format -> WorldSpec), ``world`` (World), ``camera``
+Modules: ``spec`` (WorldSpec and its parts, lighting changes), ``worldfile`` (TOML format ->
+WorldSpec, every field range-checked), ``world`` (World), ``camera``
 (CameraParams, PanoramaCamera), ``robot`` (SimRobot, RobotParams), ``generate`` (random
 worlds), ``grid`` (free space), ``textures``, ``shapes``, ``people``.
 """

@@ -581,7 +581,8 @@ class World:
         through the corners needed to get round obstacles in between).
 
         Args:
-            n_waypoints: number of random positions visited in order (>= 2).
+            n_waypoints: number of random positions visited in order (2 to
+                :data:`MAX_WAYPOINTS`).
             rng: a Generator or a seed.
 
         Returns:

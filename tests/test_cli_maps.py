@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import cv2
@@ -12,6 +14,7 @@ import pytest
 from typer.testing import CliRunner
 
 from cli import EXIT_LIBRARY_ERROR, app
+from topo_nav.homing.features import extract_features
 from topo_nav.homing.synthetic import synthetic_panorama
 from topo_nav.nav.map import TopoMap
 
@@ -64,6 +67,24 @@ def test_map_info_json_and_table(taught):
     assert info["nodes"] == 3 and info["edges"] == 2 and info["labels"]["dock"] == 1
     r = runner.invoke(app, ["map", "info", str(map_path)])
     assert r.exit_code == 0 and "bytes_per_node" in r.stdout
+
+
+def test_map_show_export_label_json(taught, tmp_path):
+    map_path, _ = taught
+    png = tmp_path / "g.png"
+    r = runner.invoke(app, ["map", "show", str(map_path), "--out", str(png), "--json"])
+    assert r.exit_code == 0 and json.loads(r.stdout) == {"map": str(map_path), "wrote": str(png)}
+    assert png.stat().st_size > 0
+    out = tmp_path / "g.graphml"
+    r = runner.invoke(app, ["map", "export", str(map_path), "--out", str(out), "--json"])
+    assert r.exit_code == 0 and json.loads(r.stdout)["wrote"] == str(out) and out.is_file()
+    TopoMap.open(map_path).close()  # fold the WAL into the file before copying it
+    copy = _copy(map_path, tmp_path / "copy.db")
+    r = runner.invoke(app, ["map", "label", str(copy), "1", "hall", "--json"])
+    assert r.exit_code == 0
+    assert json.loads(r.stdout) == {"map": str(copy), "node": 1, "label": "hall"}
+    r = runner.invoke(app, ["map", "label", str(copy), "1", "-", "--json"])
+    assert json.loads(r.stdout)["label"] is None
 
 
 def test_map_show_export_label(taught, tmp_path):
@@ -172,3 +193,38 @@ def test_other_schema_version_and_truncated_maps_exit_2_unchanged(taught, tmp_pa
             assert words in r.output, r.output
         assert _digest(bad) == before
 
+
+
+@pytest.fixture(scope="module")
+def posed_map(tmp_path_factory) -> Path:
+    """A two-node map with ground-truth poses in two_rooms, the last node labelled 'end'."""
+    path = tmp_path_factory.mktemp("posed") / "m.db"
+    with TopoMap.create(path, {"world": "two_rooms"}) as m:
+        for k in range(2):
+            pano = synthetic_panorama(W, H, seed=k + 1)
+            m.add_node(extract_features(pano), thumbnail=pano, gt_pose=(1.5 + k, 2.5, 0.0),
+                       label="end" if k else None)
+    return path
+
+
+def test_goto_with_a_negative_random_seed_exits_2_in_a_real_process(posed_map):
+    """The issue's check, as a user runs it: a real process, exit 2, one line naming the seed."""
+    r = subprocess.run([sys.executable, "-m", "cli", "goto", "end", "--map", str(posed_map),
+                        "--world", "random:-3"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.splitlines() == [
+        "error: world 'random:-3': expected random:SEED with SEED an integer >= 0, got '-3'"
+    ]
+    assert r.stdout == ""
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [(["--start", "nan,1"], "--start"), (["--start", "1,inf,0"], "--start"),
+     (["--people", "1000"], "--people"), (["--people", "-1"], "--people"),
+     (["--seed", "-1"], "--seed")],
+)  # fmt: skip
+def test_goto_out_of_range_options_exit_2_naming_the_option(posed_map, args, words):
+    r = runner.invoke(app, ["goto", "end", "--map", str(posed_map), *args])
+    assert r.exit_code == EXIT_LIBRARY_ERROR, r.output
+    assert words in r.stderr and "Traceback" not in r.output

@@ -9,15 +9,19 @@ from typer.testing import CliRunner
 
 from cli import EXIT_LIBRARY_ERROR, app
 
-runner = CliRunner()
+runner = CliRunner(env={"COLUMNS": "250"})  # error boxes keep lines whole
 
 
 @pytest.fixture(scope="module")
 def db(tmp_path_factory):
     out = tmp_path_factory.mktemp("db") / "office3x3"
     r = runner.invoke(app, ["record", "grid", "--world", "two_rooms", "--nx", "3", "--ny", "3",
-                            "--spacing", "0.4", "--out", str(out)])
+                            "--spacing", "0.4", "--out", str(out), "--json"])
     assert r.exit_code == 0, r.output
+    summary = json.loads(r.stdout)
+    assert summary["out"] == str(out) and summary["current"] is False
+    assert summary["images"] + len(summary["skipped"]) == 9
+    assert summary["grid"]["nx"] == 3 and summary["world"]["name"] == "two_rooms"
     return out
 
 
@@ -55,6 +59,48 @@ def test_bad_input(db, tmp_path):
     assert r.exit_code == EXIT_LIBRARY_ERROR and "empty" in r.output
     r = runner.invoke(app, ["eval", "homing", str(db), "--methods", "nope"])
     assert r.exit_code == EXIT_LIBRARY_ERROR and "nope" in r.output
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [(["--nx", "0"], "--nx"), (["--ny", "100000"], "--ny"), (["--spacing", "nan"], "--spacing"),
+     (["--spacing", "0"], "--spacing"), (["--spacing", "1e9"], "--spacing"),
+     (["--people", "1000"], "--people"), (["--world", "random:-3"], "SEED an integer >= 0"),
+     (["--nx", "1000", "--ny", "1000"], "--nx x --ny")],
+)  # fmt: skip
+def test_record_grid_out_of_range_options_exit_2(tmp_path, args, words):
+    base = ["record", "grid", "--world", "two_rooms", "--out", str(tmp_path / "db")]
+    r = runner.invoke(app, [*base, *args])
+    assert r.exit_code == EXIT_LIBRARY_ERROR, r.output
+    assert words in " ".join(r.stderr.split()) and "Traceback" not in r.output
+    assert not (tmp_path / "db").exists()
+
+
+@pytest.mark.parametrize(
+    ("floor", "words"),
+    [("size = [nan, 3]", "field 'size'"), ("size = [-4, 3]", "field 'size'"),
+     ("size = [1e12, 1e12]", "field 'size'"), ("size = [4, 3]\norigin = [inf, 0]", "origin")],
+)  # fmt: skip
+def test_a_world_file_with_bad_numbers_exits_2_naming_the_field(tmp_path, floor, words):
+    world = tmp_path / "w.toml"
+    world.write_text(f"[floor]\n{floor}\n")
+    r = runner.invoke(app, ["record", "grid", "--world", str(world), "--out", str(tmp_path / "d")])
+    assert r.exit_code == EXIT_LIBRARY_ERROR, r.output
+    msg = " ".join(r.stderr.split())
+    assert str(world.name) in msg and "[floor]" in msg and words in msg
+
+
+@pytest.mark.parametrize(
+    ("route", "words"),
+    [("random:0", "random waypoints"), ("random:100000", "random waypoints"),
+     ("nan,1;2,2", "finite")],
+)
+def test_teach_with_a_bad_route_exits_2(tmp_path, route, words):
+    map_path = tmp_path / "m.db"
+    r = runner.invoke(app, ["teach", "--world", "two_rooms", "--route", route,
+                            "--map", str(map_path)])
+    assert r.exit_code == EXIT_LIBRARY_ERROR, r.output
+    assert words in r.stderr and "Traceback" not in r.output
 
 
 @pytest.mark.slow

@@ -6,9 +6,11 @@ import itertools
 import math
 
 import numpy as np
+import pytest
 
 from sim import grid as gridlib
 from sim.worldfile import Box, Cylinder, Floor, Wall, WorldSpec
+from topo_nav.errors import InputError, WorldSpecError
 
 RES = 0.1
 
@@ -91,3 +93,35 @@ def test_simplify_keeps_only_the_corners():
     for a, b in itertools.pairwise(simple):
         assert gridlib.segment_is_free(g, a, b)
     assert not gridlib.segment_is_free(g, pts[0], pts[-1])  # straight across the wall
+
+
+def test_a_grid_of_gigabytes_fails_fast_before_allocating():
+    """A 1 km x 1 km floor at 1 cm would be 10^10 cells (10 GB a layer): refused, naming the
+    world and the floor size, with no array allocated (tracemalloc peak well under 1 MB)."""
+    import tracemalloc
+
+    spec = WorldSpec(name="huge", source="huge.toml", floor=Floor(size=(1000.0, 1000.0)))
+    tracemalloc.start()
+    try:
+        with pytest.raises(WorldSpecError) as err:
+            gridlib.rasterize(spec, 0.01)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 1_000_000, peak
+    msg = str(err.value)
+    assert msg.startswith("huge.toml: [floor] field 'size'") and "1e+10" in msg
+    assert f"{gridlib.MAX_CELLS:,}" in msg
+
+
+def test_the_largest_allowed_grid_shape_is_accepted_without_allocating():
+    spec = WorldSpec(name="big", source="big", floor=Floor(size=(200.0, 200.0)))
+    assert gridlib.grid_shape(spec, 0.05) == (4000, 4000)  # exactly MAX_CELLS
+    with pytest.raises(WorldSpecError):
+        gridlib.grid_shape(spec, 0.0499)
+
+
+@pytest.mark.parametrize("res", [0.0, -0.1, math.nan, math.inf])
+def test_a_bad_resolution_is_an_input_error(res):
+    with pytest.raises(InputError, match=r"grid resolution \[m\] to be a number > 0"):
+        gridlib.rasterize(_spec(), res)

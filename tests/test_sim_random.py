@@ -17,7 +17,8 @@ import pytest
 from sim.camera import CameraParams
 from sim.generate import RandomWorldParams, random_world_spec
 from sim.robot import read_geometry
-from sim.world import World
+from sim.world import World, resolve_spec
+from topo_nav.errors import InputError, WorldSpecError
 
 SEEDS = [0, 1, 2, 3, 4]
 SMALL = CameraParams(width=128, height=24)
@@ -140,3 +141,43 @@ def test_plan_path_rejects_blocked_ends(world):
     with pytest.raises(ValueError, match="free"):
         world.plan_path((x, y), free)
     assert math.isfinite(world.plan_path(free, free)[0][0])
+
+
+@pytest.mark.parametrize("seed", [-1, -3, 1.5, True, "3"])
+def test_a_seed_that_is_not_an_integer_ge_0_is_an_input_error(seed):
+    with pytest.raises(InputError, match=r"random world seed to be an integer >= 0"):
+        random_world_spec(seed)
+
+
+def test_negative_random_spec_seed_names_the_spec():
+    with pytest.raises(WorldSpecError, match=r"'random:-3': expected random:SEED with SEED an "
+                       r"integer >= 0, got '-3'"):
+        resolve_spec("random:-3")
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "words"),
+    [("columns", (3, 2), "min <= max"), ("columns", (0, 2), "an integer in [1, 20]"),
+     ("room_size", (math.nan, 4.0), "got nan"), ("room_size", (3.0, 1e6), "(0, 20]"),
+     ("door_width", (-1.0, 1.0), "(0, 20]"), ("clutter", (1,), "(min, max) pair"),
+     ("corridor_prob", 1.5, "[0, 1]"), ("n_people", -1, "[0, 100]"),
+     ("grid_resolution", 0.0, "(0, 20]"), ("robot_radius", math.inf, "(0, 20]")],
+)  # fmt: skip
+def test_random_world_params_reject_out_of_range_fields(field, value, words):
+    with pytest.raises(InputError, match=f"RandomWorldParams.{field}") as err:
+        RandomWorldParams(**{field: value})
+    assert words in str(err.value)
+
+
+@pytest.mark.parametrize("n", [0, 1, 1001, 2.0])
+def test_random_route_waypoint_count_is_checked(world, n):
+    with pytest.raises(InputError, match=r"number of random waypoints to be an integer in "
+                       r"\[2, 1000\]"):
+        world.random_route(n, 0)
+
+
+@pytest.mark.parametrize("bad", [(math.nan, 1.0), (1.0, math.inf)])
+def test_plan_path_rejects_non_finite_ends(world, bad):
+    free = world.free_positions(1, 0)[0]
+    with pytest.raises(InputError, match="finite"):
+        world.plan_path(bad, free)

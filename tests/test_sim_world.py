@@ -12,7 +12,7 @@ from sim import grid as gridlib
 from sim.camera import CameraParams
 from sim.people import person_pose
 from sim.world import World, bundled_worlds
-from topo_nav.errors import InputError
+from topo_nav.errors import InputError, WorldSpecError
 
 SMALL = CameraParams(width=256, height=48)
 
@@ -136,3 +136,29 @@ def test_bundled_worlds_connected_with_reachable_start_and_places(name):
             assert world.is_reachable(x, y), place
         pano = world.render_panorama(*world.spec.start)
         assert pano.std() > 20  # textured, not blank
+
+
+def test_too_large_a_grid_fails_before_pybullet_connects(monkeypatch, tmp_path):
+    """The world file is valid (a 200 m floor), but its grid at 1 cm would need 4e8 cells: the
+    World refuses before connecting PyBullet or building a body."""
+    import sim.world
+
+    def no_connect(*args, **kwargs):
+        raise AssertionError("PyBullet connected before the grid size was checked")
+
+    monkeypatch.setattr(sim.world.p, "connect", no_connect)
+    path = tmp_path / "hall.toml"
+    path.write_text("[floor]\nsize = [200, 200]\n", encoding="utf-8")
+    with pytest.raises(WorldSpecError, match=r"hall\.toml: \[floor\] field 'size'.*4e\+08"):
+        World.from_spec(str(path), grid_resolution=0.01)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [({"grid_resolution": 0.0}, "grid resolution"), ({"grid_resolution": math.nan},
+     "grid resolution"), ({"robot_radius": -0.1}, "robot_radius"),
+     ({"time_step": 0.0}, "time_step")],
+)  # fmt: skip
+def test_bad_world_numbers_name_the_parameter(kwargs, field):
+    with pytest.raises(InputError, match=field):
+        World.from_spec("two_rooms", **kwargs)

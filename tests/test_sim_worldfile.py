@@ -146,44 +146,42 @@ def test_missing_world_file(tmp_path):
         resolve_spec(str(tmp_path / "nope.toml"))
 
 
-BOX = "[[box]]\ncenter = [1, 1]\nsize = [1, 1, 1]\n"
+BAD_ENTRIES = tomllib.loads((ROOT / "tests" / "data" / "bad_world_entries.toml").read_text())
 
 
 @pytest.mark.parametrize(
-    ("body", "entry", "field", "words"),
-    [
-        (BOX * 2 + "[[box]]\ncenter = [1, 1]\nsize = [1, 1]\n", "[[box]] #3", "size",
-         "expected 3 numbers, got 2"),
-        ("[[cylinder]]\ncenter = [1, 1]\nradus = 0.2\nheight = 1\n", "[[cylinder]] #1", "radus",
-         "unknown field"),
-        ("[[cylinder]]\ncenter = [1, 1]\nheight = 1\n", "[[cylinder]] #1", "radius", "missing"),
-        ('[[wall]]\nfrom = [0, 0]\nto = [1, "a"]\n', "[[wall]] #1", "to", "expected 2 numbers"),
-        ("[[wall]]\nfrom = [0, 0]\nto = [0, 0]\n", "[[wall]] #1", "to", "non-zero length"),
-        ("[[wall]]\nfrom = [0, 0]\nto = [2, 0]\nheight = -1\n", "[[wall]] #1", "height", "in (0, 200]"),
-        ("[[box]]\ncenter = [1, 1]\nsize = [1, 1, 1]\ncolor = [1, 2, 0]\n", "[[box]] #1", "color",
-         "[0, 1]"),
-        ("[[box]]\ncenter = [1, 1]\nsize = [1, 1, 1]\ntexture = { procedural = \"marble\" }\n",
-         "[[box]] #1", "procedural", "expected one of"),
-        ("[[box]]\ncenter = [1, 1]\nsize = [1, 1, 1]\ntexture = { seed = 3 }\n", "[[box]] #1",
-         "texture", "exactly one of"),
-        ("[[person]]\nwaypoints = [[0, 0]]\n", "[[person]] #1", "waypoints", "at least 2"),
-        ('[[person]]\nwaypoints = [[0, 0], [1, 1]]\nmode = "bounce"\n', "[[person]] #1", "mode",
-         "expected one of"),
-        ("[[person]]\nwaypoints = [[0, 0], [1, 1, 2]]\n", "[[person]] #1", "waypoints", "point 2"),
-        ("[[mesh]]\nfile = 3\nposition = [0, 0, 0]\n", "[[mesh]] #1", "file", "expected a string"),
-        ("[start]\nx = 1\ny = true\n", "[start]", "y", "expected a number"),
-        ("[light]\nambient = -0.5\n", "[light]", "ambient", ">= 0"),
-    ],
-)  # fmt: skip
-def test_malformed_entries_name_file_entry_and_field(tmp_path, body, entry, field, words):
-    path = _write(tmp_path, body)
+    "case", BAD_ENTRIES["case"], ids=[f"{c['entry']}-{c['field']}" for c in BAD_ENTRIES["case"]]
+)
+def test_malformed_entries_name_file_entry_and_field(tmp_path, case):
+    path = _write(tmp_path, case["body"])
     with pytest.raises(WorldSpecError) as err:
         load_world_file(path)
     msg = str(err.value)
-    assert msg.startswith(str(path)), msg
-    assert entry in msg, msg
-    assert f"field '{field}'" in msg, msg
-    assert words in msg, msg
+    assert msg.startswith(f"{path}: {case['entry']}: field '{case['field']}': "), msg
+    assert case["words"] in msg, msg
+
+
+@pytest.mark.parametrize(
+    ("floor", "field", "words"),
+    [("size = [nan, 3]", "size", "got [nan, 3]"), ("size = [-4, 3]", "size", "(0, 200]"),
+     ("size = [4, 1e9]", "size", "(0, 200]"), ("size = [4, 3]\norigin = [inf, 0]", "origin",
+     "[-1000, 1000]"), ("size = 4", "size", "expected 2 numbers")],
+)  # fmt: skip
+def test_bad_floor_numbers_name_the_field(tmp_path, floor, field, words):
+    path = tmp_path / "floor.toml"
+    path.write_text(f"[floor]\n{floor}\n", encoding="utf-8")
+    with pytest.raises(WorldSpecError, match=re.escape(f"{path}: [floor]: field '{field}': ")) as e:
+        load_world_file(path)
+    assert words in str(e.value)
+
+
+def test_bad_mesh_scale_names_the_field(tmp_path):
+    (tmp_path / "m.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", encoding="utf-8")
+    for scale in ("0", "[1, nan, 1]", "1e9"):
+        body = f'[[mesh]]\nfile = "m.obj"\nposition = [1, 1, 0]\nscale = {scale}\n'
+        path = _write(tmp_path, body)
+        with pytest.raises(WorldSpecError, match=r"\[\[mesh\]\] #1: field 'scale': expected"):
+            load_world_file(path)
 
 
 def test_missing_floor_and_bad_toml(tmp_path):
