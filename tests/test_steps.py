@@ -1,0 +1,375 @@
+"""The navigator's state machine, step by step, with made-up views: no images, no simulator.
+
+Each test builds a :class:`NavState`, feeds :func:`step` :class:`Observation`s holding
+hand-made :class:`ViewComparison`s, and checks the transition a route run relies on. The
+expected numbers are derived in the comments from the default parameters (NavParams()).
+
+The map: route 0 is nodes 1 - 2 - 3 - 4 (taught in that order, 0.5 m edges); route 1 is
+10 - 11 (0.5 m), and a loop closure joins 3 and 10 (two views of one place, 0.3 m).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from topo_nav.nav.keyframe import ViewComparison
+from topo_nav.nav.params import NavParams
+from topo_nav.nav.phases import (
+    Command,
+    Look,
+    NavContext,
+    NavState,
+    Observation,
+    Phase,
+    Track,
+)
+from topo_nav.nav.steps import needs, step
+
+P = NavParams()
+DT = P.dt  # 0.2 s
+
+
+def _graph() -> nx.Graph:
+    g = nx.Graph()
+    for a, b in ((1, 2), (2, 3), (3, 4), (10, 11)):
+        g.add_edge(a, b, cost=0.5, kind="route")
+    g.add_edge(3, 10, cost=0.3, kind="loop_closure")
+    return g
+
+
+def _ctx(goal: int = 4, **params) -> NavContext:
+    return NavContext(_graph(), goal, replace(P, **params) if params else P)
+
+
+def _view(inliers: int = 60, usable: bool = True, along: float = 1.0, lateral: float = 0.0,
+          error: float = 0.5, rotation: float = 0.0, offset=(0.0, 0.0)) -> ViewComparison:
+    rd = np.array([along, lateral]) / max(math.hypot(along, lateral), 1e-12)
+    return ViewComparison(inliers, inliers, 0.5, rotation, np.zeros(2), error, usable,
+                          offset=np.asarray(offset, dtype=float), route_direction=rd)
+
+
+def _obs(*pairs, collided: bool = False, bearing: float | None = None, localized=None):
+    return Observation(dict(pairs), localized, collided, bearing, 0.0)
+
+
+def _following(path=(1, 2, 3, 4), k=1, **changes) -> NavState:
+    """Homing on path[k], on its edge since t = 0 (budget 30 + 20 * 0.5 = 40 s)."""
+    s = NavState(phase=Phase.FOLLOW, path=path, k=k, edge_start=0.0, edge_budget=40.0,
+                 last_target=path[k])  # fmt: skip
+    return replace(s, **changes)
+
+
+def _run(s, obs, ctx, n):
+    """``n`` steps with the same observation; the commands."""
+    cmds = []
+    for _ in range(n):
+        s, cmd = step(s, obs, ctx)
+        cmds.append(cmd)
+    return s, cmds
+
+
+# --------------------------------------------------------------------------- looking
+
+
+def test_following_looks_at_the_node_and_the_next():
+    ctx = _ctx()
+    assert needs(_following(k=1), ctx) == Look((2, 3))
+    assert needs(_following(k=3), ctx) == Look((4,))  # the goal: no next node
+    assert needs(_following(k=1, t=P.max_time), ctx) is None  # out of time: no look
+
+
+# --------------------------------------------------------------------------- localization
+
+
+def test_localized_plans_and_follows():
+    ctx = _ctx(goal=4)
+    s, cmd = step(NavState(), _obs(localized=2), ctx)
+    # stands still one cycle, then plans 2 -> 3 -> 4 and homes on node 2 (index 0)
+    assert cmd == Command(0.0, 0.0, label="localize", target=2)
+    assert s.phase is Phase.FOLLOW and s.path == (2, 3, 4) and s.k == 0 and s.start_node == 2
+    assert s.t == pytest.approx(DT) and s.edge_budget == P.recovery.edge_time_min
+
+
+def test_not_localized_turns_waits_retries_then_fails():
+    ctx = _ctx()
+    s = NavState()
+    # 12 looks, each followed by a little turn (0.5 rad/s) ...
+    s, cmds = _run(s, _obs(), ctx, 12)
+    assert all(c.omega == 0.5 and c.wait for c in cmds) and s.attempt == 12
+    # ... then a stop (no time passes) and a wait of round(3.0 / 0.2) = 15 still cycles
+    assert needs(s, ctx) is None
+    s, cmd = step(s, Observation(), ctx)
+    assert cmd.wait is False and s.phase is Phase.WAIT and s.retries == 1
+    s, cmds = _run(s, Observation(), ctx, 15)
+    assert all(c.label == "localize" and (c.v, c.omega) == (0.0, 0.0) for c in cmds)
+    s, cmd = step(s, Observation(), ctx)
+    assert cmd is None and s.phase is Phase.LOCALIZE and s.attempt == 0
+    # 3 rounds of retries (relocalize_attempts) after the first; the 4th failure ends it
+    for _ in range(P.recovery.relocalize_attempts):
+        s, _ = _run(s, _obs(), ctx, 13)  # 12 looks and the stop
+        if s.phase is Phase.WAIT:
+            s, _ = _run(s, Observation(), ctx, 16)
+    assert s.phase is Phase.FAILED and s.reason == "not localized"
+
+
+def test_relocalize_takes_the_best_near_node_with_enough_inliers():
+    ctx = _ctx()
+    s = NavState(phase=Phase.RELOCALIZE, last_target=2)
+    # within 3 hops of node 2: 2, then 1 and 3, then 4 and 10, then 11 (nearest first)
+    assert needs(s, ctx) == Look((2, 1, 3, 4, 10, 11))
+    # localize.min_inliers = 20: 19 is not enough; 25 twice -> the first of them (node 3)
+    obs = _obs((2, _view(19)), (1, _view(5)), (3, _view(25)), (4, _view(25)), (10, _view(0)),
+               (11, _view(0)))  # fmt: skip
+    s, cmd = step(s, obs, ctx)
+    assert cmd.target == 3 and s.phase is Phase.FOLLOW and s.path == (3, 4)
+    none = _obs((2, _view(19)), (1, _view(19)))
+    s, cmd = step(NavState(phase=Phase.RELOCALIZE, last_target=2), none, ctx)
+    assert cmd.target is None and s.phase is Phase.LOCALIZE
+
+
+# --------------------------------------------------------------------------- passing nodes
+
+
+def test_node_passed_after_pass_cycles_once_half_the_edge_is_driven():
+    ctx = _ctx()
+    # homing on node 2 (edge 1-2 of 0.5 m: half of it is 0.25 m), node 3 has more inliers
+    obs = _obs((2, _view(50)), (3, _view(60)))
+    s = _following(k=1, track=Track(along=1.0, cycles=5, driven=0.25))
+    s, cmd = step(s, obs, ctx)
+    assert s.k == 1 and s.track.ahead == 1 and cmd.label == "follow"  # 1 of pass_cycles = 2
+    s, cmd = step(s, obs, ctx)
+    # second cycle: passed; node 2 visited; homing on node 3 from this very view, its edge
+    # started when the cycle began (t = 0.2 s, after one cycle)
+    assert s.k == 2 and s.visited == (2,) and cmd.target == 3 and s.edge_start == DT
+    assert s.track.cycles == 1 and s.edge_budget == pytest.approx(30.0 + 20.0 * 0.5)
+    # from standing (0 m commanded): each cycle commands cruise 0.25 m/s for 0.2 s = 0.05 m, and
+    # the rule looks at the distance commanded before the cycle: 0, 0.05, ..., 0.2 m in
+    # cycles 1-5 (< 0.25 m: not passed, although node 3 has had more inliers since cycle 2),
+    # 0.25 m in cycle 6: passed
+    s2 = _following(k=1, track=Track(along=1.0, cycles=5, driven=0.0))
+    for cycle in range(1, 7):
+        s2, cmd = step(s2, obs, ctx)
+        assert s2.k == (2 if cycle == 6 else 1), cycle
+        if cycle < 6:
+            assert cmd.v == pytest.approx(P.follow.cruise)
+
+
+def test_loop_closure_edge_hops_at_once():
+    ctx = _ctx(goal=11)
+    # homing on node 3, the next is node 10 across a loop closure: no distance, no cycles
+    s = _following(path=(2, 3, 10, 11), k=1, track=Track(cycles=0, driven=0.0))
+    s, cmd = step(s, _obs((3, _view(60)), (10, _view(30))), ctx)
+    assert s.k == 2 and s.visited == (3,) and cmd.target == 10
+
+
+def test_backward_edge_turns_the_heading_by_pi():
+    ctx = _ctx(goal=1)
+    # path 3 -> 2 -> 1 runs against the taught direction: the keyframe's heading is opposite
+    # to travel, so a compass reading of pi means the robot heads along the travel direction
+    # and drives straight on at cruise speed ...
+    back = _following(path=(3, 2, 1), k=1)
+    obs = _obs((2, _view(60, along=-1.0, rotation=math.pi)), (1, _view(40)))
+    _, cmd = step(back, obs, ctx)
+    assert cmd.omega == pytest.approx(0.0, abs=1e-9) and cmd.v == pytest.approx(P.follow.cruise)
+    # ... (the along component is turned too: -1 seen along the keyframe is +1 along travel)
+    s, _ = step(back, obs, ctx)
+    assert s.track.along == pytest.approx(1.0)
+    # while forward, pi off the route is a turn on the spot (|error| > turn_in_place = 60 deg)
+    fwd = _following(path=(1, 2, 3), k=1)
+    _, cmd = step(fwd, _obs((2, _view(60, rotation=math.pi)), (3, _view(40))), _ctx(goal=3))
+    assert cmd.v == 0.0 and abs(cmd.omega) == pytest.approx(P.drive.omega_max)
+
+
+# --------------------------------------------------------------------------- lost views
+
+
+def test_lost_coasts_at_half_speed_then_stops_then_fails():
+    ctx = _ctx()
+    s = _following(k=1, follow_v=0.2)
+    lost = _obs((2, _view(5, usable=False)), (3, _view(4, usable=False)))
+    s, cmds = _run(s, lost, ctx, P.recovery.lost_cycles - 1)
+    # coast_cycles = 3 cycles at 0.5 * 0.2 = 0.1 m/s, then 8 - 1 - 3 = 4 standing still
+    assert [c.v for c in cmds] == [0.1] * 3 + [0.0] * 4
+    assert all(c.label == "lost" and c.omega == 0.0 for c in cmds)
+    # the 8th unusable view fails: stop, re-plan (replans 1), re-localize near node 2
+    s, cmd = step(s, lost, ctx)
+    assert cmd.wait is False and (cmd.v, cmd.omega) == (0.0, 0.0)
+    assert s.phase is Phase.RELOCALIZE and s.replans == 1 and s.reason == "5 inliers to node 2"
+
+
+# --------------------------------------------------------------------------- the goal
+
+
+def test_goal_reached_on_along_below_zero_once_the_error_was_near():
+    ctx = _ctx()
+    # on the goal (node 4, last), 2 views folded in; a third with the goal behind (along -1):
+    # the mean -0.5 + 0.3 * (-1 + 0.5) = -0.65 < goal_along = 0, cycles 3 >= min_node_cycles
+    s = _following(k=3, track=Track(along=-0.5, cycles=2, driven=1.0))
+    obs = _obs((4, _view(60, along=-1.0, error=0.1)))
+    # error 0.1 > goal_near_error 0.07 and never better: not there, converge on
+    s1, cmd = step(replace(s, best=math.inf), obs, ctx)
+    assert s1.phase is Phase.FOLLOW and cmd.label == "converge"
+    # it was 0.05 earlier on this approach: reached -> dock (bearing steering), no command
+    s2, cmd = step(replace(s, best=0.05), obs, ctx)
+    assert cmd is None and s2.phase is Phase.DOCK and s2.visited == (4,)
+
+
+def test_goal_settles_when_the_error_stalls_below_settle_error():
+    ctx = _ctx()
+    # error 0.02 < settle_error 0.03 but > goal_error 0.012; the goal ahead (along > 0); best
+    # 0.02 for 14 cycles: the 15th without an improvement of 1e-3 settles (after its command)
+    s = _following(k=3, track=Track(along=1.0, cycles=5), best=0.02, since=14)
+    s, cmd = step(s, _obs((4, _view(60, error=0.02))), ctx)
+    assert cmd.label == "converge" and s.since == 15 and s.phase is Phase.DOCK
+    # converge speed: clip(approach_gain * error, min_speed, cruise) = clip(0.05, 0.05, 0.25)
+    assert cmd.v == pytest.approx(2.5 * 0.02)
+
+
+def test_dock_backs_up_to_a_goal_behind_and_ends_below_dock_offset():
+    ctx = _ctx()
+    s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
+    # 0.3 ahead of the goal keyframe, aligned: the goal is behind (angle pi) -> back up
+    s, cmd = step(s, _obs((4, _view(60, offset=(0.3, 0.0)))), ctx)
+    assert cmd.label == "dock" and cmd.v == pytest.approx(-P.goal.dock_speed)
+    assert cmd.omega == pytest.approx(0.0, abs=1e-12) and s.dock_mean == pytest.approx((0.3, 0))
+    # smoothed offset 0.3 + 0.3 * (0.0 - 0.3) = 0.21 still > dock_offset 0.025 ...
+    s, cmd = step(s, _obs((4, _view(60, offset=(0.0, 0.0)))), ctx)
+    # ... (an all-zero offset means no estimate: docking ends there, on to the alignment)
+    assert cmd is None and s.phase is Phase.ALIGN
+    s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
+    s, cmd = step(s, _obs((4, _view(60, offset=(0.02, 0.0)))), ctx)
+    assert cmd is None and s.phase is Phase.ALIGN  # 0.02 < dock_offset 0.025
+
+
+def test_align_ends_within_heading_tolerance():
+    ctx = _ctx()
+    s = NavState(phase=Phase.ALIGN, visited=(4,))
+    # 0.5 rad off: turn back at clip(-align_gain * 0.5) = -0.75 rad/s
+    s, cmd = step(s, _obs((4, _view(60, rotation=0.5))), ctx)
+    assert (cmd.v, cmd.omega) == (0.0, pytest.approx(-0.75)) and s.phase is Phase.ALIGN
+    # 0.02 rad < 3 deg: a last still cycle, then the arrival check
+    s, cmd = step(s, _obs((4, _view(60, rotation=0.02))), ctx)
+    assert (cmd.v, cmd.omega) == (0.0, 0.0) and s.phase is Phase.CHECK
+
+
+def test_align_fails_after_lost_cycles():
+    ctx = _ctx()
+    s = NavState(phase=Phase.ALIGN, visited=(4,), last_target=4)
+    lost = _obs((4, _view(3, usable=False)))
+    s, cmds = _run(s, lost, ctx, P.recovery.lost_cycles - 1)  # 7 still cycles
+    assert all(c.label == "align" and c.omega == 0.0 for c in cmds) and s.phase is Phase.ALIGN
+    s, cmd = step(s, lost, ctx)  # the 8th: fails (the goal stays visited), re-localize
+    assert cmd.wait is False and s.phase is Phase.RELOCALIZE
+    assert s.reason == "heading alignment at node 4 failed" and s.visited == (4,)
+
+
+def test_arrival_check_replans_from_a_rival():
+    ctx = _ctx()
+    s = NavState(phase=Phase.CHECK, visited=(1, 2, 3, 4), last_target=4)
+    # nodes more than 0.4 m and at most 2 m from node 4 along the map: 3 (0.5), 2 (1.0),
+    # 10 (0.8: the loop closure counts 0), 11 (1.3); 1 is 1.5 m away
+    assert needs(s, ctx) == Look((4, 3, 10, 2, 11, 1))
+    # the goal has 40 inliers: a rival needs more than 1.25 * 40 = 50
+    views = [(4, _view(40)), (3, _view(50)), (10, _view(20)), (2, _view(61)), (11, _view(0)),
+             (1, _view(55))]  # fmt: skip
+    s2, cmd = step(s, _obs(*views), ctx)
+    assert cmd.wait is False and s2.phase is Phase.RELOCALIZE and s2.last_target == 2
+    assert s2.checks == 1 and s2.visited == (1, 2, 3) and s2.replans == 1
+    assert s2.reason == "not at the goal: node 2 matches the view better"
+    # 50 is not more than 50: no rival, done
+    views[3] = (2, _view(50))
+    views[5] = (1, _view(50))
+    s3, cmd = step(s, _obs(*views), ctx)
+    assert cmd is None and s3.phase is Phase.DONE and s3.reached and s3.reason == "reached"
+    # after max_checks rivals, no more checks: done without looking
+    assert needs(replace(s, checks=P.goal.max_checks), ctx) is None
+
+
+# --------------------------------------------------------------------------- failures
+
+
+def test_edge_over_budget_blocks_the_edge_and_replans():
+    ctx = _ctx()
+    # on edge 1-2 since t = 0 with a budget of 40 s; at t = 40.2 s it is over
+    s = _following(k=1, t=40.2)
+    s, cmd = step(s, _obs((2, _view(60)), (3, _view(40))), ctx)
+    assert cmd.wait is False and s.blocked == {(1, 2)}
+    assert s.reason == "edge (1, 2) over its time budget" and s.phase is Phase.RELOCALIZE
+
+
+def test_bump_ahead_backs_off_pauses_and_replans():
+    ctx = _ctx()
+    s = _following(k=1)
+    bump = _obs((2, _view(60)), (3, _view(40)), collided=True, bearing=0.1)
+    s, cmd = step(s, bump, ctx)
+    # 0.1 rad is ahead (yield_bearing 60 deg): the edge fails, blocked, stop, back off
+    assert cmd.wait is False and s.phase is Phase.BACK_OFF and s.blocked == {(1, 2)}
+    assert s.reason == "edge (1, 2) collided" and s.sign == -1.0
+    # round(0.3 m / (0.15 m/s * 0.2 s)) = 10 cycles backward at 0.15 m/s
+    s, cmds = _run(s, Observation(), ctx, 10)
+    assert [c.v for c in cmds] == [-0.15] * 10 and all(c.label == "back_off" for c in cmds)
+    s, cmd = step(s, Observation(), ctx)  # free: pause, first bump in a row
+    assert cmd is None and s.phase is Phase.PAUSE and s.bumps == 1
+    # round(1 * 4.0 / 0.2) = 20 still cycles, then re-plan from near node 2
+    s, cmds = _run(s, Observation(), ctx, 20)
+    assert all((c.v, c.omega) == (0.0, 0.0) for c in cmds)
+    s, cmd = step(s, Observation(), ctx)
+    assert cmd is None and s.phase is Phase.RELOCALIZE and s.replans == 1
+    assert s.t == pytest.approx(30 * DT)
+
+
+def test_bump_behind_backs_off_forward_and_still_touching_reverses_once():
+    ctx = _ctx()
+    s = _following(k=1)
+    s, _ = step(s, _obs((2, _view(60)), (3, _view(40)), collided=True, bearing=3.0), ctx)
+    # bearing 3 rad (behind) is a side/back bump: it yields, not backs off
+    assert s.phase is Phase.YIELD
+    s = replace(_following(k=1), yields=P.recovery.max_yields)
+    s, _ = step(s, _obs((2, _view(60)), (3, _view(40)), collided=True, bearing=3.0), ctx)
+    assert s.phase is Phase.BACK_OFF and s.sign == 1.0  # cos(3) < 0: away is forward
+    s, _ = _run(s, Observation(), ctx, 10)
+    s, cmd = step(s, Observation(collided=True), ctx)  # still touching: the other way
+    assert cmd is None and s.leg == 1 and s.sign == -1.0 and s.phase is Phase.BACK_OFF
+
+
+def test_side_bump_yields_then_homes_on():
+    ctx = _ctx()
+    s = _following(k=1)
+    s, cmd = step(s, _obs((2, _view(60)), (3, _view(40)), collided=True, bearing=1.5), ctx)
+    # 1.5 rad > yield_bearing (60 deg = 1.047 rad): stand still round(1.0 / 0.2) = 5 cycles
+    assert cmd is None and s.phase is Phase.YIELD and s.yields == 1
+    s, cmds = _run(s, Observation(), ctx, 5)
+    assert all(c.label == "yield" and c.target == 2 and (c.v, c.omega) == (0, 0) for c in cmds)
+    s, cmd = step(s, Observation(), ctx)
+    assert cmd is None and s.phase is Phase.FOLLOW and s.k == 1
+
+
+def test_the_max_yields_plus_first_side_bump_fails_the_edge():
+    ctx = _ctx()
+    s = _following(k=1, yields=P.recovery.max_yields)  # 3 side bumps waited out already
+    s, cmd = step(s, _obs((2, _view(60)), (3, _view(40)), collided=True, bearing=1.5), ctx)
+    assert cmd.wait is False and s.phase is Phase.BACK_OFF and s.blocked == {(1, 2)}
+
+
+def test_give_up_after_max_replans():
+    ctx = _ctx()
+    s = _following(k=1, follow_v=0.0, lost=P.recovery.lost_cycles - 1,
+                   replans=P.recovery.max_replans)  # fmt: skip
+    s, _ = step(s, _obs((2, _view(5, usable=False)), (3, _view(4, usable=False))), ctx)
+    assert s.phase is Phase.FAILED and s.replans == P.recovery.max_replans + 1
+    assert s.reason == "gave up after 30 re-plans: 5 inliers to node 2"
+
+
+def test_out_of_time():
+    ctx = _ctx()
+    s = _following(k=1, t=P.max_time)
+    assert needs(s, ctx) is None
+    s, cmd = step(s, Observation(), ctx)
+    # a failure with no time left gives up at once
+    assert s.phase is Phase.FAILED and s.reason == "gave up after 0 re-plans: out of time"
+    assert cmd.wait is False
