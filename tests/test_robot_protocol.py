@@ -157,27 +157,6 @@ def test_a_minimal_good_robot_passes():
     check_robot(_Good())
 
 
-@pytest.mark.parametrize(
-    ("robot", "words"),
-    [
-        (_WrongDtype(), "dtype float32"),
-        (_WrongShape(), "(8, 32, 4)"),
-        (_ShapeChanges(), "changed shape"),
-        (_SameBuffer(), "same buffer"),
-        (_AcceptsNaN(), "set_velocity(nan, 0.0) was accepted"),
-        (_AcceptsNegativeDt(), "step(nan) was accepted"),
-        (_StuckOdometry(), "did not change after driving"),
-        (_CreepingOdometry(), "moved while the robot was stopped"),
-        (_NoStep(), "and step(dt)"),
-    ],
-)
-def test_contract_violations_are_named(robot, words):
-    with pytest.raises(InputError) as err:
-        check_robot(robot)
-    assert words in str(err.value)
-    assert type(robot).__name__ in str(err.value)
-
-
 def test_fake_robot_rejects_bad_commands():
     robot = FakeRobot()
     for bad in ((math.nan, 0.0), (0.0, -math.inf), ("fast", 0.0)):
@@ -242,12 +221,22 @@ def test_odometry_is_a_pose_that_unpacks():
 @pytest.mark.parametrize(
     ("robot", "words"),
     [
+        (_WrongDtype(), "dtype float32"),
+        (_WrongShape(), "(8, 32, 4)"),
+        (_ShapeChanges(), "changed shape"),
+        (_SameBuffer(), "same buffer"),
+        (_AcceptsNaN(), "set_velocity(nan, 0.0) was accepted"),
+        (_AcceptsNegativeDt(), "step(nan) was accepted"),
+        (_StuckOdometry(), "did not change after driving"),
+        (_CreepingOdometry(), "moved while the robot was stopped"),
+        (_NoStep(), "and step(dt)"),
         (_BumperSaysYes(), "collided() returned 'yes', expected a bool"),
         (_BearingNaN(), "bump_bearing() returned nan"),
         (_NegativeLatency(), "latency is -0.1"),
     ],
 )
-def test_ability_violations_are_named(robot, words):
+def test_contract_violations_are_named(robot, words):
     with pytest.raises(InputError) as err:
         check_robot(robot)
-    assert words in str(err.value) and type(robot).__name__ in str(err.value)
+    assert words in str(err.value)
+    assert type(robot).__name__ in str(err.value)

@@ -19,15 +19,7 @@ import pytest
 
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
-from topo_nav.nav.phases import (
-    Command,
-    Look,
-    NavContext,
-    NavState,
-    Observation,
-    Phase,
-    Track,
-)
+from topo_nav.nav.phases import Command, Look, NavContext, NavState, Observation, Phase, Track
 from topo_nav.nav.steps import needs, step
 
 P = NavParams()

@@ -76,11 +76,7 @@ class DriveParams:
 
 
 def turn_and_drive(
-    err: float,
-    speed: float,
-    k_turn: float,
-    turn_in_place: float,
-    omega_max: float = math.inf,
+    err: float, speed: float, k_turn: float, turn_in_place: float, omega_max: float = math.inf
 ) -> tuple[float, float]:
     """The turn-then-drive law: turn toward a heading error, drive at ``speed * cos(err)``.
 
@@ -136,11 +132,7 @@ def clip_command(
 
 
 def wheel_speeds(
-    v: float,
-    omega: float,
-    wheel_radius: float,
-    track: float,
-    max_wheel_speed: float = math.inf,
+    v: float, omega: float, wheel_radius: float, track: float, max_wheel_speed: float = math.inf
 ) -> tuple[float, float]:
     """Left and right wheel angular speeds [rad/s] of a differential drive.
 

@@ -32,20 +32,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from topo_nav.homing.features import Features, extract_features
+from topo_nav.nav import phases
 from topo_nav.nav.keyframe import ViewComparison, compare_views
 from topo_nav.nav.localize import Localizer, global_descriptor
 from topo_nav.nav.map import TopoMap
 from topo_nav.nav.params import FollowParams, GoalParams, NavParams, RecoveryParams
-from topo_nav.nav.phases import (
-    Command,
-    Look,
-    NavContext,
-    NavState,
-    Observation,
-    Phase,
-    follow_command,
-    node_passed,
-)
+from topo_nav.nav.phases import NavContext, NavState, Observation, follow_command, node_passed
 from topo_nav.nav.robot import BumpBearing, Bumper, FrameLatency, Robot
 from topo_nav.nav.steps import arrival_rival, check_nodes, needs, step
 
@@ -174,7 +166,7 @@ class Navigator:
             self._keyframes[node] = self.localizer.features(node)
         return self._keyframes[node]
 
-    def observe(self, look: Look | None) -> Observation:
+    def observe(self, look: phases.Look | None) -> Observation:
         """Take what ``look`` asks for (a panorama, its features, the comparisons, the
         localization) and read the bumper."""
         collided = bool(self._bumper.collided()) if self._bumper is not None else False
@@ -201,12 +193,12 @@ class Navigator:
         nodes = check_nodes(NavState(), ctx)
         if not nodes:
             return None
-        obs = self.observe(Look((goal, *nodes)))
+        obs = self.observe(phases.Look((goal, *nodes)))
         return arrival_rival(obs.views, goal, nodes, self.params.goal.check_margin)
 
     # ------------------------------------------------------------------ acting
 
-    def _command(self, cmd: Command, s: NavState) -> None:
+    def _command(self, cmd: phases.Command, s: NavState) -> None:
         self.robot.set_velocity(cmd.v, cmd.omega)
         if not cmd.wait:
             return
@@ -247,7 +239,7 @@ class Navigator:
                 self._command(cmd, s)
         self.robot.set_velocity(0.0, 0.0)
         return NavResult(
-            reached=s.phase is Phase.DONE,
+            reached=s.reached,
             reason=s.reason,
             goal=goal_id,
             start_node=s.start_node,

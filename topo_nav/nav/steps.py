@@ -23,24 +23,9 @@ import numpy as np
 
 from topo_nav.errors import DegenerateInputError
 from topo_nav.homing.panorama import wrap_angle
+from topo_nav.nav import phases as ph
 from topo_nav.nav.keyframe import BEARINGS, toward_keyframe
-from topo_nav.nav.phases import (
-    BACK_OFF_SPEED,
-    LOCALIZE_ATTEMPTS,
-    LOCALIZE_TURN,
-    RELOCALIZE_HOPS,
-    STOP,
-    Command,
-    Look,
-    NavContext,
-    NavState,
-    Observation,
-    Phase,
-    Track,
-    follow_command,
-    heading_now,
-    node_passed,
-)
+from topo_nav.nav.phases import Command, Look, NavContext, NavState, Observation, Phase
 from topo_nav.nav.plan import plan_path
 
 __all__ = ["align_cycles", "check_nodes", "fail", "needs", "relocalize_nodes", "step"]
@@ -73,8 +58,10 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
 
 
 def relocalize_nodes(s: NavState, ctx: NavContext) -> tuple[int, ...]:
-    """The nodes within :data:`RELOCALIZE_HOPS` of the last target, nearest first."""
-    near = nx.single_source_shortest_path_length(ctx.graph, s.last_target, cutoff=RELOCALIZE_HOPS)
+    """The nodes within :data:`~topo_nav.nav.phases.RELOCALIZE_HOPS` of the last target,
+    nearest first."""
+    hops = ph.RELOCALIZE_HOPS
+    near = nx.single_source_shortest_path_length(ctx.graph, s.last_target, cutoff=hops)
     return tuple(near)
 
 
@@ -126,8 +113,8 @@ def fail(s: NavState, obs: Observation, ctx: NavContext, reason: str) -> Step:
     if obs.collided:
         bearing = obs.bump_bearing
         sign = 1.0 if bearing is not None and math.cos(bearing) < 0 else -1.0  # away from it
-        return replace(s, phase=Phase.BACK_OFF, count=0, leg=0, sign=sign), STOP
-    return _replan(s, ctx), STOP
+        return replace(s, phase=Phase.BACK_OFF, count=0, leg=0, sign=sign), ph.STOP
+    return _replan(s, ctx), ph.STOP
 
 
 def _replan(s: NavState, ctx: NavContext) -> NavState:
@@ -155,8 +142,9 @@ def _planned(s: NavState, node: int, ctx: NavContext) -> NavState:
         path = plan_path(ctx.graph, node, ctx.goal)
     path = tuple(path)
     return replace(
-        s, phase=Phase.FOLLOW, blocked=blocked, path=path, k=0, track=Track(), lost=0, yields=0,
-        edge_start=s.t, edge_budget=_budget(ctx, path, 0), follow_v=0.0, best=math.inf, since=0,
+        s, phase=Phase.FOLLOW, blocked=blocked, path=path, k=0, track=ph.Track(), lost=0,
+        yields=0, edge_start=s.t, edge_budget=_budget(ctx, path, 0), follow_v=0.0,
+        best=math.inf, since=0,
     )  # fmt: skip
 
 
@@ -212,7 +200,7 @@ def _at_goal(s: NavState, ctx: NavContext) -> NavState:
 
 
 def _localize_over(s: NavState, ctx: NavContext) -> bool:
-    return s.attempt >= LOCALIZE_ATTEMPTS or (s.attempt > 0 and _out_of_time(s, ctx))
+    return s.attempt >= ph.LOCALIZE_ATTEMPTS or (s.attempt > 0 and _out_of_time(s, ctx))
 
 
 def _localize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
@@ -221,13 +209,13 @@ def _localize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     r = ctx.params.recovery
     if _localize_over(s, ctx):
         if s.retries < r.relocalize_attempts and not _out_of_time(s, ctx):
-            return replace(s, phase=Phase.WAIT, count=0, retries=s.retries + 1), STOP
-        return replace(s, phase=Phase.FAILED, reason="not localized"), STOP
+            return replace(s, phase=Phase.WAIT, count=0, retries=s.retries + 1), ph.STOP
+        return replace(s, phase=Phase.FAILED, reason="not localized"), ph.STOP
     if obs.localized is not None:
         s, cmd = _act(s, ctx, "localize", obs.localized, None, 0.0, 0.0)
         return _planned(s, obs.localized, ctx), cmd
     # a little turn shows the localizer a different part of the scene... and costs time
-    return _act(s, ctx, "localize", None, None, 0.0, LOCALIZE_TURN, attempt=s.attempt + 1)
+    return _act(s, ctx, "localize", None, None, 0.0, ph.LOCALIZE_TURN, attempt=s.attempt + 1)
 
 
 def _wait(s: NavState, obs: Observation, ctx: NavContext) -> Step:
@@ -265,7 +253,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     cmp = nxt = obs.views[path[k]]
     if k < len(path) - 1:
         nxt = obs.views[path[k + 1]]
-        passed, ahead = node_passed(cmp, nxt, track.along, track.cycles, track.ahead, p,
+        passed, ahead = ph.node_passed(cmp, nxt, track.along, track.cycles, track.ahead, p,
                                     track.driven, _min_driven(ctx, path, k))  # fmt: skip
         track = replace(track, ahead=ahead)
         # a loop closure joins two views of one place: on to the other route at once
@@ -305,7 +293,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         return replace(s, phase=Phase.YIELD, yields=s.yields + 1, count=0, view=cmp), None
     if s.t - s.edge_start > s.edge_budget or obs.collided:
         return _edge_failed(s, obs, ctx)
-    heading = float(wrap_angle(heading_now(cmp.rotation, s.omega, obs.latency)
+    heading = float(wrap_angle(ph.heading_now(cmp.rotation, s.omega, obs.latency)
                                - (math.pi if back else 0.0)))  # fmt: skip
     speed = f.cruise
     if last:
@@ -316,7 +304,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         # difference of the compasses): slow into it as into a goal, or the robot overshoots
         # the corner before the next node takes over
         speed = float(np.clip(f.approach_gain * cmp.error, f.corner_speed, f.cruise))
-    v, omega = follow_command(heading, track.lateral, speed, p)
+    v, omega = ph.follow_command(heading, track.lateral, speed, p)
     track = replace(track, driven=track.driven + v * p.dt)
     s, cmd = _act(s, ctx, "converge" if last else "follow", target, cmp, v, omega,
                   follow_v=v, track=track)  # fmt: skip
@@ -364,9 +352,9 @@ def _back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Move ``back_off`` metres away from the bump slowly (backward, unless the bump was
     behind); still touching after that, the other way once; then pause."""
     p = ctx.params
-    n = max(1, round(p.recovery.back_off / (BACK_OFF_SPEED * p.dt)))
+    n = max(1, round(p.recovery.back_off / (ph.BACK_OFF_SPEED * p.dt)))
     if s.count < n:
-        return _act(s, ctx, "back_off", None, None, s.sign * BACK_OFF_SPEED, 0.0,
+        return _act(s, ctx, "back_off", None, None, s.sign * ph.BACK_OFF_SPEED, 0.0,
                     count=s.count + 1)  # fmt: skip
     if s.leg == 0 and obs.collided:
         return replace(s, leg=1, sign=-s.sign, count=0), None
@@ -415,7 +403,7 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     if size < g.dock_offset or since >= g.settle_cycles:
         return align, None
     # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
-    ux, uy = toward_keyframe(mean, heading_now(cmp.rotation, s.omega, obs.latency))
+    ux, uy = toward_keyframe(mean, ph.heading_now(cmp.rotation, s.omega, obs.latency))
     angle = math.atan2(uy, ux)
     sign = 1.0
     if abs(angle) > math.pi / 2:  # the goal is behind: back up to it
@@ -444,7 +432,7 @@ def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         if lost >= ctx.params.recovery.lost_cycles:
             return fail(replace(s, lost=lost), obs, ctx, why)
         return _act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=lost, count=s.count + 1)
-    rotation = heading_now(cmp.rotation, s.omega, obs.latency)
+    rotation = ph.heading_now(cmp.rotation, s.omega, obs.latency)
     if abs(rotation) < g.heading_tolerance:
         s, cmd = _act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=0, count=s.count + 1)
         return replace(s, phase=Phase.CHECK), cmd
