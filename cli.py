@@ -2,15 +2,12 @@
 
 Each command parses its options, calls one library function and prints a short summary (or, with
 ``--json``, the result as JSON) on stdout; messages go to stderr. One error handler,
-:class:`TopoNavGroup`, turns every exception a command lets out into a message and an exit code:
-
-- 0: done (``goto``, ``demo``: the goal reached);
-- 1: ran but did not reach the goal (``goto``, ``demo``; a lost robot);
-- 2: bad input: a usage error or bad option value (click's own exit code), a bad world, map,
-  database or route, a missing optional dependency, or a file or folder that cannot be used;
-  the message says which;
-- 3: an internal error, a bug in topo-nav: one line on stderr names the file holding the
-  traceback (under ``$XDG_CACHE_HOME/topo-nav``, default ``~/.cache/topo-nav``).
+:class:`TopoNavGroup`, turns every exception a command lets out into one message and an exit code
+(:data:`EPILOG`, the end of ``topo-nav --help``): 0 done, 1 ran but did not reach the goal
+(including a lost robot), 2 bad input (usage errors, every other TopoNavError -- world, map,
+database, route, missing dependency -- and a path that cannot be read or written), 3 an internal
+error: a bug, its traceback written to a file under ``$XDG_CACHE_HOME/topo-nav`` (default
+``~/.cache/topo-nav``) that the one-line message names.
 
 Add a command as a function decorated with ``@app.command()`` (or on a sub-app) that parses its
 options and calls one library function; raise nothing but what the library raises.
@@ -59,9 +56,6 @@ class ExitCode(IntEnum):
     NOT_REACHED = 1
     BAD_INPUT = 2
     INTERNAL_ERROR = 3
-
-
-EXIT_LIBRARY_ERROR = ExitCode.BAD_INPUT  # the name the tests used before the table
 
 EPILOG = (
     "Exit codes: 0 done (goto, demo: the goal reached); 1 ran but did not reach the goal; "
@@ -114,10 +108,7 @@ class TopoNavGroup(TyperGroup):
         except RESULT_ERRORS as err:
             _message("not reached", err)
             raise typer.Exit(ExitCode.NOT_REACHED) from None
-        except TopoNavError as err:
-            _message("error", err)
-            raise typer.Exit(ExitCode.BAD_INPUT) from None
-        except OSError as err:  # a path given that cannot be read or written
+        except (TopoNavError, OSError) as err:  # OSError: a path that cannot be read or written
             _message("error", err)
             raise typer.Exit(ExitCode.BAD_INPUT) from None
         except Exception as err:
@@ -174,12 +165,10 @@ def _lighting(value: str | None) -> str | None:
     return value
 
 
-def _laws_option(default_help: str) -> Any:
-    return typer.Option(
-        "--methods", callback=_laws, metavar="LAW[,LAW...]",
-        help=f"Homing laws ({', '.join(METHODS)}); repeat the option or separate by commas "
-             f"(default: {default_help}).",
-    )  # fmt: skip
+LawsOpt = Annotated[list[str], typer.Option(
+    "--methods", callback=_laws, metavar="LAW[,LAW...]",
+    help=f"Homing laws ({', '.join(METHODS)}); repeat the option or separate them by commas.",
+)]  # fmt: skip
 
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print the result as JSON to stdout.")]
@@ -215,11 +204,8 @@ class _Count(ProgressColumn):
 
 @contextmanager
 def _progress(label: str, unit: str = ""):
-    """A rich progress bar on stderr; yields the library's ``progress(done, total, text)``.
-
-    The bar shows ``label: text``, the bar and ``done/total`` (``unit done of total`` with a
-    unit, e.g. ``node 3 of 7``).
-    """
+    """A rich progress bar on stderr (a terminal only) for ``progress(done, total, text)``: it shows
+    ``label: text``, the bar and ``done/total`` (``unit done of total``, e.g. ``node 3 of 7``)."""
     columns = (TextColumn("{task.description}"), BarColumn(), _Count(unit), TimeElapsedColumn())
     with Progress(*columns, console=_err, transient=True, disable=not _err.is_terminal) as bar:
         task = bar.add_task(label, total=None)
@@ -235,24 +221,16 @@ def _progress(label: str, unit: str = ""):
 
 @app.command()
 def study(
-    out: Annotated[
-        Path, typer.Option(help="Folder for the figures, study.json and study.md.")
-    ] = Path("out/study"),
-    seed: Annotated[
-        int, typer.Option(min=0, help="Seed of every world and noise draw (same seed, same study).")
-    ] = 0,
-    envs: Annotated[
-        int,
-        typer.Option(min=1, max=100_000,
-                     help="Random worlds for the unit-vs-true-distance figure (Fig. 6)."),
-    ] = 100,
-    noise: Annotated[
-        float,
-        typer.Option(
-            min=0.0, max=1.0, callback=_finite,
-            help="Measurement noise: bearing std \\[rad] and relative scale std, e.g. 0.01.",
-        ),
-    ] = 0.0,
+    out: Annotated[Path, typer.Option(help="Folder for the figures, study.json and study.md.")
+                   ] = Path("out/study"),
+    seed: Annotated[int, typer.Option(
+        min=0, help="Seed of every world and noise draw (same seed, same study).")] = 0,
+    envs: Annotated[int, typer.Option(
+        min=1, max=100_000, help="Random worlds for the unit-vs-true-distance figure (Fig. 6).")
+                    ] = 100,
+    noise: Annotated[float, typer.Option(
+        min=0.0, max=1.0, callback=_finite,
+        help="Measurement noise: bearing std \\[rad] and relative scale std, e.g. 0.01.")] = 0.0,
     as_json: Annotated[
         bool, typer.Option("--json", help="Print study.json to stdout instead of the summary.")
     ] = False,
@@ -265,8 +243,7 @@ def study(
         result = run_study(out, seed=seed, n_envs=envs, progress=progress,
                            noise=Noise(bearing_std=noise, scale_rel_std=noise))
     if as_json:
-        _emit(True, result.summary)
-        return
+        return _emit(True, result.summary)
     _print_study_summary(result.summary, result.out_dir)
 
 
@@ -276,33 +253,22 @@ def _print_study_summary(s: dict, out_dir: Path) -> None:
     for col in ("law", "gain", "iterations", "converged", "travelled [m]", "curvature [rad/m]"):
         laws.add_column(escape(col), justify="left" if col == "law" else "right")
     for m, r in s["fig4"]["laws"].items():
-        laws.add_row(
-            m,
-            f"{r['gain']:.4g}",
-            str(r["iterations"]),
-            "yes" if r["converged"] else "no",
-            f"{r['travelled']:.2f}",
-            f"{r['curvature']:.4f}",
-        )
+        laws.add_row(m, f"{r['gain']:.4g}", str(r["iterations"]), "yes" if r["converged"] else "no",
+                     f"{r['travelled']:.2f}", f"{r['curvature']:.4f}")
     console.print(laws)
     f6, paper = s["fig6"], s["paper"]
     dist = Table(title=f"Fig. 6: SSVS over {s['n_envs']} worlds (paper in parentheses)")
     for col in ("distances", "travelled [m]", "curvature [rad/m]", "iterations"):
         dist.add_column(escape(col), justify="left" if col == "distances" else "right")
     for d in ("unit", "true"):
-        dist.add_row(
-            d,
-            f"{f6[d]['travelled']['mean']:.2f} ({paper['fig6_travelled'][d]})",
-            f"{f6[d]['curvature']['mean']:.4f} ({paper['fig6_curvature'][d]})",
-            f"{f6[d]['iterations']['mean']:.1f}",
-        )
+        dist.add_row(d, f"{f6[d]['travelled']['mean']:.2f} ({paper['fig6_travelled'][d]})",
+                     f"{f6[d]['curvature']['mean']:.4f} ({paper['fig6_curvature'][d]})",
+                     f"{f6[d]['iterations']['mean']:.1f}")
     console.print(dist)
     tau = s["fig7"]["outlier_ratio"].get("1")
     if tau is not None:
-        console.print(
-            f"Fig. 7: mean outlier ratio at 1.0 rad {tau['mean']:.1%}; "
-            f"area with <= 20 % outliers {tau['area_fraction_le_20pct']:.0%}"
-        )
+        console.print(f"Fig. 7: mean outlier ratio at 1.0 rad {tau['mean']:.1%}; "
+                      f"area with <= 20 % outliers {tau['area_fraction_le_20pct']:.0%}")
     console.print(f"Wrote {len(s['files'])} files to {out_dir} in {s['elapsed_s']:.1f} s")
 
 
@@ -326,9 +292,8 @@ def record_grid_command(
     spacing: Annotated[
         float, typer.Option(min=1e-3, max=200.0, callback=_finite, help="Grid spacing \\[m].")
     ] = 0.3,
-    random_headings: Annotated[
-        bool, typer.Option("--random-headings", help="A random heading for every image.")
-    ] = False,
+    random_headings: Annotated[bool, typer.Option(
+        "--random-headings", help="A random heading for every image.")] = False,
     people: Annotated[int, typer.Option(min=0, max=MAX_PEOPLE, help="Walking people; records "
                                         "a current/ set with them moved.")] = 0,
     lighting: Annotated[
@@ -360,16 +325,13 @@ def record_grid_command(
 @eval_app.command("homing")
 def eval_homing_command(
     databases: Annotated[list[Path], typer.Argument(help="Database folders.")],
-    methods: Annotated[list[str], _laws_option("all")] = list(METHODS),  # noqa: B006
-    outliers: Annotated[
-        Outliers, typer.Option(help="Rotation-vote outlier rejection (both: a table for each).")
-    ] = Outliers.on,
-    out: Annotated[
-        Path, typer.Option(help="Folder for table1.md/.json, aae.json and the figures.")
-    ] = Path("out/eval"),
-    as_json: Annotated[
-        bool, typer.Option("--json", help="Print table1.json to stdout instead of the table.")
-    ] = False,
+    methods: LawsOpt = list(METHODS),  # noqa: B006
+    outliers: Annotated[Outliers, typer.Option(
+        help="Rotation-vote outlier rejection (both: a table for each).")] = Outliers.on,
+    out: Annotated[Path, typer.Option(
+        help="Folder for table1.md/.json, aae.json and the figures.")] = Path("out/eval"),
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print table1.json to stdout instead of the table.")] = False,
 ) -> None:
     """Homing vectors between every pair of cells: the paper's Table I and Fig. 9."""
     from topo_nav.paper.evalplots import table_markdown, write_report
@@ -379,8 +341,7 @@ def eval_homing_command(
         result = evaluate_homing(databases, methods, outliers.value, progress=progress)
     files = write_report(result, out)
     if as_json:
-        _emit(True, result.table())
-        return
+        return _emit(True, result.table())
     typer.echo(table_markdown(result))
     rates = result.timing.rates()
     typer.echo(f"{result.timing.n_vectors} homing vectors, "
@@ -391,10 +352,9 @@ def eval_homing_command(
 @eval_app.command("dynamic")
 def eval_dynamic_command(
     database: Annotated[Path, typer.Argument(help="A database recorded with --people N.")],
-    methods: Annotated[list[str], _laws_option("bovs,hsvs,ssvs")] = ["bovs", "hsvs", "ssvs"],  # noqa: B006
-    out: Annotated[Path, typer.Option(help="Folder for the figures and tables.")] = Path(
-        "out/dynamic"
-    ),
+    methods: LawsOpt = ["bovs", "hsvs", "ssvs"],  # noqa: B006
+    out: Annotated[Path, typer.Option(help="Folder for the figures and tables.")
+                   ] = Path("out/dynamic"),
     as_json: Annotated[bool, typer.Option("--json", help="Print dynamic.json to stdout.")] = False,
 ) -> None:
     """The dynamic-scene study: angular-error histograms (Fig. 10), outliers on/off (Fig. 13)."""
@@ -433,8 +393,7 @@ def map_info(
     with _open_map(path) as m:
         info = m.info()
     if as_json:
-        _emit(True, info)
-        return
+        return _emit(True, info)
     t = Table(title=str(path), show_header=False)
     for key in ("schema_version", "nodes", "edges", "edges_by_kind", "blocked_edges", "routes",
                 "labels", "features_per_node", "bytes_per_node", "file_bytes"):
@@ -495,26 +454,20 @@ def map_label(
 @app.command()
 def teach(
     map_path: MapOpt,
-    world: Annotated[
-        str | None, typer.Option(help="World to drive in (bundled name, .toml, random:SEED).")
-    ] = None,
-    route: Annotated[
-        str | None,
-        typer.Option(help="Waypoints 'x,y;x,y;...' \\[m], or random:N for N random waypoints "
-                     "(2 to 1000)."),
-    ] = None,
-    from_images: Annotated[
-        Path | None,
-        typer.Option(help="Build the map from a recorded panorama sequence (PNG files in name "
-                     "order, optional poses.csv) instead of driving."),
-    ] = None,
-    append: Annotated[
-        bool, typer.Option("--append", help="Add the route to an existing map.")
-    ] = False,
+    world: Annotated[str | None, typer.Option(
+        help="World to drive in (bundled name, .toml, random:SEED).")] = None,
+    route: Annotated[str | None, typer.Option(
+        help="Waypoints 'x,y;x,y;...' \\[m], or random:N for N random waypoints (2 to 1000).")
+                     ] = None,
+    from_images: Annotated[Path | None, typer.Option(
+        help="Build the map from a recorded panorama sequence (PNG files in name order, "
+             "optional poses.csv) instead of driving.")] = None,
+    append: Annotated[bool, typer.Option("--append", help="Add the route to an existing map.")
+                      ] = False,
     label_start: Annotated[str | None, typer.Option(help="Label of the first node.")] = None,
     label_end: Annotated[str | None, typer.Option(help="Label of the last node.")] = None,
-    seed: Annotated[int, typer.Option(min=0, help="Seed of random routes and odometry noise.")]
-    = 0,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of random routes and odometry noise.")
+                    ] = 0,
     as_json: JsonOpt = False,
 ) -> None:
     """Teach: drive a route (scripted driver) or replay images, building the map."""
@@ -564,36 +517,27 @@ def _verdict(success: bool) -> str:
     return "[green]reached[/]" if success else "[red]not reached[/]"
 
 
-@app.command()
+@app.command(epilog=EPILOG)
 def goto(
     target: Annotated[str, typer.Argument(help="Target node: an id or a label.")],
     map_path: MapOpt,
-    world: Annotated[
-        str | None, typer.Option(help="World (default: the one the map was taught in).")
-    ] = None,
-    start: Annotated[
-        str | None, typer.Option(help="Start pose x,y[,theta] \\[m, m, rad] (default: the map's "
-                                 "first node).")
-    ] = None,
+    world: Annotated[str | None, typer.Option(
+        help="World (default: the one the map was taught in).")] = None,
+    start: Annotated[str | None, typer.Option(
+        help="Start pose x,y[,theta] \\[m, m, rad] (default: the map's first node).")] = None,
     people: PeopleOpt = 0,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the people and odometry noise.")] = 0,
-    trajectory: Annotated[
-        Path | None, typer.Option(help="CSV with one row per control cycle (ground truth).")
-    ] = None,
-    camera_thread: Annotated[
-        bool, typer.Option(help="Render the next frame while the last is processed (faster; "
-                           "frames one control period old, as from a real camera).")
-    ] = False,
-    steer: Annotated[
-        Steer, typer.Option(help="What steers between nodes: bearings (bearing parallax) or a "
-                            "homing law (docs/teach.md compares them).")
-    ] = Steer.bearings,
+    trajectory: Annotated[Path | None, typer.Option(
+        help="CSV with one row per control cycle (ground truth).")] = None,
+    camera_thread: Annotated[bool, typer.Option(
+        help="Render the next frame while the last is processed (faster; frames one control "
+             "period old, as from a real camera).")] = False,
+    steer: Annotated[Steer, typer.Option(
+        help="What steers between nodes: bearings (bearing parallax) or a homing law "
+             "(docs/teach.md compares them).")] = Steer.bearings,
     as_json: JsonOpt = False,
 ) -> None:
-    """Repeat: go to a node by visual homing (simulated robot), judged on ground truth.
-
-    Exit code 0 reached, 1 not reached, 2 bad input.
-    """
+    """Repeat: go to a node by visual homing (simulated robot), judged on ground truth."""
     from sim.runs import GotoOptions
     from sim.runs import goto as run_goto
     from topo_nav.nav.keyframe import CompareParams
@@ -617,12 +561,11 @@ def goto(
     raise typer.Exit(ExitCode.DONE if res.success else ExitCode.NOT_REACHED)
 
 
-@app.command()
+@app.command(epilog=EPILOG)
 def demo(
     world: Annotated[str, typer.Option(help="Bundled world of the demo.")] = "office",
-    out: Annotated[Path, typer.Option(help="Folder for the picture, trajectories and JSON.")] = (
-        Path("out/demo")
-    ),
+    out: Annotated[Path, typer.Option(help="Folder for the picture, trajectories and JSON.")
+                   ] = Path("out/demo"),
     seed: Annotated[int, typer.Option(min=0, help="Seed of the run.")] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="Print demo.json to stdout.")] = False,
 ) -> None:
@@ -643,7 +586,6 @@ def demo(
     _emit(as_json, res.summary, "\n".join(lines))
     reached = res.there.success and res.back.success
     raise typer.Exit(ExitCode.DONE if reached else ExitCode.NOT_REACHED)
-
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""Where a walking person is at time t: a pure function of the path, the speed and t."""
+"""Walking people: where a person is at time t, how one steps round a robot (pure functions of
+the path, the speed, t and the robot's position), and random people for a world."""
 
 from __future__ import annotations
 
@@ -56,6 +57,24 @@ def person_pose(
     frac = min(max(frac, 0.0), 1.0)
     p = pts[k] + frac * seg[k]
     return float(p[0]), float(p[1]), math.atan2(seg[k, 1], seg[k, 0])
+
+
+def step_aside(
+    x: float, y: float, yaw: float, robot: tuple[float, float], clearance: float
+) -> tuple[float, float]:
+    """Where a person walking through (x, y) with heading ``yaw`` steps to pass a robot at
+    ``robot``: sideways (perpendicular to the walk, away from the robot) just enough to keep
+    ``clearance`` [m] between the centres; unchanged when the robot is not in the way."""
+    dx, dy = x - robot[0], y - robot[1]
+    c, s = math.cos(yaw), math.sin(yaw)
+    along, lateral = dx * c + dy * s, -dx * s + dy * c
+    if abs(along) >= clearance or abs(lateral) >= clearance:
+        return x, y
+    wanted = math.sqrt(clearance * clearance - along * along)
+    if abs(lateral) >= wanted:
+        return x, y
+    shift = (wanted - abs(lateral)) * (1.0 if lateral >= 0 else -1.0)
+    return x - s * shift, y + c * shift
 
 
 def random_people(

@@ -17,6 +17,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from topo_nav.errors import InputError
+
+#: Most squares one face is cut into (a 200 m floor in 0.2 m squares).
+MAX_SQUARES = 1_000_000
+
 
 @dataclass(frozen=True, eq=False)
 class TriMesh:
@@ -66,8 +71,14 @@ def _quad(origin, u_axis, v_axis, u_len, v_len, tile, fit, normal, cell=math.inf
     a grid of squares of at most ``cell`` [m] (small triangles keep TinyRenderer's clipping at
     the camera plane well-behaved)."""
     o, ua, va = np.asarray(origin, float), np.asarray(u_axis, float), np.asarray(v_axis, float)
+    if not all(math.isfinite(v) and v > 0 for v in (u_len, v_len)) or not cell > 0:
+        raise InputError(f"expected a face of finite sides > 0 [m] and a cell > 0 [m], got "
+                         f"{u_len} x {v_len} in cells of {cell}")
     nu = max(1, math.ceil(u_len / cell - 1e-9))
     nv = max(1, math.ceil(v_len / cell - 1e-9))
+    if nu * nv > MAX_SQUARES:
+        raise InputError(f"expected a face of at most {MAX_SQUARES:,} squares, got a {u_len:g} "
+                         f"x {v_len:g} m face cut into {cell:g} m squares ({nu * nv:.3g})")
     us, vs = np.linspace(0.0, u_len, nu + 1), np.linspace(0.0, v_len, nv + 1)
     uu, vv = np.meshgrid(us, vs, indexing="ij")  # (nu+1, nv+1)
     verts = o + uu.reshape(-1, 1) * ua + vv.reshape(-1, 1) * va

@@ -20,7 +20,14 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from topo_nav.checks import COUNT, Range, check_value
+from topo_nav.errors import InputError
+
 KINDS = ("noise", "checker", "stripes", "bricks")
+
+#: Largest side of a generated tile [px] (48 MB of RGB floats while it is made).
+MAX_PIXELS = 4096
+PIXELS = Range(16, MAX_PIXELS, integer=True)
 
 Color = tuple[float, float, float]
 
@@ -122,20 +129,21 @@ def procedural_texture(
     Args:
         kind: one of :data:`KINDS`.
         seed: seed of the pattern and, without ``colors``, of its palette.
-        pixels: side of the square tile [px], at least 16.
+        pixels: side of the square tile [px], 16 to :data:`MAX_PIXELS`.
         colors: one or two RGB colours in [0, 1] to use instead of a random palette.
 
     Returns:
         (pixels, pixels, 3) uint8 RGB.
 
     Raises:
-        ValueError: unknown kind or too small a tile (the world-file parser checks these first
-            and reports them as WorldSpecError).
+        InputError (a ValueError): unknown kind, a tile side outside [16, 4096] px or a seed
+            that is not an integer >= 0 (the world-file parser checks these first and reports
+            them as WorldSpecError).
     """
     if kind not in _GENERATORS:
-        raise ValueError(f"expected a texture kind in {KINDS}, got {kind!r}")
-    if pixels < 16:
-        raise ValueError(f"expected a texture of at least 16 pixels, got {pixels}")
+        raise InputError(f"expected a texture kind in {KINDS}, got {kind!r}")
+    check_value("texture pixels", pixels, PIXELS)
+    check_value("texture seed", seed, COUNT)
     rng = np.random.default_rng(seed)
     pal = _palette(rng, colors)
     img = _GENERATORS[kind](pixels, rng, pal)

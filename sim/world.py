@@ -33,7 +33,7 @@ from sim import grid as gridlib
 from sim._bullet import p
 from sim.camera import CameraParams, PanoramaCamera
 from sim.generate import random_world_spec
-from sim.people import person_pose
+from sim.people import person_pose, step_aside
 from sim.shapes import TriMesh, box_mesh, cylinder_mesh, floor_mesh
 from sim.textures import procedural_texture
 from sim.worldfile import (
@@ -63,24 +63,6 @@ PERSON_GAP = 0.15
 MAX_POINTS = 1_000_000
 MAX_WAYPOINTS = 1000
 _WAYPOINTS = Range(2, MAX_WAYPOINTS, integer=True)
-
-
-def step_aside(
-    x: float, y: float, yaw: float, robot: tuple[float, float], clearance: float
-) -> tuple[float, float]:
-    """Where a person walking through (x, y) with heading ``yaw`` steps to pass a robot at
-    ``robot``: sideways (perpendicular to the walk, away from the robot) just enough to keep
-    ``clearance`` [m] between the centres; unchanged when the robot is not in the way."""
-    dx, dy = x - robot[0], y - robot[1]
-    c, s = math.cos(yaw), math.sin(yaw)
-    along, lateral = dx * c + dy * s, -dx * s + dy * c
-    if abs(along) >= clearance or abs(lateral) >= clearance:
-        return x, y
-    wanted = math.sqrt(clearance * clearance - along * along)
-    if abs(lateral) >= wanted:
-        return x, y
-    shift = (wanted - abs(lateral)) * (1.0 if lateral >= 0 else -1.0)
-    return x - s * shift, y + c * shift
 
 
 def bundled_worlds() -> tuple[str, ...]:

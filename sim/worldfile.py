@@ -36,7 +36,7 @@ from sim.spec import (
     Wall,
     WorldSpec,
 )
-from sim.textures import KINDS
+from sim.textures import KINDS, PIXELS
 from topo_nav.checks import COUNT, NON_NEGATIVE, Range
 from topo_nav.errors import WorldSpecError
 
@@ -63,15 +63,12 @@ __all__ = [
 MAX_SIZE = 200.0
 #: Largest distance of a coordinate (a position, a wall end, a waypoint) from the origin [m].
 MAX_COORD = 1000.0
-#: Largest side of a procedural texture tile [px].
-MAX_TEXTURE_PIXELS = 4096
 
 LENGTH = Range(0.0, MAX_SIZE, lo_open=True)
 COORD = Range(-MAX_COORD, MAX_COORD)
 FINITE = Range()
 SPEED = Range(0.0, 10.0)  # [m/s], people walk
 SCALE = Range(0.0, 1000.0, lo_open=True)
-PIXELS = Range(16, MAX_TEXTURE_PIXELS, integer=True)
 UNIT = Range(0.0, 1.0)
 
 # --------------------------------------------------------------------------- parsing helpers

@@ -13,7 +13,7 @@ import networkx as nx
 import pytest
 from typer.testing import CliRunner
 
-from cli import EXIT_LIBRARY_ERROR, app
+from cli import ExitCode, app
 from topo_nav.homing.features import extract_features
 from topo_nav.homing.synthetic import synthetic_panorama
 from topo_nav.nav.map import TopoMap
@@ -99,7 +99,7 @@ def test_map_show_export_label(taught, tmp_path):
     assert g.number_of_nodes() == 3 and g.number_of_edges() == 2
     assert len(json.loads((tmp_path / "m.json").read_text())["nodes"]) == 3
     r = runner.invoke(app, ["map", "export", str(map_path), "--out", str(tmp_path / "m.csv")])
-    assert r.exit_code == EXIT_LIBRARY_ERROR and ".graphml or .json" in r.output
+    assert r.exit_code == ExitCode.BAD_INPUT and ".graphml or .json" in r.output
 
 
 def test_map_label_round_trip(log_dir, tmp_path):
@@ -110,7 +110,7 @@ def test_map_label_round_trip(log_dir, tmp_path):
     with TopoMap.open(map_path, readonly=True) as m:
         assert m.resolve("kitchen") == 2
     r = runner.invoke(app, ["map", "label", str(map_path), "99", "x"])
-    assert r.exit_code == EXIT_LIBRARY_ERROR
+    assert r.exit_code == ExitCode.BAD_INPUT
 
 
 @pytest.mark.parametrize(
@@ -123,7 +123,7 @@ def test_bad_map_files_exit_2_and_stay_unchanged(tmp_path, content):
     for args in (["map", "info", str(bad)], ["map", "show", str(bad)],
                  ["map", "label", str(bad), "1", "x"], ["goto", "1", "--map", str(bad)]):
         r = runner.invoke(app, args)
-        assert r.exit_code == EXIT_LIBRARY_ERROR, (args, r.output)
+        assert r.exit_code == ExitCode.BAD_INPUT, (args, r.output)
         assert "error:" in r.output and str(bad.name) in r.output
     assert _digest(bad) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.db"]
@@ -132,38 +132,38 @@ def test_bad_map_files_exit_2_and_stay_unchanged(tmp_path, content):
 def test_missing_map_is_not_created(tmp_path):
     missing = tmp_path / "none.db"
     r = runner.invoke(app, ["map", "info", str(missing)])
-    assert r.exit_code == EXIT_LIBRARY_ERROR and "no such map" in r.output
+    assert r.exit_code == ExitCode.BAD_INPUT and "no such map" in r.output
     assert not missing.exists()
 
 
 def test_goto_unknown_target_lists_the_labels(taught):
     map_path, _ = taught
     r = runner.invoke(app, ["goto", "nowhere", "--map", str(map_path), "--world", "office"])
-    assert r.exit_code == EXIT_LIBRARY_ERROR
+    assert r.exit_code == ExitCode.BAD_INPUT
     assert "dock" in r.output and "lab" in r.output
 
 
 def test_bad_teach_and_goto_options(tmp_path, taught):
     r = runner.invoke(app, ["teach", "--map", str(tmp_path / "x.db")])
-    assert r.exit_code == EXIT_LIBRARY_ERROR and "--world" in r.output
+    assert r.exit_code == ExitCode.BAD_INPUT and "--world" in r.output
     r = runner.invoke(app, ["teach", "--map", str(tmp_path / "x.db"), "--world", "office",
                             "--route", "1,2;oops"])
-    assert r.exit_code == EXIT_LIBRARY_ERROR and "x,y" in r.output
+    assert r.exit_code == ExitCode.BAD_INPUT and "x,y" in r.output
     assert not (tmp_path / "x.db").exists()
     r = runner.invoke(app, ["goto", "dock", "--map", str(taught[0]), "--start", "1,2,3,4"])
-    assert r.exit_code == EXIT_LIBRARY_ERROR and "x,y[,theta]" in r.output
+    assert r.exit_code == ExitCode.BAD_INPUT and "x,y[,theta]" in r.output
     r = runner.invoke(app, ["goto", "dock", "--map", str(taught[0]), "--steer", "compass"])
-    assert r.exit_code == EXIT_LIBRARY_ERROR and "ssvs" in r.output and "'compass'" in r.output
+    assert r.exit_code == ExitCode.BAD_INPUT and "ssvs" in r.output and "'compass'" in r.output
     r = runner.invoke(app, ["teach", "--map", str(tmp_path / "y.db"), "--from-images",
                             str(tmp_path / "no_such_dir")])
-    assert r.exit_code == EXIT_LIBRARY_ERROR and "no_such_dir" in r.output
+    assert r.exit_code == ExitCode.BAD_INPUT and "no_such_dir" in r.output
 
 
 def test_teach_refuses_to_overwrite_a_map(taught, log_dir):
     map_path, _ = taught
     before = _digest(map_path)
     r = runner.invoke(app, ["teach", "--map", str(map_path), "--from-images", str(log_dir)])
-    assert r.exit_code == EXIT_LIBRARY_ERROR
+    assert r.exit_code == ExitCode.BAD_INPUT
     assert _digest(map_path) == before
 
 
@@ -189,7 +189,7 @@ def test_other_schema_version_and_truncated_maps_exit_2_unchanged(taught, tmp_pa
         before = _digest(bad)
         for args in (["map", "info", str(bad)], ["goto", "1", "--map", str(bad)]):
             r = runner.invoke(app, args)
-            assert r.exit_code == EXIT_LIBRARY_ERROR, (args, r.output)
+            assert r.exit_code == ExitCode.BAD_INPUT, (args, r.output)
             assert words in r.output, r.output
         assert _digest(bad) == before
 
@@ -226,5 +226,5 @@ def test_goto_with_a_negative_random_seed_exits_2_in_a_real_process(posed_map):
 )  # fmt: skip
 def test_goto_out_of_range_options_exit_2_naming_the_option(posed_map, args, words):
     r = runner.invoke(app, ["goto", "end", "--map", str(posed_map), *args])
-    assert r.exit_code == EXIT_LIBRARY_ERROR, r.output
+    assert r.exit_code == ExitCode.BAD_INPUT, r.output
     assert words in r.stderr and "Traceback" not in r.output

@@ -7,7 +7,7 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from cli import EXIT_LIBRARY_ERROR, app
+from cli import ExitCode, app
 
 runner = CliRunner(env={"COLUMNS": "250"})  # error boxes keep lines whole
 
@@ -47,18 +47,18 @@ def test_eval_homing_json_has_table_one(db, tmp_path):
 
 def test_bad_input(db, tmp_path):
     r = runner.invoke(app, ["record", "grid", "--world", "nowhere", "--out", str(tmp_path / "x")])
-    assert r.exit_code == EXIT_LIBRARY_ERROR
+    assert r.exit_code == ExitCode.BAD_INPUT
     assert "office" in r.output and "two_rooms" in r.output  # the bundled worlds are listed
     before = sorted(p.name for p in db.iterdir())
     r = runner.invoke(app, ["record", "grid", "--world", "office", "--out", str(db)])
-    assert r.exit_code == EXIT_LIBRARY_ERROR  # a non-empty folder is not overwritten
+    assert r.exit_code == ExitCode.BAD_INPUT  # a non-empty folder is not overwritten
     assert sorted(p.name for p in db.iterdir()) == before
     empty = tmp_path / "empty"
     empty.mkdir()
     r = runner.invoke(app, ["eval", "homing", str(empty), "--out", str(tmp_path / "o")])
-    assert r.exit_code == EXIT_LIBRARY_ERROR and "empty" in r.output
+    assert r.exit_code == ExitCode.BAD_INPUT and "empty" in r.output
     r = runner.invoke(app, ["eval", "homing", str(db), "--methods", "nope"])
-    assert r.exit_code == EXIT_LIBRARY_ERROR and "nope" in r.output
+    assert r.exit_code == ExitCode.BAD_INPUT and "nope" in r.output
 
 
 @pytest.mark.parametrize(
@@ -71,7 +71,7 @@ def test_bad_input(db, tmp_path):
 def test_record_grid_out_of_range_options_exit_2(tmp_path, args, words):
     base = ["record", "grid", "--world", "two_rooms", "--out", str(tmp_path / "db")]
     r = runner.invoke(app, [*base, *args])
-    assert r.exit_code == EXIT_LIBRARY_ERROR, r.output
+    assert r.exit_code == ExitCode.BAD_INPUT, r.output
     assert words in " ".join(r.stderr.split()) and "Traceback" not in r.output
     assert not (tmp_path / "db").exists()
 
@@ -85,7 +85,7 @@ def test_a_world_file_with_bad_numbers_exits_2_naming_the_field(tmp_path, floor,
     world = tmp_path / "w.toml"
     world.write_text(f"[floor]\n{floor}\n")
     r = runner.invoke(app, ["record", "grid", "--world", str(world), "--out", str(tmp_path / "d")])
-    assert r.exit_code == EXIT_LIBRARY_ERROR, r.output
+    assert r.exit_code == ExitCode.BAD_INPUT, r.output
     msg = " ".join(r.stderr.split())
     assert str(world.name) in msg and "[floor]" in msg and words in msg
 
@@ -99,7 +99,7 @@ def test_teach_with_a_bad_route_exits_2(tmp_path, route, words):
     map_path = tmp_path / "m.db"
     r = runner.invoke(app, ["teach", "--world", "two_rooms", "--route", route,
                             "--map", str(map_path)])
-    assert r.exit_code == EXIT_LIBRARY_ERROR, r.output
+    assert r.exit_code == ExitCode.BAD_INPUT, r.output
     assert words in r.stderr and "Traceback" not in r.output
 
 

@@ -12,7 +12,7 @@ import pytest
 from sim.textures import KINDS, procedural_texture
 from sim.world import World, bundled_worlds, resolve_spec
 from sim.worldfile import ImageTexture, ProceduralTexture, load_world_file, parse_world
-from topo_nav.errors import WorldSpecError
+from topo_nav.errors import InputError, WorldSpecError
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "world-format.md"
@@ -203,3 +203,24 @@ def test_bad_mesh_contents_name_the_file(tmp_path):
     spec = load_world_file(path)
     with pytest.raises(WorldSpecError, match=r"bad\.obj"):
         World(spec)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "words"),
+    [({"seed": -1}, "texture seed"), ({"pixels": 8}, "texture pixels"),
+     ({"pixels": 100_000}, "texture pixels"), ({"kind": "marble"}, "texture kind")],
+)  # fmt: skip
+def test_procedural_texture_rejects_out_of_range_input(kwargs, words):
+    args = {"kind": "noise", "seed": 1} | kwargs
+    with pytest.raises(InputError, match=words):
+        procedural_texture(args.pop("kind"), args.pop("seed"), **args)
+
+
+def test_meshes_refuse_faces_cut_into_too_many_squares_before_building_them():
+    from sim.shapes import MAX_SQUARES, box_mesh, floor_mesh
+
+    assert len(floor_mesh((200.0, 200.0), cell=0.5).indices) == 400 * 400 * 6
+    with pytest.raises(InputError, match=f"at most {MAX_SQUARES:,} squares"):
+        floor_mesh((200.0, 200.0), cell=0.01)
+    with pytest.raises(InputError, match="finite sides > 0"):
+        box_mesh((1.0, math.nan, 1.0))
