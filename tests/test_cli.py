@@ -199,3 +199,18 @@ def test_lighting_typos_and_ranges_are_usage_errors(tmp_path, value, words):
     assert not (tmp_path / "db").exists()
     r = runner.invoke(app, ["record", "grid", "--help"])
     assert all(p in r.stdout for p in ("dim", "bright", "side", "warm"))
+
+
+def test_the_goto_bar_counts_nodes_of_the_path():
+    """goto's progress is ``progress(nodes reached, nodes in the path, phase)``: the count column
+    reads "node i of n", "?" while no path is known (total 0 becomes unknown)."""
+    from rich.progress import Progress
+
+    from cli import _Count
+
+    bar = Progress()
+    bar.add_task("goto: follow", total=7, completed=3)
+    assert _Count("node").render(bar.tasks[0]).plain == "node 3 of 7"
+    assert _Count().render(bar.tasks[0]).plain == "3/7"
+    bar.add_task("goto: localize", total=None)  # before the first path: (0, 0, phase)
+    assert _Count("node").render(bar.tasks[1]).plain == "node 0 of ?"
