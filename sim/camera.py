@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from sim._bullet import p
 from sim.worldfile import Light
+from topo_nav.checks import POSITIVE, Range, check_fields
 from topo_nav.errors import InputError
 from topo_nav.homing.panorama import bearing_of_column, wrap_angle
 
@@ -41,6 +42,10 @@ from topo_nav.homing.panorama import bearing_of_column, wrap_angle
 # eye is nudged by a few micrometres in a direction no round-number geometry lines up with.
 _EYE_NUDGE = (3.1e-6, 1.7e-6)  # [m]
 _MARGIN = 1.5  # [px] of the pin-hole views kept outside the sampled region, for interpolation
+
+
+#: Largest panorama side [px] (a 8192 x 8192 RGB frame is 200 MB; the default is 1014 x 172).
+MAX_PIXELS = 8192
 
 
 @dataclass(frozen=True)
@@ -74,21 +79,14 @@ class CameraParams:
     far: float = 60.0
 
     def __post_init__(self) -> None:
-        for name in ("width", "height", "n_views"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v <= 0:
-                raise InputError(f"expected CameraParams.{name} a positive int, got {v!r}")
-        if self.n_views < 3:
-            raise InputError(f"expected CameraParams.n_views >= 3, got {self.n_views}")
+        side = Range(8, MAX_PIXELS, integer=True)
+        check_fields(self, width=side, height=side, n_views=Range(3, 64, integer=True),
+                     mount_height=POSITIVE, view_scale=POSITIVE, near=POSITIVE, far=POSITIVE)
         if not -89.0 < self.elevation_min_deg < self.elevation_max_deg < 89.0:
             raise InputError(
                 "expected -89 < elevation_min_deg < elevation_max_deg < 89, got "
                 f"{self.elevation_min_deg}, {self.elevation_max_deg}"
             )
-        for name in ("mount_height", "view_scale", "near", "far"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise InputError(f"expected CameraParams.{name} > 0, got {v!r}")
         if self.far <= self.near:
             raise InputError(f"expected far > near, got near={self.near}, far={self.far}")
 

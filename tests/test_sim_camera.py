@@ -193,3 +193,14 @@ def test_ring_image_unwraps_back_to_the_panorama(marker_world):
 def test_bad_camera_params_raise(kwargs):
     with pytest.raises(InputError):
         CameraParams(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [({"width": 0}, "width"), ({"height": 100_000}, "height"), ({"n_views": 2}, "n_views"),
+     ({"near": -1.0}, "near"), ({"mount_height": float("nan")}, "mount_height")],
+)
+def test_camera_params_out_of_range_name_the_field(kwargs, field):
+    # a 100,000-px-high panorama would be allocated by the first render: refused up front
+    with pytest.raises(InputError, match=rf"CameraParams\.{field}\b"):
+        CameraParams(**kwargs)
