@@ -18,6 +18,7 @@ import xml.etree.ElementTree as ET
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,7 +26,7 @@ from numpy.typing import NDArray
 from sim._bullet import p
 from sim.camera import CameraParams
 from sim.world import World
-from topo_nav.checks import NON_NEGATIVE, POSITIVE, check_fields
+from topo_nav.checks import NON_NEGATIVE, POSITIVE, checked
 from topo_nav.errors import InputError
 from topo_nav.homing.drive import Pose, clip_command, wheel_speeds
 
@@ -68,6 +69,7 @@ def read_geometry(urdf: Path = URDF_PATH) -> RobotGeometry:
 
 
 @dataclass(frozen=True)
+@checked
 class RobotParams:
     """Limits, motors, odometry noise and camera of the simulated robot.
 
@@ -85,18 +87,13 @@ class RobotParams:
         camera: the panoramic camera (its ``mount_height`` is the camera height).
     """
 
-    max_speed: float = 0.5
-    max_turn_rate: float = 2.0
-    max_wheel_speed: float = 12.0
-    max_wheel_torque: float = 3.0
-    max_wheel_accel: float = 20.0
-    odometry_noise: float = 0.0
+    max_speed: Annotated[float, POSITIVE, "m/s"] = 0.5
+    max_turn_rate: Annotated[float, POSITIVE, "rad/s"] = 2.0
+    max_wheel_speed: Annotated[float, POSITIVE, "rad/s"] = 12.0
+    max_wheel_torque: Annotated[float, POSITIVE, "N m"] = 3.0
+    max_wheel_accel: Annotated[float, POSITIVE, "rad/s^2"] = 20.0
+    odometry_noise: Annotated[float, NON_NEGATIVE, "sqrt(rad)"] = 0.0
     camera: CameraParams = field(default_factory=CameraParams)
-
-    def __post_init__(self) -> None:
-        check_fields(self, max_speed=POSITIVE, max_turn_rate=POSITIVE, max_wheel_speed=POSITIVE,
-                     max_wheel_torque=POSITIVE, max_wheel_accel=POSITIVE,
-                     odometry_noise=NON_NEGATIVE)  # fmt: skip
 
 
 def body_to_wheels(

@@ -19,12 +19,14 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 
 from sim.people import random_people
 from sim.robot import RobotParams, SimRobot
 from sim.world import World, resolve_spec
+from topo_nav.checks import POSITIVE, POSITIVE_ANGLE, checked
 from topo_nav.errors import InputError
 from topo_nav.homing.drive import Pose, turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
@@ -39,6 +41,7 @@ Progress = Callable[[int, int, str], None]
 
 
 @dataclass(frozen=True)
+@checked
 class DriverParams:
     """Pure pursuit of the scripted teach driver.
 
@@ -51,12 +54,12 @@ class DriverParams:
         dt: control period [s].
     """
 
-    speed: float = 0.25
-    lookahead: float = 0.35
-    k_omega: float = 2.0
-    turn_in_place: float = math.radians(50.0)
-    goal_tolerance: float = 0.08
-    dt: float = 0.2
+    speed: Annotated[float, POSITIVE, "m/s"] = 0.25
+    lookahead: Annotated[float, POSITIVE, "m"] = 0.35
+    k_omega: Annotated[float, POSITIVE, "1/s"] = 2.0
+    turn_in_place: Annotated[float, POSITIVE_ANGLE, "rad"] = math.radians(50.0)
+    goal_tolerance: Annotated[float, POSITIVE, "m"] = 0.08
+    dt: Annotated[float, POSITIVE, "s"] = 0.2
 
 
 def parse_route(text: str) -> list[tuple[float, float]]:

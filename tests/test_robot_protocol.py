@@ -208,6 +208,18 @@ def test_abilities_are_declared_protocols():
     check_robot(equipped)
 
 
+def test_ability_violations_are_named():
+    bad = {
+        _BumperSaysYes: "collided() returned 'yes', expected a bool",
+        _BearingNaN: "bump_bearing() returned nan",
+        _NegativeLatency: "latency is -0.1",
+    }
+    for cls, words in bad.items():
+        with pytest.raises(InputError) as err:
+            check_robot(cls())
+        assert words in str(err.value) and cls.__name__ in str(err.value)
+
+
 def test_odometry_is_a_pose_that_unpacks():
     robot = FakeRobot(pose=(0.0, 0.0, 0.0))
     robot.set_velocity(0.5, 0.0)
@@ -230,9 +242,6 @@ def test_odometry_is_a_pose_that_unpacks():
         (_StuckOdometry(), "did not change after driving"),
         (_CreepingOdometry(), "moved while the robot was stopped"),
         (_NoStep(), "and step(dt)"),
-        (_BumperSaysYes(), "collided() returned 'yes', expected a bool"),
-        (_BearingNaN(), "bump_bearing() returned nan"),
-        (_NegativeLatency(), "latency is -0.1"),
     ],
 )
 def test_contract_violations_are_named(robot, words):

@@ -1,23 +1,27 @@
 """Range checks for parameter dataclasses and options, with the project's error messages.
 
-Every parameter group validates itself in ``__post_init__`` with :func:`check_fields`, so a bad
-value fails where it is made, with a message naming the field, the range and the value::
+Every parameter group validates itself in ``__post_init__``, so a bad value fails where it is
+made, with a message naming the field, the range and the value. Either the ranges are declared
+at the fields (``Annotated[type, Range, unit]``) and the class is decorated with :func:`checked`
+(below ``@dataclass``, so the generated ``__init__`` runs the check), or they are passed to
+:func:`check_fields` in ``__post_init__``::
 
     @dataclass(frozen=True)
+    @checked
     class FollowParams:
-        cruise: float = 0.25
-        pass_cycles: int = 2
+        cruise: Annotated[float, POSITIVE, "m/s"] = 0.25
+        pass_cycles: Annotated[int, POSITIVE_COUNT] = 2
 
-        def __post_init__(self) -> None:
-            check_fields(self, cruise=POSITIVE, pass_cycles=POSITIVE_COUNT)
-
-    FollowParams(cruise=-1)  # InputError: expected FollowParams.cruise > 0, got -1
+    FollowParams(cruise=-1)  # InputError: expected FollowParams.cruise to be a number > 0, got -1
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import typing
 from dataclasses import dataclass
+from typing import Annotated
 
 from topo_nav.errors import InputError
 
@@ -32,8 +36,12 @@ __all__ = [
     "POSITIVE_COUNT",
     "POSITIVE_FRACTION",
     "Range",
+    "check_declared",
     "check_fields",
     "check_value",
+    "checked",
+    "declared_ranges",
+    "declared_unit",
 ]
 
 
@@ -108,3 +116,49 @@ def check_fields(obj: object, **ranges: Range) -> None:
     values = vars(obj)
     for name, allowed in ranges.items():
         check_value(f"{type(obj).__name__}.{name}", values[name], allowed)
+
+
+@functools.cache
+def _declared(cls: type) -> dict[str, tuple[Range, str | None]]:
+    hints = typing.get_type_hints(cls, include_extras=True)
+    out: dict[str, tuple[Range, str | None]] = {}
+    for name, hint in hints.items():
+        if typing.get_origin(hint) is not Annotated:
+            continue
+        meta = hint.__metadata__
+        ranges = [m for m in meta if isinstance(m, Range)]
+        units = [m for m in meta if isinstance(m, str)]
+        if ranges:
+            out[name] = (ranges[0], units[0] if units else None)
+    return out
+
+
+def declared_ranges(cls: type) -> dict[str, Range]:
+    """The ranges declared at the fields of ``cls`` (``Annotated[type, Range, ...]``)."""
+    return {name: r for name, (r, _) in _declared(cls).items()}
+
+
+def declared_unit(cls: type, name: str) -> str | None:
+    """The unit declared at field ``name`` of ``cls`` (``Annotated[type, Range, unit]``)."""
+    return _declared(cls)[name][1]
+
+
+def check_declared(obj: object) -> None:
+    """Check every field of a dataclass instance that declares its range
+    (``Annotated[type, Range, ...]``)."""
+    check_fields(obj, **declared_ranges(type(obj)))
+
+
+def checked(cls: type) -> type:
+    """Class decorator (below ``@dataclass``): after ``__init__`` the instance checks the ranges
+    declared at its fields (:func:`check_declared`), then runs the class's own ``__post_init__``
+    if it has one (for checks across fields)."""
+    own = cls.__dict__.get("__post_init__")
+
+    def __post_init__(self) -> None:
+        check_declared(self)
+        if own is not None:
+            own(self)
+
+    cls.__post_init__ = __post_init__  # type: ignore[attr-defined]
+    return cls

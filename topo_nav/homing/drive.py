@@ -22,11 +22,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Annotated, NamedTuple
 
 import numpy as np
 
-from topo_nav.checks import POSITIVE, check_fields
+from topo_nav.checks import POSITIVE, checked
 from topo_nav.errors import InputError
 
 __all__ = [
@@ -53,6 +53,7 @@ class Pose(NamedTuple):
 
 
 @dataclass(frozen=True)
+@checked
 class DriveParams:
     """Gains and limits of the homing-vector-to-wheels mapping.
 
@@ -64,15 +65,11 @@ class DriveParams:
         turn_in_place: above this heading error the robot only turns [rad].
     """
 
-    k_v: float = 1.0
-    k_omega: float = 1.5
-    v_max: float = 0.4
-    omega_max: float = 1.5
-    turn_in_place: float = np.deg2rad(60.0)
-
-    def __post_init__(self) -> None:
-        check_fields(self, k_v=POSITIVE, k_omega=POSITIVE, v_max=POSITIVE, omega_max=POSITIVE,
-                     turn_in_place=POSITIVE)  # fmt: skip
+    k_v: Annotated[float, POSITIVE, "m/s per unit"] = 1.0
+    k_omega: Annotated[float, POSITIVE, "1/s"] = 1.5
+    v_max: Annotated[float, POSITIVE, "m/s"] = 0.4
+    omega_max: Annotated[float, POSITIVE, "rad/s"] = 1.5
+    turn_in_place: Annotated[float, POSITIVE, "rad"] = np.deg2rad(60.0)
 
 
 def turn_and_drive(

@@ -35,13 +35,13 @@ from __future__ import annotations
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
-from topo_nav.checks import COUNT, FRACTION, POSITIVE_ANGLE, POSITIVE_COUNT, check_fields
+from topo_nav.checks import COUNT, FRACTION, POSITIVE_ANGLE, POSITIVE_COUNT, checked
 from topo_nav.errors import DegenerateInputError, InputError, RobotLost
 from topo_nav.homing.features import FeatureParams, Features, extract_features, match_features
 from topo_nav.homing.outliers import reject_outliers
@@ -67,6 +67,7 @@ _FLAT = 1e-3
 
 
 @dataclass(frozen=True)
+@checked
 class DescriptorParams:
     """Shape of the global descriptor; G = ``bands * harmonics``.
 
@@ -75,11 +76,8 @@ class DescriptorParams:
         harmonics: Fourier harmonics kept per band (1..harmonics; DC dropped).
     """
 
-    bands: int = 8
-    harmonics: int = 16
-
-    def __post_init__(self) -> None:
-        check_fields(self, bands=POSITIVE_COUNT, harmonics=POSITIVE_COUNT)
+    bands: Annotated[int, POSITIVE_COUNT] = 8
+    harmonics: Annotated[int, POSITIVE_COUNT] = 16
 
 
 def global_descriptor(
@@ -120,39 +118,33 @@ def global_descriptor(
 
 
 @dataclass(frozen=True)
+@checked
 class LocalizeParams:
     """Parameters of :class:`Localizer`.
 
     Attributes:
         shortlist: K, candidates confirmed by SIFT matching.
+        outlier_threshold: inlier half-width of the rotation vote [rad] (the paper's 1.0).
         min_inliers: fewest inliers of the best candidate to be localized.
         min_inlier_ratio: fewest inliers / matches of the best candidate. Matches to an
             unrelated place vote at random: a 1 rad threshold admits about 1/pi of them.
         min_confidence: least ``(n1 - n2) / n1`` (see the module docstring).
         exclude_hops: candidates within this many graph hops of the winner do not count as
             rivals (needs a graph; without one every other node is a rival).
-        outlier_threshold: inlier half-width of the rotation vote [rad] (the paper's 1.0).
         feature_params: extraction (for a panorama query) and matching parameters.
         descriptor_params: global descriptor shape; must match the map's descriptors.
         cache_size: keyframe features kept in memory after loading (least recently used out).
     """
 
-    shortlist: int = 5
-    min_inliers: int = 20
-    min_inlier_ratio: float = 0.5
-    min_confidence: float = 0.3
-    exclude_hops: int = 2
-    outlier_threshold: float = 1.0
+    shortlist: Annotated[int, POSITIVE_COUNT] = 5
+    outlier_threshold: Annotated[float, POSITIVE_ANGLE, "rad"] = 1.0
+    min_inliers: Annotated[int, COUNT] = 20
+    min_inlier_ratio: Annotated[float, FRACTION] = 0.5
+    min_confidence: Annotated[float, FRACTION] = 0.3
+    exclude_hops: Annotated[int, COUNT] = 2
     feature_params: FeatureParams = field(default_factory=FeatureParams)
     descriptor_params: DescriptorParams = field(default_factory=DescriptorParams)
-    cache_size: int = 512
-
-    def __post_init__(self) -> None:
-        check_fields(
-            self, shortlist=POSITIVE_COUNT, min_inliers=COUNT, min_inlier_ratio=FRACTION,
-            min_confidence=FRACTION, exclude_hops=COUNT, outlier_threshold=POSITIVE_ANGLE,
-            cache_size=COUNT,
-        )  # fmt: skip
+    cache_size: Annotated[int, COUNT] = 512
 
 
 @dataclass(frozen=True)

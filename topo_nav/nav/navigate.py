@@ -94,10 +94,10 @@ class NavResult:
         goal: goal node id.
         start_node: node it localized at first (None if never localized).
         visited: nodes reached in order (intermediate and goal).
-        replans: how many times it re-planned.
         blocked: edges it blocked during this run.
-        time: robot time used [s].
+        replans: how many times it re-planned.
         cycles: control cycles run.
+        time: robot time used [s].
         wall_time: wall-clock time [s].
         frames: panoramas processed (the cycles that looked; backing off and waiting do not).
     """
@@ -107,10 +107,10 @@ class NavResult:
     goal: int
     start_node: int | None
     visited: tuple[int, ...]
-    replans: int
     blocked: tuple[tuple[int, int], ...]
-    time: float
+    replans: int
     cycles: int
+    time: float
     wall_time: float
     frames: int = 0
 

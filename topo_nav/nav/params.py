@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Annotated
 
 from topo_nav.checks import (
     ANGLE,
@@ -31,7 +32,7 @@ from topo_nav.checks import (
     POSITIVE_ANGLE,
     POSITIVE_COUNT,
     POSITIVE_FRACTION,
-    check_fields,
+    checked,
 )
 from topo_nav.homing.drive import DriveParams
 from topo_nav.nav.keyframe import CompareParams
@@ -41,6 +42,7 @@ __all__ = ["FollowParams", "GoalParams", "NavParams", "RecoveryParams"]
 
 
 @dataclass(frozen=True)
+@checked
 class FollowParams:
     """Steering along the route, and when an intermediate node counts as passed.
 
@@ -69,33 +71,25 @@ class FollowParams:
             commanded forward this fraction of the edge into it.
     """
 
-    cruise: float = 0.25
-    approach_gain: float = 2.5
-    min_speed: float = 0.05
-    k_heading: float = 1.5
-    k_lateral: float = 0.6
-    max_approach: float = math.radians(25.0)
-    turn_in_place: float = math.radians(60.0)
-    smoothing: float = 0.3
-    lateral_clip: float = 1.0
-    corner_angle: float = math.radians(60.0)
-    corner_speed: float = 0.1
-    pass_along: float = 0.0
-    pass_cycles: int = 2
-    min_node_cycles: int = 3
-    pass_fraction: float = 0.5
-
-    def __post_init__(self) -> None:
-        check_fields(
-            self, cruise=POSITIVE, approach_gain=POSITIVE, min_speed=NON_NEGATIVE,
-            k_heading=POSITIVE, k_lateral=NON_NEGATIVE, max_approach=ANGLE,
-            turn_in_place=POSITIVE_ANGLE, smoothing=POSITIVE_FRACTION, lateral_clip=POSITIVE,
-            corner_angle=ANGLE, corner_speed=NON_NEGATIVE, pass_along=FINITE,
-            pass_cycles=POSITIVE_COUNT, min_node_cycles=COUNT, pass_fraction=FRACTION,
-        )  # fmt: skip
+    cruise: Annotated[float, POSITIVE, "m/s"] = 0.25
+    approach_gain: Annotated[float, POSITIVE, "m/s per unit of error"] = 2.5
+    min_speed: Annotated[float, NON_NEGATIVE, "m/s"] = 0.05
+    k_heading: Annotated[float, POSITIVE, "1/s"] = 1.5
+    k_lateral: Annotated[float, NON_NEGATIVE, "rad per unit of lateral error"] = 0.6
+    max_approach: Annotated[float, ANGLE, "rad"] = math.radians(25.0)
+    turn_in_place: Annotated[float, POSITIVE_ANGLE, "rad"] = math.radians(60.0)
+    smoothing: Annotated[float, POSITIVE_FRACTION] = 0.3
+    lateral_clip: Annotated[float, POSITIVE] = 1.0
+    corner_angle: Annotated[float, ANGLE, "rad"] = math.radians(60.0)
+    corner_speed: Annotated[float, NON_NEGATIVE, "m/s"] = 0.1
+    pass_along: Annotated[float, FINITE] = 0.0
+    pass_cycles: Annotated[int, POSITIVE_COUNT] = 2
+    min_node_cycles: Annotated[int, COUNT] = 3
+    pass_fraction: Annotated[float, FRACTION] = 0.5
 
 
 @dataclass(frozen=True)
+@checked
 class GoalParams:
     """Stopping at the goal, docking, the final alignment and the arrival check.
 
@@ -122,32 +116,24 @@ class GoalParams:
         max_checks: ... at most this many times per run.
     """
 
-    goal_along: float = 0.0
-    goal_near_error: float = 0.07
-    goal_error: float = 0.012
-    settle_error: float = 0.03
-    settle_cycles: int = 15
-    dock_offset: float = 0.025
-    dock_time: float = 15.0
-    dock_speed: float = 0.05
-    heading_tolerance: float = math.radians(3.0)
-    align_gain: float = 1.5
-    check_radius: float = 2.0
-    check_min_distance: float = 0.4
-    check_margin: float = 1.25
-    max_checks: int = 2
-
-    def __post_init__(self) -> None:
-        check_fields(
-            self, goal_along=FINITE, goal_near_error=POSITIVE, goal_error=POSITIVE,
-            settle_error=POSITIVE, settle_cycles=POSITIVE_COUNT, dock_offset=POSITIVE,
-            dock_time=NON_NEGATIVE, dock_speed=POSITIVE, heading_tolerance=POSITIVE_ANGLE,
-            align_gain=POSITIVE, check_radius=NON_NEGATIVE, check_min_distance=NON_NEGATIVE,
-            check_margin=POSITIVE, max_checks=COUNT,
-        )  # fmt: skip
+    goal_along: Annotated[float, FINITE] = 0.0
+    goal_near_error: Annotated[float, POSITIVE] = 0.07
+    goal_error: Annotated[float, POSITIVE] = 0.012
+    settle_error: Annotated[float, POSITIVE] = 0.03
+    settle_cycles: Annotated[int, POSITIVE_COUNT] = 15
+    dock_offset: Annotated[float, POSITIVE, "typical feature distances"] = 0.025
+    dock_time: Annotated[float, NON_NEGATIVE, "s"] = 15.0
+    dock_speed: Annotated[float, POSITIVE, "m/s"] = 0.05
+    check_radius: Annotated[float, NON_NEGATIVE, "m"] = 2.0
+    check_min_distance: Annotated[float, NON_NEGATIVE, "m"] = 0.4
+    check_margin: Annotated[float, POSITIVE] = 1.25
+    max_checks: Annotated[int, COUNT] = 2
+    heading_tolerance: Annotated[float, POSITIVE_ANGLE, "rad"] = math.radians(3.0)
+    align_gain: Annotated[float, POSITIVE, "1/s"] = 1.5
 
 
 @dataclass(frozen=True)
+@checked
 class RecoveryParams:
     """Lost views, edge budgets, bumps, re-localization and re-planning.
 
@@ -174,29 +160,22 @@ class RecoveryParams:
             in a row without reaching a new node (a person pacing across the route), up to 3x.
     """
 
-    coast_cycles: int = 3
-    lost_cycles: int = 8
-    edge_time_per_m: float = 20.0
-    edge_time_min: float = 30.0
-    max_replans: int = 30
-    relocalize_attempts: int = 3
-    relocalize_wait: float = 3.0
-    back_off: float = 0.3
-    yield_bearing: float = math.radians(60.0)
-    yield_wait: float = 1.0
-    max_yields: int = 3
-    bump_wait: float = 4.0
-
-    def __post_init__(self) -> None:
-        check_fields(
-            self, coast_cycles=COUNT, lost_cycles=POSITIVE_COUNT, edge_time_per_m=NON_NEGATIVE,
-            edge_time_min=POSITIVE, max_replans=COUNT, relocalize_attempts=COUNT,
-            relocalize_wait=NON_NEGATIVE, back_off=POSITIVE, yield_bearing=ANGLE,
-            yield_wait=NON_NEGATIVE, max_yields=COUNT, bump_wait=NON_NEGATIVE,
-        )  # fmt: skip
+    coast_cycles: Annotated[int, COUNT] = 3
+    lost_cycles: Annotated[int, POSITIVE_COUNT] = 8
+    edge_time_per_m: Annotated[float, NON_NEGATIVE, "s/m"] = 20.0
+    edge_time_min: Annotated[float, POSITIVE, "s"] = 30.0
+    max_replans: Annotated[int, COUNT] = 30
+    relocalize_attempts: Annotated[int, COUNT] = 3
+    relocalize_wait: Annotated[float, NON_NEGATIVE, "s"] = 3.0
+    back_off: Annotated[float, POSITIVE, "m"] = 0.3
+    yield_bearing: Annotated[float, ANGLE, "rad"] = math.radians(60.0)
+    yield_wait: Annotated[float, NON_NEGATIVE, "s"] = 1.0
+    max_yields: Annotated[int, COUNT] = 3
+    bump_wait: Annotated[float, NON_NEGATIVE, "s"] = 4.0
 
 
 @dataclass(frozen=True)
+@checked
 class NavParams:
     """Everything the navigator is tuned by: the control period, the budget, the groups.
 
@@ -211,14 +190,11 @@ class NavParams:
         drive: the turn-rate limit (``omega_max``) of every command.
     """
 
-    dt: float = 0.2
-    max_time: float = 900.0
+    dt: Annotated[float, POSITIVE, "s"] = 0.2
+    max_time: Annotated[float, POSITIVE, "s"] = 900.0
     follow: FollowParams = field(default_factory=FollowParams)
     goal: GoalParams = field(default_factory=GoalParams)
     recovery: RecoveryParams = field(default_factory=RecoveryParams)
     compare: CompareParams = field(default_factory=CompareParams)
     localize: LocalizeParams = field(default_factory=LocalizeParams)
     drive: DriveParams = field(default_factory=lambda: DriveParams(k_v=6.0, v_max=0.35))
-
-    def __post_init__(self) -> None:
-        check_fields(self, dt=POSITIVE, max_time=POSITIVE)

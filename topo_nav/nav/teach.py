@@ -27,10 +27,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Annotated
 
 import numpy as np
 
-from topo_nav.checks import NON_NEGATIVE, POSITIVE, POSITIVE_COUNT, check_fields
+from topo_nav.checks import NON_NEGATIVE, POSITIVE, POSITIVE_COUNT, checked
 from topo_nav.errors import InputError
 from topo_nav.homing.drive import Pose
 from topo_nav.homing.features import Features, extract_features
@@ -40,6 +41,7 @@ from topo_nav.nav.map import TopoMap, keep_strongest
 
 
 @dataclass(frozen=True)
+@checked
 class TeachParams:
     """When to write a keyframe and when to close a loop.
 
@@ -58,20 +60,15 @@ class TeachParams:
         compare: how views are compared.
     """
 
-    keyframe_error: float = 0.12
-    keyframe_inliers: int = 45
-    closure_min_inliers: int = 40
-    closure_min_route_distance: float = 3.0
-    closure_cost: float = 0.3
-    closure_max_odometry_gap: float = 1.5
+    keyframe_error: Annotated[float, POSITIVE] = 0.12
+    keyframe_inliers: Annotated[int, POSITIVE_COUNT] = 45
     compare: CompareParams = field(default_factory=CompareParams)
+    closure_min_inliers: Annotated[int, POSITIVE_COUNT] = 40
+    closure_min_route_distance: Annotated[float, NON_NEGATIVE, "m"] = 3.0
+    closure_cost: Annotated[float, NON_NEGATIVE, "m"] = 0.3
+    closure_max_odometry_gap: Annotated[float, POSITIVE, "m"] = 1.5
 
     def __post_init__(self) -> None:
-        check_fields(
-            self, keyframe_error=POSITIVE, keyframe_inliers=POSITIVE_COUNT,
-            closure_min_inliers=POSITIVE_COUNT, closure_min_route_distance=NON_NEGATIVE,
-            closure_cost=NON_NEGATIVE, closure_max_odometry_gap=POSITIVE,
-        )  # fmt: skip
         if self.keyframe_inliers <= self.compare.min_inliers:
             raise InputError(
                 f"expected keyframe_inliers > compare.min_inliers ({self.compare.min_inliers}), "
