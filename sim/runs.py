@@ -350,7 +350,7 @@ class GotoResult:
     cycle_rate: float
 
     def to_json(self) -> dict:
-        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        d = dict(vars(self))
         d["heading_error_deg"] = math.degrees(self.heading_error)
         d["nodes_visited"] = list(self.nodes_visited)
         d["blocked"] = [list(e) for e in self.blocked]

@@ -223,3 +223,18 @@ def test_arrival_check_names_the_node_the_robot_is_really_at(cell_map):
         # same place on the other route (a loop closure), does not count as elsewhere
         nav = Navigator(m, PoselessRobot((2.0, 0.0, -0.2)))
         assert nav.arrival_rival(3) is None and nav.arrival_rival(10) is None
+
+
+def test_cycles_carry_the_progress_along_the_path(cell_map):
+    # the plain route 1 -> 2 -> 3: every cycle after the plan says 3 nodes in the path; the
+    # count of nodes reached only grows, from 0 (homing on node 1) to 3 (stopped at the goal)
+    cycles = []
+    with TopoMap.open(cell_map, readonly=True) as m:
+        nav = Navigator(m, PoselessRobot((0.0, 0.05, 0.4)), NavParams(max_time=200.0),
+                        on_cycle=cycles.append)
+        assert nav.goto("G").reached
+    planned = [c for c in cycles if c.path_length]
+    assert {c.path_length for c in planned} == {3}
+    done = [c.path_done for c in planned]
+    assert done == sorted(done) and done[0] == 0 and done[-1] == 3
+    assert {c.phase for c in cycles if c.path_done == 3} <= {"dock", "align"}
