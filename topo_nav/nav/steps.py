@@ -15,8 +15,9 @@ one of a plain loop.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import replace
+from typing import Any
 
 import networkx as nx
 import numpy as np
@@ -24,11 +25,20 @@ import numpy as np
 from topo_nav.errors import DegenerateInputError
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav import phases as ph
-from topo_nav.nav.keyframe import BEARINGS, toward_keyframe
+from topo_nav.nav.keyframe import BEARINGS, ViewComparison, toward_keyframe
 from topo_nav.nav.phases import Command, Look, NavContext, NavState, Observation, Phase
 from topo_nav.nav.plan import plan_path
 
-__all__ = ["align_cycles", "check_nodes", "fail", "needs", "relocalize_nodes", "step"]
+__all__ = [
+    "align_cycles",
+    "arrival_rival",
+    "backward",
+    "check_nodes",
+    "fail",
+    "needs",
+    "relocalize_nodes",
+    "step",
+]
 
 Step = tuple[NavState, Command | None]
 
@@ -93,16 +103,11 @@ def _out_of_time(s: NavState, ctx: NavContext) -> bool:
 
 
 def _act(
-    s: NavState,
-    ctx: NavContext,
-    label: str,
-    target: int | None,
-    view,
-    v: float,
-    omega: float,
-    **changes,
-) -> Step:
-    """Command (v, omega) for one control period: time passes in the state."""
+    s: NavState, ctx: NavContext, label: str, target: int | None, view: ViewComparison | None,
+    v: float, omega: float, **changes: Any,
+) -> Step:  # fmt: skip
+    """Command ``(v [m/s], omega [rad/s])`` for one control period: time passes in the state,
+    ``changes`` are made to it; ``label``, ``target`` and ``view`` go to the cycle record."""
     s = replace(s, t=s.t + ctx.params.dt, cycles=s.cycles + 1, omega=omega, **changes)
     return s, Command(v, omega, label=label, target=target, view=view)
 
@@ -441,9 +446,11 @@ def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     return _act(s, ctx, "align", goal, cmp, 0.0, omega, lost=0, count=s.count + 1)
 
 
-def arrival_rival(views, goal: int, candidates, margin: float) -> int | None:
+def arrival_rival(
+    views: Mapping[int, ViewComparison], goal: int, candidates: Iterable[int], margin: float
+) -> int | None:
     """The node among ``candidates`` whose view has more than ``margin`` times the goal's
-    inliers (the most of them), or None. ``views`` maps node -> ViewComparison."""
+    inliers (the most of them; the first of equals), or None."""
     best, best_inliers = None, margin * views[goal].inliers
     for node in candidates:
         inliers = views[node].inliers
