@@ -40,6 +40,7 @@ from rich.table import Table
 from rich.text import Text
 from typer.core import TyperGroup
 
+from cli_sweep import SWEEP_EPILOG, sweep
 from sim.people import MAX_PEOPLE
 from sim.spec import LIGHTING_PRESETS, Light, parse_lighting
 from topo_nav.checks import Range, check_value
@@ -587,6 +588,8 @@ def demo(
     reached = res.there.success and res.back.success
     raise typer.Exit(ExitCode.DONE if reached else ExitCode.NOT_REACHED)
 
+
+app.command("sweep", epilog=SWEEP_EPILOG)(sweep)  # cli_sweep.py: route regression on Dask
 
 if __name__ == "__main__":
     app()

@@ -1,0 +1,132 @@
+"""``topo-nav sweep``: route regression over a suite of cases on Dask distributed.
+
+Registered on the app by ``cli.py`` (``app.command("sweep", epilog=SWEEP_EPILOG)(sweep)``), so
+its errors go through the one handler there; this module does not import ``cli``. The command
+parses its options, loads the cases (:func:`sim.sweep.suites.load`), runs them
+(:func:`sim.sweep.engine.run_sweep`) and has :func:`sim.sweep.report.write_report` write every
+output and decide the exit code.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+SWEEP_EPILOG = (
+    "Exit codes: 0 every run not expected to fail succeeded (and, with --baseline, none newly "
+    "fails); 1 a run failed or raised an error, or a run newly fails against the baseline (even "
+    "one now expected to fail); 2 bad input (an unknown suite, an unreadable or bad cases file, a "
+    "baseline that is not a report.json; the message names it); 3 an internal error, a bug in "
+    "topo-nav. Outputs and the report fields: docs/sweep.md."
+)
+
+
+def _finite_positive(value: float | None) -> float | None:
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise typer.BadParameter(f"expected a finite number of seconds > 0, got {value}")
+    return value
+
+
+@contextmanager
+def _sweep_progress(console: Console) -> Iterator[Any]:
+    """A rich bar on stderr (a terminal only) fed by the engine's ``SweepProgress`` values:
+    ``done/total``, then ``passed P failed F errors E skipped S`` and the elapsed time."""
+    columns = (TextColumn("sweep"), BarColumn(),
+               TextColumn("{task.completed:.0f}/{task.fields[n]}"),
+               TextColumn("{task.description}"), TimeElapsedColumn())
+    with Progress(*columns, console=console, transient=True,
+                  disable=not console.is_terminal) as bar:
+        task = bar.add_task("starting", total=None, n="?")
+
+        def progress(p: Any) -> None:
+            bar.update(task, completed=p.done, total=p.total or None, n=p.total,
+                       description=f"passed {p.passed} failed {p.failed} errors {p.errors} "
+                                   f"skipped {p.skipped}")
+
+        yield progress
+
+
+def _print_summary(summary: dict[str, Any], files: dict[str, Path]) -> None:
+    from sim.sweep.report import COLUMNS, summary_rows
+
+    console = Console()
+    o = summary["overall"]
+    table = Table(title=escape(f"sweep {summary['suite']} ({summary['code_version'] or '-'})"))
+    for heading in ("family", "condition", *(h for h, _, _ in COLUMNS)):
+        table.add_column(escape(heading), justify="left" if heading in ("family", "condition")
+                         else "right")
+    for row in summary_rows(summary):
+        table.add_row(*map(escape, row))
+    console.print(table)
+    rate = "" if o["runs_per_hour"] is None else f", {o['runs_per_hour']:.0f} runs/h"
+    wall = "" if o["wall_time"] is None else f" in {o['wall_time']:.0f} s"
+    console.print(f"{o['total']} runs ({o['ran']} run, {o['skipped']} done before){wall}{rate} "
+                  f"on {len(o['workers'])} workers", highlight=False)
+    if "baseline" in summary:
+        b = summary["baseline"]
+        for title, key in (("newly failing", "newly_failing"), ("newly passing", "newly_passing"),
+                           ("new", "new"), ("disappeared", "disappeared")):
+            ids = b[key]
+            shown = ", ".join(ids[:10]) + (f" and {len(ids) - 10} more" if len(ids) > 10 else "")
+            console.print(escape(f"{title} vs baseline ({len(ids)}): {shown or 'none'}"),
+                          highlight=False)
+    for name in ("report.md", "junit.xml", "success.png", "failures.png"):
+        if name in files:
+            console.print(escape(f"{name}: {files[name]}"), highlight=False)
+
+
+def sweep(
+    suite_or_file: Annotated[str, typer.Argument(
+        metavar="SUITE_OR_FILE",
+        help="A built-in suite (smoke: at most 4 short runs, for CI; standard; full) or a TOML "
+             "cases file (docs/sweep-cases.md).")],
+    out: Annotated[Path, typer.Option(
+        help="Folder for report.json, report.md, junit.xml, the pictures and runs/ (one file "
+             "per run; a sweep started again with the same arguments skips what is there).")],
+    workers: Annotated[int | None, typer.Option(
+        min=1, max=4096, help="Local worker processes, one thread each (default: one per core). "
+        "Ignored with --scheduler.")] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        metavar="ADDR", help="A running Dask scheduler, e.g. tcp://host:8786, whose workers have "
+        "topo-nav installed (default: Dask's DASK_SCHEDULER_ADDRESS, else a local cluster).")
+                         ] = None,
+    baseline: Annotated[Path | None, typer.Option(
+        metavar="REPORT.json", help="An earlier report.json: list the runs that newly fail, newly "
+        "pass, are new or disappeared; a newly failing run makes the exit code 1.")] = None,
+    rerun_failed: Annotated[bool, typer.Option(
+        "--rerun-failed", help="Run again the runs in --out that failed or raised an error "
+        "(those that succeeded are kept).")] = False,
+    time_limit: Annotated[float | None, typer.Option(
+        callback=_finite_positive, metavar="S", help="Wall-clock limit of one run \\[s]; a run "
+        "past it is recorded as an error (default: the case's, else the engine's).")] = None,
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print the report summary (report.json without its runs) to stdout.")
+                       ] = False,
+) -> None:
+    """Sweep: teach each case's map once, repeat its runs on Dask, and report (docs/sweep.md)."""
+    from sim.sweep import engine, report, suites
+
+    old = report.load_baseline(baseline) if baseline else None  # bad input before any run
+    cases = suites.load(suite_or_file)  # InputError naming an unknown suite or a bad file
+    with _sweep_progress(Console(stderr=True)) as progress:
+        outcome = engine.run_sweep(cases, out, workers=workers, scheduler=scheduler,
+                                   rerun_failed=rerun_failed, time_limit=time_limit,
+                                   progress=progress)
+    rep = report.write_report(outcome.records, out, suite=suite_or_file,
+                              wall_time=outcome.wall_time, ran=outcome.ran,
+                              skipped=outcome.skipped, baseline=old)
+    if as_json:
+        typer.echo(json.dumps(rep.summary, indent=2, default=str))
+    else:
+        _print_summary(rep.summary, rep.files)
+    raise typer.Exit(rep.exit_code)

@@ -1,0 +1,360 @@
+"""The sweep report: pure functions over run records (no dask, no pybullet).
+
+A record is one dict per repeat run, as the sweep engine returns it (the keys in
+``docs/sweep.md``). From a list of them this module derives
+
+- each run's **verdict** (:func:`verdict`): ``passed``, ``failed``, ``error``, ``expected failure``
+  or ``unexpectedly passed`` (a run expected to fail that succeeded);
+- the **summary** by world family x condition (:func:`summarize`) and the **overall** figures
+  (:func:`overall`): runs, successes, success rate, mean SPL, median final and lateral errors,
+  errors, throughput, the workers seen, Dask's overhead;
+- the comparison with an earlier report (:func:`compare`, :func:`load_baseline`);
+- the **exit code** (:func:`exit_code`): 0 when every run not expected to fail succeeded and no
+  run newly fails against the baseline, 1 otherwise;
+
+and writes ``report.json``, ``report.md``, ``junit.xml`` and the pictures (:func:`write_report`).
+Expected failures are shown apart: they count neither for nor against the success rate, and an
+error of a run expected to fail counts as its expected failure (the run did not reach).
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+from collections import Counter
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from topo_nav.errors import InputError
+
+#: Report format written in ``report.json`` (``format``, ``version``) and checked in baselines.
+FORMAT = "topo-nav sweep report"
+VERSION = 1
+
+#: Record keys that stay in the per-run files ``DIR/runs/<key>.json`` only.
+RUN_FILE_ONLY = ("taught_path", "driven_path", "traceback")
+
+PASSED, FAILED, ERROR = "passed", "failed", "error"
+EXPECTED, UNEXPECTED_PASS = "expected failure", "unexpectedly passed"
+VERDICTS = (PASSED, FAILED, ERROR, EXPECTED, UNEXPECTED_PASS)
+
+Record = dict[str, Any]
+
+
+def verdict(record: Record) -> str:
+    """One of :data:`VERDICTS` for a record (see the module docstring)."""
+    if record.get("expected_fail"):
+        return UNEXPECTED_PASS if record.get("success") else EXPECTED
+    if record.get("status") == "error":
+        return ERROR
+    return PASSED if record.get("success") else FAILED
+
+
+def _traceback_tail(text: str | None) -> str | None:
+    """The last non-empty line of a traceback (the exception), or None."""
+    lines = [ln.strip() for ln in (text or "").splitlines() if ln.strip()]
+    return lines[-1] if lines else None
+
+
+def entry(record: Record) -> Record:
+    """A record as ``report.json`` lists it: every key but the paths and the traceback, plus
+    ``verdict`` and ``traceback_tail`` (the traceback's last line, the exception)."""
+    out = {k: v for k, v in record.items() if k not in RUN_FILE_ONLY}
+    out["verdict"] = verdict(record)
+    out["traceback_tail"] = _traceback_tail(record.get("traceback"))
+    return out
+
+
+def _mean(values: Iterable[float | None]) -> float | None:
+    vals = [v for v in values if v is not None]
+    return statistics.fmean(vals) if vals else None
+
+
+def _median(values: Iterable[float | None]) -> float | None:
+    vals = [v for v in values if v is not None]
+    return statistics.median(vals) if vals else None
+
+
+def _counts(entries: Sequence[Record]) -> dict[str, Any]:
+    """Runs, successes and the figures over the runs that count (not expected to fail)."""
+    counted = [e for e in entries if not e.get("expected_fail")]
+    successes = sum(1 for e in counted if e.get("success"))
+    return {
+        "runs": len(counted),
+        "successes": successes,
+        "success_rate": successes / len(counted) if counted else None,
+        "failures": sum(1 for e in counted if verdict(e) == FAILED),
+        "errors": sum(1 for e in counted if verdict(e) == ERROR),
+        "mean_spl": _mean(e.get("spl") for e in counted),
+        "median_position_error": _median(e.get("position_error") for e in counted),
+        "median_lateral_rmse": _median(e.get("lateral_rmse") for e in counted),
+        "expected_failures": sum(1 for e in entries if verdict(e) == EXPECTED),
+        "unexpectedly_passed": sum(1 for e in entries if verdict(e) == UNEXPECTED_PASS),
+    }
+
+
+def summarize(records: Sequence[Record]) -> list[Record]:
+    """One row per (world family, condition), sorted: :func:`_counts` with the two names.
+
+    ``runs``, ``successes``, ``success_rate``, ``failures``, ``errors``, ``mean_spl`` and the
+    medians (``median_position_error`` [m], ``median_lateral_rmse`` [m], over the runs that have
+    them, i.e. not errors) count runs not expected to fail; ``expected_failures`` and
+    ``unexpectedly_passed`` count the others. ``success_rate`` is None when every run of the
+    group is expected to fail.
+    """
+    groups: dict[tuple[str, str], list[Record]] = {}
+    for r in records:
+        groups.setdefault((str(r.get("family")), str(r.get("condition"))), []).append(r)
+    return [{"family": f, "condition": c, **_counts(rs)} for (f, c), rs in sorted(groups.items())]
+
+
+def overall(records: Sequence[Record], *, wall_time: float | None = None, ran: int | None = None,
+            skipped: int = 0) -> Record:
+    """Figures over the whole sweep.
+
+    Args:
+        records: every run of the sweep (those run now and those resumed from DIR).
+        wall_time: the sweep's wall time [s] (None: unknown).
+        ran: runs executed by this sweep (default: all records less ``skipped``).
+        skipped: runs already done in DIR, not run again.
+
+    Returns:
+        :func:`_counts` over all runs, and ``ran``, ``skipped``, ``wall_time`` [s],
+        ``runs_per_hour`` (runs executed per hour of wall time), ``workers`` (address -> runs
+        it did), ``run_time_mean`` [s] and ``overhead_mean`` [s] (Dask's scheduling and
+        transfer per run) and ``overhead_fraction`` (total overhead / total run time).
+    """
+    ran = len(records) - skipped if ran is None else ran
+    timed = [r for r in records if r.get("overhead") is not None and r.get("wall_time")]
+    run_time = sum(r["wall_time"] for r in timed)
+    workers = Counter(str(r["worker"]) for r in records if r.get("worker"))
+    return {
+        **_counts(records),
+        "total": len(records),
+        "ran": ran,
+        "skipped": skipped,
+        "wall_time": wall_time,
+        "runs_per_hour": ran / wall_time * 3600.0 if wall_time and ran else None,
+        "workers": dict(sorted(workers.items())),
+        "run_time_mean": _mean(r.get("wall_time") for r in records),
+        "overhead_mean": _mean(r["overhead"] for r in timed),
+        "overhead_fraction": sum(r["overhead"] for r in timed) / run_time if run_time else None,
+    }
+
+
+# --------------------------------------------------------------------------- the baseline
+
+
+def load_baseline(path: Path) -> list[Record]:
+    """The run entries of an earlier ``report.json``; InputError naming the file if it is not
+    one (unreadable, not JSON, or without a ``runs`` list of entries with ``id`` and
+    ``success``)."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise InputError(f"--baseline {path}: expected a sweep report.json, could not read it: "
+                         f"{err}") from None
+    runs = data.get("runs") if isinstance(data, dict) else None
+    if (not isinstance(runs, list)
+            or not all(isinstance(e, dict) and "id" in e and "success" in e for e in runs)):
+        raise InputError(f"--baseline {path}: expected a sweep report.json (a 'runs' list of "
+                         "entries with 'id' and 'success'), got something else")
+    return runs
+
+
+def compare(records: Sequence[Record], baseline: Sequence[Record]) -> Record:
+    """Runs matched by ``id`` against a baseline's entries.
+
+    Returns:
+        ``newly_failing`` (succeeded in the baseline, not now: whether or not it is now
+        expected to fail), ``newly_passing`` (did not succeed, does now), ``new`` (not in the
+        baseline), ``disappeared`` (only in the baseline): sorted lists of ids; and
+        ``compared``, the number of ids in both.
+    """
+    now = {r["id"]: bool(r.get("success")) for r in records}
+    old = {e["id"]: bool(e.get("success")) for e in baseline}
+    both = now.keys() & old.keys()
+    return {
+        "compared": len(both),
+        "newly_failing": sorted(i for i in both if old[i] and not now[i]),
+        "newly_passing": sorted(i for i in both if now[i] and not old[i]),
+        "new": sorted(now.keys() - old.keys()),
+        "disappeared": sorted(old.keys() - now.keys()),
+    }
+
+
+def exit_code(records: Sequence[Record], baseline: Record | None = None) -> int:
+    """0 when every run not expected to fail succeeded and (with a baseline comparison) no run
+    newly fails, else 1. A newly failing run that is now expected to fail still makes it 1:
+    marking a regression as expected does not hide it from a baseline comparison."""
+    failing = any(verdict(r) in (FAILED, ERROR) for r in records)
+    return 1 if failing or (baseline is not None and baseline["newly_failing"]) else 0
+
+
+# --------------------------------------------------------------------------- report.md
+
+#: The summary table's columns: (heading, key, format).
+COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("runs", "runs", "d"), ("passed", "successes", "d"), ("success rate", "success_rate", "%"),
+    ("mean SPL", "mean_spl", ".2f"), ("median final error [m]", "median_position_error", ".3f"),
+    ("median lateral RMSE [m]", "median_lateral_rmse", ".3f"), ("errors", "errors", "d"),
+    ("expected failures", "expected_failures", "d"),
+    ("unexpectedly passed", "unexpectedly_passed", "d"),
+)
+
+
+def cell(value: Any, fmt: str) -> str:
+    """A table cell: ``-`` for None, a percentage for ``%``, else ``format(value, fmt)``."""
+    if value is None:
+        return "-"
+    return f"{value:.0%}" if fmt == "%" else format(value, fmt)
+
+
+def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
+    def line(cells: Sequence[str]) -> str:
+        return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+
+    return [line(header), line(["---"] * len(header)), *(line(r) for r in rows)]
+
+
+def summary_rows(report: Record) -> list[list[str]]:
+    """The summary table's rows: family, condition, then :data:`COLUMNS`; the last row is all."""
+    rows = [[g["family"], g["condition"], *(cell(g[k], f) for _, k, f in COLUMNS)]
+            for g in report["summary"]]
+    return [*rows, ["all", "", *(cell(report["overall"][k], f) for _, k, f in COLUMNS)]]
+
+
+def _run_line(e: Record) -> str:
+    why = e.get("reason") or "-"
+    if e.get("verdict") == ERROR or e.get("status") == "error":
+        why += f" ({e['traceback_tail']})" if e.get("traceback_tail") else ""
+    err = "" if e.get("position_error") is None else f", {e['position_error']:.3f} m from target"
+    expected = f" (expected: {e['expect_reason']})" if e.get("expect_reason") else ""
+    return f"- `{e['id']}` {e['verdict']}: {why}{err}{expected}"
+
+
+def _ids(title: str, ids: Sequence[str]) -> list[str]:
+    return [f"**{title}** ({len(ids)}): " + (", ".join(f"`{i}`" for i in ids) or "none"), ""]
+
+
+def report_markdown(report: Record) -> str:
+    """``report.md``: the summary by family x condition, the overall figures, the workers, the
+    baseline comparison, and the failed, errored and expected-to-fail runs with their reasons."""
+    o = report["overall"]
+    lines = [f"# Sweep {report['suite']}", "",
+             f"Code version {report['code_version'] or '-'}, written {report['created']}.", ""]
+    lines += _table(["family", "condition", *(h for h, _, _ in COLUMNS)], summary_rows(report))
+    rate = "-" if o["runs_per_hour"] is None else f"{o['runs_per_hour']:.0f}"
+    wall = "-" if o["wall_time"] is None else f"{o['wall_time']:.1f}"
+    frac = "-" if o["overhead_fraction"] is None else f"{o['overhead_fraction']:.2%}"
+    lines += ["", f"{o['total']} runs ({o['ran']} run now, {o['skipped']} done before) in "
+              f"{wall} s: {rate} runs per hour; Dask overhead {frac} of the run time "
+              f"(mean {cell(o['overhead_mean'], '.3f')} s per run of "
+              f"{cell(o['run_time_mean'], '.1f')} s).", ""]
+    if o["workers"]:
+        lines += _table(["worker", "runs"], ([w, str(n)] for w, n in o["workers"].items()))
+        lines.append("")
+    if "baseline" in report:
+        b = report["baseline"]
+        lines += ["## Against the baseline", "", f"{b['compared']} runs in both reports.", ""]
+        for title, key in (("Newly failing", "newly_failing"), ("Newly passing", "newly_passing"),
+                           ("New", "new"), ("Disappeared", "disappeared")):
+            lines += _ids(title, b[key])
+    sections = (("Failed and errored runs", (FAILED, ERROR)), ("Unexpectedly passed",
+                (UNEXPECTED_PASS,)), ("Expected failures", (EXPECTED,)))
+    for title, verdicts in sections:
+        runs = [e for e in report["runs"] if e["verdict"] in verdicts]
+        if runs or verdicts[0] == FAILED:
+            items = [_run_line(e) for e in runs] or ["none"]
+            lines += [f"## {title} ({len(runs)})", "", *items, ""]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+# --------------------------------------------------------------------------- writing
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    """What :func:`write_report` wrote.
+
+    Attributes:
+        exit_code: 0 every run not expected to fail succeeded (and none newly fails), 1 not.
+        summary: ``report.json`` without its ``runs`` (what ``sweep --json`` prints).
+        files: name -> path of every file written (``report.json``, ``report.md``,
+            ``junit.xml``, ``success.png`` and, when a run failed, ``failures.png``).
+    """
+
+    exit_code: int
+    summary: Record
+    files: dict[str, Path] = field(default_factory=dict)
+
+
+def build_report(records: Sequence[Record], *, suite: str, wall_time: float | None = None,
+                 ran: int | None = None, skipped: int = 0,
+                 baseline: Sequence[Record] | None = None,
+                 created: float | None = None) -> Record:
+    """The content of ``report.json`` (see ``docs/sweep.md``): format, suite, code version,
+    time, overall, summary, the baseline comparison (when given), exit code and runs."""
+    versions = sorted({str(r["code_version"]) for r in records if r.get("code_version")})
+    cmp = compare(records, baseline) if baseline is not None else None
+    stamp = time.time() if created is None else created
+    report: Record = {
+        "format": FORMAT,
+        "version": VERSION,
+        "suite": suite,
+        "code_version": ", ".join(versions) or None,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(stamp)),
+        "overall": overall(records, wall_time=wall_time, ran=ran, skipped=skipped),
+        "summary": summarize(records),
+    }
+    if cmp is not None:
+        report["baseline"] = cmp
+    report["exit_code"] = exit_code(records, cmp)
+    report["runs"] = [entry(r) for r in sorted(records, key=lambda r: str(r["id"]))]
+    return report
+
+
+def write_report(records: Sequence[Record], out_dir: Path, *, suite: str,
+                 wall_time: float | None = None, ran: int | None = None, skipped: int = 0,
+                 baseline: Sequence[Record] | None = None, plots: bool = True) -> SweepReport:
+    """Write ``report.json``, ``report.md``, ``junit.xml`` and the pictures to ``out_dir``.
+
+    Args:
+        records: every run record (engine's schema, with the paths and tracebacks).
+        out_dir: the sweep folder (created if missing).
+        suite: the suite name or cases file, as given.
+        wall_time, ran, skipped: as in :func:`overall`.
+        baseline: the entries of an earlier report (:func:`load_baseline`), or None.
+        plots: draw ``success.png`` and ``failures.png`` (matplotlib).
+
+    Returns:
+        The exit code, the summary and the files written.
+    """
+    from sim.sweep.junit import junit_xml
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    report = build_report(records, suite=suite, wall_time=wall_time, ran=ran, skipped=skipped,
+                          baseline=baseline)
+    files = {"report.json": out_dir / "report.json", "report.md": out_dir / "report.md",
+             "junit.xml": out_dir / "junit.xml"}
+    if plots:
+        from sim.sweep.plots import save_failures, save_success
+
+        files["success.png"] = save_success(report["summary"], out_dir / "success.png")
+        failures = save_failures(records, out_dir / "failures.png")
+        if failures is not None:
+            files["failures.png"] = failures
+        else:
+            (out_dir / "failures.png").unlink(missing_ok=True)  # from an earlier sweep
+    report["files"] = {name: str(p) for name, p in files.items()}
+    files["report.json"].write_text(json.dumps(report, indent=2, default=str) + "\n",
+                                    encoding="utf-8")
+    files["report.md"].write_text(report_markdown(report), encoding="utf-8")
+    junit_xml(records, suite=suite).write(files["junit.xml"], encoding="utf-8",
+                                          xml_declaration=True)
+    summary = {k: v for k, v in report.items() if k != "runs"}
+    return SweepReport(exit_code=report["exit_code"], summary=summary, files=files)
