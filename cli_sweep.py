@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich import box
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -56,22 +57,35 @@ def _sweep_progress(console: Console) -> Iterator[Any]:
         yield progress
 
 
-def _print_summary(summary: dict[str, Any], files: dict[str, Path]) -> None:
-    from sim.sweep.report import COLUMNS, summary_rows
+def _row(g: dict[str, Any]) -> list[str]:
+    """A terminal table row: passed ``k/n rate``, SPL, medians [m], errors, expected fail/pass."""
+    from sim.sweep.report import cell
 
+    rate = "" if g["success_rate"] is None else f" {g['success_rate']:.0%}"
+    return [f"{g['successes']}/{g['runs']}{rate}", cell(g["mean_spl"], ".2f"),
+            cell(g["median_position_error"], ".3f"), cell(g["median_lateral_rmse"], ".3f"),
+            str(g["errors"]), f"{g['expected_failures']}/{g['unexpectedly_passed']}"]
+
+
+def _print_summary(summary: dict[str, Any], files: dict[str, Path]) -> None:
     console = Console()
     o = summary["overall"]
-    table = Table(title=escape(f"sweep {summary['suite']} ({summary['code_version'] or '-'})"))
-    for heading in ("family", "condition", *(h for h, _, _ in COLUMNS)):
-        table.add_column(escape(heading), justify="left" if heading in ("family", "condition")
-                         else "right")
-    for row in summary_rows(summary):
-        table.add_row(*map(escape, row))
+    table = Table(title=escape(f"sweep {summary['suite']} ({summary['code_version'] or '-'})"),
+                  box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)
+    for heading in ("family", "condition"):
+        table.add_column(heading, overflow="fold")
+    for heading in ("passed", "mean\nSPL", "final\nerror [m]", "lateral\nRMSE [m]", "errors",
+                    "expected\nfail/pass"):
+        table.add_column(escape(heading), justify="right", no_wrap=True)
+    for g in summary["summary"]:
+        table.add_row(escape(g["family"]), escape(g["condition"]), *_row(g))
+    table.add_row("all", "", *_row(o), style="bold")
     console.print(table)
     rate = "" if o["runs_per_hour"] is None else f", {o['runs_per_hour']:.0f} runs/h"
     wall = "" if o["wall_time"] is None else f" in {o['wall_time']:.0f} s"
-    console.print(f"{o['total']} runs ({o['ran']} run, {o['skipped']} done before){wall}{rate} "
-                  f"on {len(o['workers'])} workers", highlight=False)
+    console.print(f"{o['total']} runs ({o['ran']} run now, {o['skipped']} done before){wall}{rate} "
+                  f"on {len(o['workers'])} worker{'' if len(o['workers']) == 1 else 's'}",
+                  highlight=False)
     if "baseline" in summary:
         b = summary["baseline"]
         for title, key in (("newly failing", "newly_failing"), ("newly passing", "newly_passing"),
@@ -124,7 +138,8 @@ def sweep(
                                    progress=progress)
     rep = report.write_report(outcome.records, out, suite=suite_or_file,
                               wall_time=outcome.wall_time, ran=outcome.ran,
-                              skipped=outcome.skipped, baseline=old)
+                              skipped=outcome.skipped, scheduler=outcome.scheduler,
+                              baseline=old)
     if as_json:
         typer.echo(json.dumps(rep.summary, indent=2, default=str))
     else:

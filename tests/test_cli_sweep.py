@@ -46,6 +46,7 @@ class FakeEngine:
             options["progress"](progress)
         return types.SimpleNamespace(records=list(self.records), wall_time=12.0,
                                      ran=len(self.records), skipped=0,
+                                     scheduler="tcp://127.0.0.1:8786",
                                      workers=sorted({r["worker"] for r in self.records}))
 
 
@@ -115,6 +116,7 @@ def test_json_prints_the_summary(engine, cases_file, tmp_path):
     assert summary["overall"]["runs"] == 2 and summary["overall"]["successes"] == 1
     assert summary["summary"][0]["success_rate"] == 0.5
     assert summary["suite"] == str(cases_file) and summary["overall"]["wall_time"] == 12.0
+    assert summary["scheduler"] == "tcp://127.0.0.1:8786"
     on_disk = json.loads((tmp_path / "report.json").read_text())
     assert on_disk["summary"] == summary["summary"] and len(on_disk["runs"]) == 2
 

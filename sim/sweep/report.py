@@ -245,7 +245,8 @@ def report_markdown(report: Record) -> str:
     baseline comparison, and the failed, errored and expected-to-fail runs with their reasons."""
     o = report["overall"]
     lines = [f"# Sweep {report['suite']}", "",
-             f"Code version {report['code_version'] or '-'}, written {report['created']}.", ""]
+             f"Code version {report['code_version'] or '-'}, written {report['created']}, "
+             f"scheduler {report['scheduler'] or '-'}.", ""]
     lines += _table(["family", "condition", *(h for h, _, _ in COLUMNS)], summary_rows(report))
     rate = "-" if o["runs_per_hour"] is None else f"{o['runs_per_hour']:.0f}"
     wall = "-" if o["wall_time"] is None else f"{o['wall_time']:.1f}"
@@ -293,11 +294,11 @@ class SweepReport:
 
 
 def build_report(records: Sequence[Record], *, suite: str, wall_time: float | None = None,
-                 ran: int | None = None, skipped: int = 0,
+                 ran: int | None = None, skipped: int = 0, scheduler: str | None = None,
                  baseline: Sequence[Record] | None = None,
                  created: float | None = None) -> Record:
     """The content of ``report.json`` (see ``docs/sweep.md``): format, suite, code version,
-    time, overall, summary, the baseline comparison (when given), exit code and runs."""
+    time, scheduler, overall, summary, the baseline comparison (when given), exit code, runs."""
     versions = sorted({str(r["code_version"]) for r in records if r.get("code_version")})
     cmp = compare(records, baseline) if baseline is not None else None
     stamp = time.time() if created is None else created
@@ -307,6 +308,7 @@ def build_report(records: Sequence[Record], *, suite: str, wall_time: float | No
         "suite": suite,
         "code_version": ", ".join(versions) or None,
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(stamp)),
+        "scheduler": scheduler,
         "overall": overall(records, wall_time=wall_time, ran=ran, skipped=skipped),
         "summary": summarize(records),
     }
@@ -319,7 +321,8 @@ def build_report(records: Sequence[Record], *, suite: str, wall_time: float | No
 
 def write_report(records: Sequence[Record], out_dir: Path, *, suite: str,
                  wall_time: float | None = None, ran: int | None = None, skipped: int = 0,
-                 baseline: Sequence[Record] | None = None, plots: bool = True) -> SweepReport:
+                 scheduler: str | None = None, baseline: Sequence[Record] | None = None,
+                 plots: bool = True) -> SweepReport:
     """Write ``report.json``, ``report.md``, ``junit.xml`` and the pictures to ``out_dir``.
 
     Args:
@@ -327,6 +330,7 @@ def write_report(records: Sequence[Record], out_dir: Path, *, suite: str,
         out_dir: the sweep folder (created if missing).
         suite: the suite name or cases file, as given.
         wall_time, ran, skipped: as in :func:`overall`.
+        scheduler: the Dask scheduler's address, or None.
         baseline: the entries of an earlier report (:func:`load_baseline`), or None.
         plots: draw ``success.png`` and ``failures.png`` (matplotlib).
 
@@ -338,7 +342,7 @@ def write_report(records: Sequence[Record], out_dir: Path, *, suite: str,
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     report = build_report(records, suite=suite, wall_time=wall_time, ran=ran, skipped=skipped,
-                          baseline=baseline)
+                          scheduler=scheduler, baseline=baseline)
     files = {"report.json": out_dir / "report.json", "report.md": out_dir / "report.md",
              "junit.xml": out_dir / "junit.xml"}
     if plots:
