@@ -4,16 +4,19 @@ One sweep through the real engine is in the engine's tests."""
 
 from __future__ import annotations
 
+import io
 import json
 import sys
 import types
 from pathlib import Path
 
 import pytest
+from rich.console import Console
 from test_sweep_report import record
 from typer.testing import CliRunner
 
 from cli import ExitCode, app
+from cli_sweep import _sweep_progress
 
 runner = CliRunner(env={"COLUMNS": "250"})  # wide: messages keep their lines whole
 
@@ -119,6 +122,16 @@ def test_json_prints_the_summary(engine, cases_file, tmp_path):
     assert summary["scheduler"] == "tcp://127.0.0.1:8786"
     on_disk = json.loads((tmp_path / "report.json").read_text())
     assert on_disk["summary"] == summary["summary"] and len(on_disk["runs"]) == 2
+
+
+def test_the_progress_bar_shows_the_live_counts():
+    buffer = io.StringIO()
+    console = Console(file=buffer, force_terminal=True, width=120)
+    with _sweep_progress(console) as progress:
+        progress(types.SimpleNamespace(done=17, total=40, passed=12, failed=1, errors=0,
+                                       skipped=4))
+    text = buffer.getvalue()  # the last frame drawn before the bar is cleared
+    assert "17/40" in text and "passed 12 failed 1 errors 0 skipped 4" in text
 
 
 # --------------------------------------------------------------------------- exit codes
