@@ -324,6 +324,8 @@ class GotoResult:
             path from start to goal in the world's free space [m] (straight line if none).
         spl: success weighted by (shortest / max(shortest, driven)).
         nodes_visited, replans, sim_time [s], wall_time [s], cycles.
+        trail: the true poses (x [m], y [m], theta [rad]) driven, at the start and after every
+            control cycle (not in :meth:`to_json`).
         cycle_rate: panoramas the navigator processed per second of wall time, render and
             everything else of the run included [Hz] (cycles that only back off or wait are
             cheaper and not counted as frames, their time is).
@@ -348,9 +350,11 @@ class GotoResult:
     wall_time: float
     cycles: int
     cycle_rate: float
+    trail: tuple[Pose, ...] = ()
 
     def to_json(self) -> dict:
         d = dict(vars(self))
+        del d["trail"]
         d["heading_error_deg"] = math.degrees(self.heading_error)
         d["nodes_visited"] = list(self.nodes_visited)
         d["blocked"] = [list(e) for e in self.blocked]
@@ -457,7 +461,7 @@ def goto(
         position_error=pos_err, heading_error=head_err, path_length=driven, shortest=shortest,
         spl=spl, nodes_visited=res.visited, replans=res.replans, blocked=res.blocked,
         sim_time=res.time, wall_time=time.perf_counter() - wall0, cycles=res.cycles,
-        cycle_rate=res.frames / max(res.wall_time, 1e-9),
+        cycle_rate=res.frames / max(res.wall_time, 1e-9), trail=tuple(trail),
     )  # fmt: skip
 
 
@@ -513,6 +517,23 @@ class RouteCase:
     seed: int = 0
 
 
+def offset_start(map_path: str | Path, world_spec: str, lateral: float,
+                 turn: float) -> Pose | None:  # fmt: skip
+    """A start pose ``lateral`` [m] to the left of the map's first node (to its right if the
+    left is not free space) and turned by ``turn`` [rad]; None when both are 0 (the first node's
+    own pose)."""
+    if not (lateral or turn):
+        return None
+    with TopoMap.open(map_path, readonly=True) as m:
+        x, y, th = m.nodes()[0].gt_pose
+    with World.from_spec(world_spec) as world:
+        for side in (1.0, -1.0):
+            sx, sy = x - side * lateral * math.sin(th), y + side * lateral * math.cos(th)
+            if world.is_free(sx, sy):
+                break
+    return (sx, sy, float(wrap_angle(th + turn)))
+
+
 def run_case(
     case: RouteCase,
     workdir: str | Path,
@@ -532,17 +553,7 @@ def run_case(
                     label_end=f"E{i}", seed=case.seed + i, params=teach)
         for i, route in enumerate(case.routes)
     )  # fmt: skip
-    start = None
-    lateral, turn = case.start_offset
-    if lateral or turn:
-        with TopoMap.open(map_path, readonly=True) as m:
-            x, y, th = m.nodes()[0].gt_pose
-        with World.from_spec(case.world) as world:
-            for side in (1.0, -1.0):
-                sx, sy = x - side * lateral * math.sin(th), y + side * lateral * math.cos(th)
-                if world.is_free(sx, sy):
-                    break
-        start = (sx, sy, float(wrap_angle(th + turn)))
+    start = offset_start(map_path, case.world, *case.start_offset)
     target = case.target or f"E{len(case.routes) - 1}"
     opts = GotoOptions(start=start, people=case.people, seed=case.seed, nav=nav or NavParams(),
                        **goto_options)

@@ -1,0 +1,397 @@
+"""Sweep cases: the TOML cases format parsed into frozen values, and their content keys.
+
+A **case** teaches one map (one or more routes in one world, appended, so loop closure joins
+them) and makes its **runs** on it: each a goto with a target, a start, a seed and a condition
+(``static``, or ``people``: walking people; the next conditions plug into :data:`CONDITIONS`).
+Format reference, with an example file: ``docs/sweep-cases.md``::
+
+    [[case]]
+    id = "office"
+    world = "office"
+    routes = ["1.5,1.5;4.5,1.6;8.0,1.4;8.5,4.2"]
+
+    [[case.run]]
+    name = "end"
+
+    [[case.run]]
+    name = "people"
+    people = 4
+    seed = 100
+
+Every field is checked here, once; a bad one raises :class:`InputError` naming the file, the
+case and the field. Keys (:func:`case_key`, :func:`run_key`) hash a case's content together with
+the code version (:func:`code_version`, a hash of the sources of ``topo_nav/`` and ``sim/``), so
+a resumed sweep skips exactly the runs whose content and code are unchanged.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from topo_nav.checks import COUNT, POSITIVE, Range
+from topo_nav.errors import InputError, TopoNavError
+
+#: Conditions of a run and how each is checked. ``static``: the world as taught; ``people``:
+#: ``people`` >= 1 walking people. The next ones (lighting, kidnapping, obstacles) add an entry
+#: here and their fields to :class:`Run`.
+CONDITIONS: dict[str, str] = {
+    "static": "the world as taught (people = 0)",
+    "people": "walking people during the run (people >= 1)",
+}
+
+SEED = Range(0, 2**32 - 1, integer=True)
+PEOPLE = Range(0, 50, integer=True)
+
+_CASE_KEYS = {"id", "world", "routes", "teach_seed", "family", "expect_fail", "time_limit", "run"}
+_RUN_KEYS = {"name", "target", "start", "start_offset", "seed", "people", "condition",
+             "expect_fail", "time_limit"}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Start:
+    """Where a run starts.
+
+    Attributes:
+        kind: ``"first"`` (the pose of the map's first node), ``"pose"`` (``values`` = x [m],
+            y [m], theta [rad]) or ``"offset"`` (``values`` = lateral [m], turn [rad] off the
+            first node: that far to its left, to its right if the left is not free, and turned,
+            as :attr:`sim.runs.RouteCase.start_offset`).
+        values: the numbers of ``kind``.
+    """
+
+    kind: str = "first"
+    values: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class Run:
+    """One repeat run on a case's map.
+
+    Attributes:
+        name: unique within the case.
+        target: a label (``"E0"``), a node id (``"12"``), or ``"mid:I"`` (the middle node of
+            route I); None: the last route's end (``E{n-1}``).
+        start: where it starts.
+        seed: seed of the people and the odometry noise.
+        people: walking people during the run.
+        condition: a key of :data:`CONDITIONS`.
+        expect_fail: why the run is expected to fail (a known limitation), or None.
+        time_limit: wall-clock limit of the run [s], or None for the sweep's.
+    """
+
+    name: str
+    target: str | None = None
+    start: Start = Start()
+    seed: int = 0
+    people: int = 0
+    condition: str = "static"
+    expect_fail: str | None = None
+    time_limit: float | None = None
+
+
+@dataclass(frozen=True)
+class Case:
+    """One taught map and the runs on it.
+
+    Attributes:
+        id: unique within the sweep.
+        world: a world spec (bundled name, TOML world file, ``random:SEED``).
+        routes: route specs (``"x,y;x,y"`` [m] or ``"random:N"``), taught in order into one map;
+            route ``i`` is labelled ``S{i}`` at its start and ``E{i}`` at its end and taught
+            with seed ``teach_seed + i`` (as :func:`sim.runs.run_case`).
+        teach_seed: seed of the random routes and of the teach odometry noise.
+        runs: the repeat runs.
+        family: the world family of the report (bundled name, ``random``, or a file's stem).
+        expect_fail: every run of the case is expected to fail, for this reason.
+        time_limit: default wall-clock limit of its runs [s], or None.
+    """
+
+    id: str
+    world: str
+    routes: tuple[str, ...]
+    teach_seed: int
+    runs: tuple[Run, ...]
+    family: str
+    expect_fail: str | None = None
+    time_limit: float | None = None
+
+    def run_expect(self, run: Run) -> str | None:
+        """The reason ``run`` is expected to fail (its own, else the case's), or None."""
+        return run.expect_fail or self.expect_fail
+
+
+def family_of(world: str) -> str:
+    """The world family of a spec: a bundled name as it is, ``random`` for ``random:SEED``, a
+    world file's stem."""
+    if world == "random" or world.startswith("random:"):
+        return "random"
+    if world.endswith(".toml"):
+        return Path(world).stem
+    return world
+
+
+def condition_of(people: int) -> str:
+    """The condition a run has when it does not say: ``people`` with people, else ``static``."""
+    return "people" if people > 0 else "static"
+
+
+# --------------------------------------------------------------------------- keys
+
+
+@functools.cache
+def code_version(root: str | None = None) -> str:
+    """A hash of the source files of ``topo_nav/`` and ``sim/`` (``.py``, ``.toml``, ``.urdf``,
+    ``.obj``; paths and contents), 16 hex digits. Computed once per process (on the client)."""
+    base = Path(root) if root is not None else Path(__file__).resolve().parents[2]
+    h = hashlib.sha256()
+    for pkg in ("topo_nav", "sim"):
+        files = sorted(p for p in (base / pkg).rglob("*")
+                       if p.suffix in (".py", ".toml", ".urdf", ".obj") and p.is_file()
+                       and "__pycache__" not in p.parts)  # fmt: skip
+        for p in files:
+            h.update(str(p.relative_to(base)).encode())
+            h.update(b"\0")
+            h.update(p.read_bytes())
+            h.update(b"\0")
+    return h.hexdigest()[:16]
+
+
+def _digest(obj: Any) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()[:20]
+
+
+def _teach_content(case: Case) -> dict:
+    return {"world": case.world, "routes": list(case.routes), "teach_seed": case.teach_seed}
+
+
+def case_key(case: Case, version: str) -> str:
+    """Key of a case's map: its world, routes and teach seed, and the code version."""
+    return _digest({"teach": _teach_content(case), "code": version})
+
+
+def run_key(case: Case, run: Run, version: str) -> str:
+    """Key of a run: everything of the run and its case (id, family, expectations included,
+    since the record carries them) and the code version."""
+    content = {k: v for k, v in asdict(case).items() if k != "runs"}
+    return _digest({"case": content, "run": asdict(run), "code": version})
+
+
+# --------------------------------------------------------------------------- parsing
+
+
+def load_cases(path: str | Path) -> tuple[Case, ...]:
+    """Read a TOML cases file.
+
+    Raises:
+        InputError: unreadable, not TOML, or a bad field (the message names the file, the case
+            and the field).
+    """
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text())
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read the cases file ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{p}: not a TOML file ({exc})") from None
+    return parse_cases(data, source=str(p), base=p.parent)
+
+
+def parse_cases(data: Mapping[str, Any], source: str = "<cases>",
+                base: Path | None = None) -> tuple[Case, ...]:  # fmt: skip
+    """Check a parsed cases document (``{"case": [...]}``) and turn it into :class:`Case`
+    values; ``base`` resolves relative world files."""
+    extra = set(data) - {"case"}
+    if extra:
+        raise InputError(f"{source}: unknown top-level key(s) {sorted(extra)}; expected [[case]]")
+    raw = data.get("case")
+    if not isinstance(raw, list) or not raw:
+        raise InputError(f"{source}: expected at least one [[case]] table")
+    cases = [_parse_case(c, source, k, base) for k, c in enumerate(raw)]
+    check_unique(cases, source)
+    return tuple(cases)
+
+
+def check_unique(cases: Sequence[Case], source: str = "<cases>") -> None:
+    """Raise :class:`InputError` on two cases with one id."""
+    seen: set[str] = set()
+    for c in cases:
+        if c.id in seen:
+            raise InputError(f"{source}: case {c.id!r}: id: used by two cases")
+        seen.add(c.id)
+
+
+def _where(source: str, case: str, field: str) -> str:
+    return f"{source}: case {case}: {field}"
+
+
+def _text(value: Any, where: str, pattern: str) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise InputError(f"{where}: expected {pattern}, got {value!r}")
+    return value.strip()
+
+
+def _number(value: Any, where: str, allowed: Range) -> Any:
+    if not allowed.contains(value):
+        raise InputError(f"{where}: expected {allowed.describe()}, got {value!r}")
+    return value
+
+
+def _numbers(value: Any, n: int, where: str, what: str) -> tuple[float, ...]:
+    items = value.split(",") if isinstance(value, str) else value
+    try:
+        if not isinstance(items, list | tuple) or len(items) != n:
+            raise ValueError
+        out = tuple(float(v) for v in items)
+        if isinstance(value, list) and any(isinstance(v, bool) for v in value):
+            raise ValueError
+        if not all(math.isfinite(v) for v in out):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: expected {what}, got {value!r}") from None
+    return out
+
+
+def _world(value: Any, where: str, base: Path | None) -> str:
+    from sim.world import resolve_spec  # light: specs only, no PyBullet
+
+    text = _text(value, where, "a world spec (bundled name, world file, random:SEED)")
+    if text.endswith(".toml") and base is not None and not Path(text).is_absolute():
+        candidate = base / text
+        text = str(candidate) if candidate.exists() else text
+    try:
+        resolve_spec(text)
+    except TopoNavError as exc:
+        raise InputError(f"{where}: {exc}") from None
+    return text
+
+
+def _route(value: Any, where: str) -> str:
+    from sim.runs import parse_route
+
+    text = _text(value, where, "a route 'x,y;x,y' or 'random:N'")
+    if text.startswith("random:"):
+        try:
+            n = int(text.split(":", 1)[1])
+        except ValueError:
+            raise InputError(f"{where}: expected 'random:N' with N an integer, got {text!r}")\
+                from None
+        _number(n, where + " (N of random:N)", Range(2, 50, integer=True))
+        return text
+    try:
+        parse_route(text)
+    except InputError as exc:
+        raise InputError(f"{where}: {exc}") from None
+    return text
+
+
+def _limit(value: Any, where: str) -> float | None:
+    if value is None:
+        return None
+    return float(_number(value, where, POSITIVE))
+
+
+def _parse_case(raw: Any, source: str, index: int, base: Path | None) -> Case:
+    label = f"#{index + 1}"
+    if not isinstance(raw, dict):
+        raise InputError(f"{source}: case {label}: expected a table, got {raw!r}")
+    if "id" in raw and isinstance(raw["id"], str):
+        label = repr(raw["id"])
+    unknown = set(raw) - _CASE_KEYS
+    if unknown:
+        raise InputError(f"{_where(source, label, sorted(unknown)[0])}: unknown key; expected "
+                         f"one of {sorted(_CASE_KEYS)}")  # fmt: skip
+    for key in ("id", "world", "routes"):
+        if key not in raw:
+            raise InputError(f"{_where(source, label, key)}: missing")
+    cid = _text(raw["id"], _where(source, label, "id"), "a non-empty string")
+    if "/" in cid:
+        raise InputError(f"{_where(source, label, 'id')}: expected no '/', got {cid!r}")
+    world = _world(raw["world"], _where(source, label, "world"), base)
+    routes_raw = raw["routes"]
+    if isinstance(routes_raw, str):
+        routes_raw = [routes_raw]
+    if not isinstance(routes_raw, list) or not routes_raw:
+        raise InputError(f"{_where(source, label, 'routes')}: expected a route or a list of "
+                         f"routes, got {raw['routes']!r}")  # fmt: skip
+    routes = tuple(_route(r, _where(source, label, f"routes[{k}]"))
+                   for k, r in enumerate(routes_raw))  # fmt: skip
+    teach_seed = _number(raw.get("teach_seed", 0), _where(source, label, "teach_seed"), SEED)
+    family = _text(raw.get("family", family_of(world)), _where(source, label, "family"),
+                   "a non-empty string")  # fmt: skip
+    expect = raw.get("expect_fail")
+    if expect is not None:
+        expect = _text(expect, _where(source, label, "expect_fail"), "a reason (a string)")
+    limit = _limit(raw.get("time_limit"), _where(source, label, "time_limit"))
+    runs_raw = raw.get("run", [{"name": "end"}])
+    if not isinstance(runs_raw, list) or not runs_raw:
+        raise InputError(f"{_where(source, label, 'run')}: expected [[case.run]] tables")
+    runs = tuple(_parse_run(r, source, label, k, len(routes)) for k, r in enumerate(runs_raw))
+    names = [r.name for r in runs]
+    dup = next((n for n in names if names.count(n) > 1), None)
+    if dup is not None:
+        raise InputError(f"{_where(source, label, 'run')}: name {dup!r} used by two runs")
+    return Case(cid, world, routes, teach_seed, runs, family, expect, limit)
+
+
+def _parse_run(raw: Any, source: str, case: str, index: int, n_routes: int) -> Run:
+    here = f"run #{index + 1}"
+    if not isinstance(raw, dict):
+        raise InputError(f"{_where(source, case, here)}: expected a table, got {raw!r}")
+    if isinstance(raw.get("name"), str):
+        here = f"run {raw['name']!r}"
+
+    def w(key: str) -> str:
+        return _where(source, case, f"{here}: {key}")
+
+    unknown = set(raw) - _RUN_KEYS
+    if unknown:
+        raise InputError(f"{w(sorted(unknown)[0])}: unknown key; expected one of "
+                         f"{sorted(_RUN_KEYS)}")  # fmt: skip
+    if "name" not in raw:
+        raise InputError(f"{w('name')}: missing")
+    name = _text(raw["name"], w("name"), "a non-empty string")
+    if "/" in name:
+        raise InputError(f"{w('name')}: expected no '/', got {name!r}")
+    target = raw.get("target")
+    if target is not None:
+        if isinstance(target, int) and not isinstance(target, bool):
+            target = str(_number(target, w("target"), COUNT))
+        target = _text(target, w("target"), "a label, a node id or 'mid:I'")
+        if target.startswith("mid:"):
+            try:
+                i = int(target[4:])
+            except ValueError:
+                raise InputError(f"{w('target')}: expected 'mid:I' with I an integer, got "
+                                 f"{target!r}") from None  # fmt: skip
+            _number(i, w("target") + " (I of mid:I)", Range(0, n_routes - 1, integer=True))
+    if "start" in raw and "start_offset" in raw:
+        raise InputError(f"{w('start')}: give start or start_offset, not both")
+    start = Start()
+    if "start" in raw:
+        start = Start("pose", _numbers(raw["start"], 3, w("start"),
+                                       "'x,y,theta' or [x, y, theta] numbers [m, m, rad]"))
+    elif "start_offset" in raw:
+        start = Start("offset", _numbers(raw["start_offset"], 2, w("start_offset"),
+                                         "'lateral,turn' or [lateral, turn] numbers [m, rad]"))
+    seed = _number(raw.get("seed", 0), w("seed"), SEED)
+    people = _number(raw.get("people", 0), w("people"), PEOPLE)
+    condition = raw.get("condition", condition_of(people))
+    if condition not in CONDITIONS:
+        raise InputError(f"{w('condition')}: expected one of {sorted(CONDITIONS)}, got "
+                         f"{condition!r}")  # fmt: skip
+    if (condition == "people") != (people > 0):
+        raise InputError(f"{w('condition')}: {condition!r} with people = {people}; expected "
+                         f"{CONDITIONS[condition]}")  # fmt: skip
+    expect = raw.get("expect_fail")
+    if expect is not None:
+        expect = _text(expect, w("expect_fail"), "a reason (a string)")
+    limit = _limit(raw.get("time_limit"), w("time_limit"))
+    return Run(name, target, start, seed, people, condition, expect, limit)

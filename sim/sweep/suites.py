@@ -1,0 +1,121 @@
+"""The built-in sweep suites, generated from seeds (no data files).
+
+- ``smoke``: one case in the office, a 2.5 m route taught once, 2 runs (to its end, and to its
+  middle from 0.3 m off the start): about a minute on two workers, for CI.
+- ``standard``: the 30 cases of ``benchmarks/bench_nav.py`` (20 static, 10 with 4 people),
+  same worlds, routes, seeds, offsets and people, one run each, so its figures compare with
+  bench_nav's.
+- ``full``: 43 worlds (``random:1`` .. ``random:40`` and the three bundled ones), one map
+  each, 5 runs per map (to the end, to the middle, to the end from 0.4 m off and turned 90
+  deg, and with 4 people to the end and to the middle): 215 runs.
+"""
+
+from __future__ import annotations
+
+import math
+
+from sim.sweep.cases import Case, Run, Start, check_unique, condition_of, family_of
+from topo_nav.errors import InputError
+
+OFFICE = "1.5,1.5;4.5,1.6;8.0,1.4;8.5,4.2"
+CORRIDOR = "1.0,1.0;10.0,1.0"
+CORRIDOR_TURN = "10.0,1.0;19.0,1.0;19.0,5.0"
+TWO_ROOMS = "1.5,2.5;6.0,2.6;9.5,2.5"
+
+# (name, world, routes, target, start_offset, seed): bench_nav's STATIC, in its order
+_BENCH_STATIC: list[tuple[str, str, tuple[str, ...], str | None, tuple[float, float], int]] = [
+    ("office", "office", (OFFICE,), None, (0.0, 0.0), 0),
+    ("office_desks", "office", ("1.6,5.0;4.4,4.3;5.6,5.6;8.3,6.5",), None, (0.0, 0.0), 0),
+    ("office_back", "office", ("8.5,4.2;8.0,1.4;4.5,1.6",), None, (0.0, 0.0), 0),
+    ("corridor", "corridor_loop", (CORRIDOR,), None, (0.0, 0.0), 0),
+    ("corridor_turn", "corridor_loop", (CORRIDOR_TURN,), None, (0.0, 0.0), 0),
+    ("corridor_north", "corridor_loop", ("1.0,7.0;1.0,13.0;10.0,13.0",), None, (0.0, 0.0), 0),
+    ("two_rooms", "two_rooms", (TWO_ROOMS,), None, (0.0, 0.0), 0),
+    ("two_rooms_corner", "two_rooms", ("4.8,4.0;6.0,2.6;11.0,0.9",), None, (0.0, 0.0), 0),
+    *((f"random{s}", f"random:{s}", ("random:3",), None, (0.0, 0.0), s) for s in range(1, 9)),
+    ("office_offset", "office", (OFFICE,), None, (0.5, math.pi / 2), 0),
+    ("two_rooms_offset", "two_rooms", (TWO_ROOMS,), None, (0.4, -math.pi / 2), 0),
+    ("office_join", "office", ("1.5,1.5;4.5,1.6;8.0,1.4", "4.5,0.8;4.4,4.3;5.6,5.6"), "E1",
+     (0.0, 0.0), 0),
+    ("corridor_join", "corridor_loop", (CORRIDOR, "10.0,1.0;10.25,6.5"), "E1", (0.0, 0.0), 0),
+]  # fmt: skip
+#: bench_nav's PEOPLE: these STATIC cases again with 4 people and seed + 100 (teach and run)
+_BENCH_PEOPLE = (0, 1, 3, 4, 6, 7, 8, 9, 10, 18)
+
+
+def _start(offset: tuple[float, float]) -> Start:
+    return Start("offset", offset) if any(offset) else Start()
+
+
+def _case(cid: str, world: str, routes: tuple[str, ...], runs: tuple[Run, ...],
+          teach_seed: int) -> Case:  # fmt: skip
+    return Case(cid, world, routes, teach_seed, runs, family_of(world))
+
+
+def smoke() -> tuple[Case, ...]:
+    """One office case, a 2.5 m route, two runs."""
+    runs = (Run("end"), Run("mid_offset", target="mid:0", start=Start("offset", (0.3, 0.5))))
+    return (_case("office_short", "office", ("1.5,1.5;4.0,1.6",), runs, 0),)
+
+
+def standard() -> tuple[Case, ...]:
+    """bench_nav's 30 cases, one case (one map) and one run each."""
+    out = []
+    for name, world, routes, target, offset, seed in _BENCH_STATIC:
+        out.append(_case(name, world, routes, (Run("run", target, _start(offset), seed),), seed))
+    for k in _BENCH_PEOPLE:
+        name, world, routes, target, offset, seed = _BENCH_STATIC[k]
+        s = seed + 100
+        run = Run("run", target, _start(offset), s, 4, condition_of(4))
+        out.append(_case(name + "_people", world, routes, (run,), s))
+    return tuple(out)
+
+
+def _full_runs(seed: int) -> tuple[Run, ...]:
+    return (
+        Run("end", seed=seed),
+        Run("middle", target="mid:0", seed=seed),
+        Run("offset", start=Start("offset", (0.4, math.pi / 2)), seed=seed),
+        Run("people", seed=seed + 100, people=4, condition="people"),
+        Run("people_middle", target="mid:0", seed=seed + 200, people=4, condition="people"),
+    )
+
+
+def full() -> tuple[Case, ...]:
+    """43 worlds x 5 runs: random:1..40 (a random 4-waypoint route each) and the bundled
+    worlds (bench_nav's first route in each)."""
+    out = [_case(f"random{s}", f"random:{s}", ("random:4",), _full_runs(s), s)
+           for s in range(1, 41)]  # fmt: skip
+    for world, route in (("office", OFFICE), ("corridor_loop", CORRIDOR_TURN),
+                         ("two_rooms", TWO_ROOMS)):  # fmt: skip
+        out.append(_case(world, world, (route,), _full_runs(0), 0))
+    return tuple(out)
+
+
+SUITES = {"smoke": smoke, "standard": standard, "full": full}
+
+
+def suite(name: str) -> tuple[Case, ...]:
+    """A built-in suite by name.
+
+    Raises:
+        InputError: not one of :data:`SUITES`.
+    """
+    if name not in SUITES:
+        raise InputError(f"expected a suite name {sorted(SUITES)} or a cases file, got {name!r}")
+    cases = SUITES[name]()
+    check_unique(cases, f"suite {name}")
+    return cases
+
+
+def load(suite_or_file: str) -> tuple[Case, ...]:
+    """A built-in suite's name or a TOML cases file (``sim.sweep.cases.load_cases``)."""
+    from pathlib import Path
+
+    from sim.sweep.cases import load_cases
+
+    if suite_or_file in SUITES:
+        return suite(suite_or_file)
+    if suite_or_file.endswith(".toml") or Path(suite_or_file).exists():
+        return load_cases(suite_or_file)
+    return suite(suite_or_file)

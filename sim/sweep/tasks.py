@@ -1,0 +1,249 @@
+"""What a sweep worker runs: teach one case's map, run one repeat on it.
+
+Both are functions of values returning values (no shared file system: the map travels as the
+bytes of its SQLite file, the run as a JSON-serialisable record); each works in its own
+temporary directory. Inside a Dask worker they announce their start on the
+``topo-nav-sweep`` event topic (the client's watchdog times runs from it); elsewhere they run
+as plain functions (``worker`` is then ``"local"``).
+"""
+
+from __future__ import annotations
+
+import math
+import sqlite3
+import tempfile
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sim.sweep import metrics
+from sim.sweep.cases import Case, Run
+
+EVENT_TOPIC = "topo-nav-sweep"
+
+#: A test-only hook: ``hook(phase, case_id, run_name)`` runs in the task before its work
+#: (``phase`` "teach" or "run"; run_name None for a teach).
+Hook = Callable[[str, str, "str | None"], None]
+
+
+@dataclass(frozen=True)
+class TaughtMap:
+    """A case's taught map, as it travels from the teach task to the runs and the client.
+
+    Attributes:
+        case_id: the case.
+        map_bytes: the SQLite map file (WAL checkpointed into it).
+        routes: per taught route, the true (x, y) [m] of its nodes in order, ((x, y), ...).
+        nodes: node count; closures: loop-closure edges added.
+        length: taught length [m] (ground truth), all routes.
+        teach_wall_time: wall time of the teach task [s].
+        worker: address of the worker that taught it (``"local"`` outside Dask).
+    """
+
+    case_id: str
+    map_bytes: bytes
+    routes: tuple[tuple[tuple[float, float], ...], ...]
+    nodes: int
+    closures: int
+    length: float
+    teach_wall_time: float
+    worker: str
+
+    def sidecar(self) -> dict:
+        """Everything but the bytes, JSON-serialisable (``DIR/maps/<key>.json``)."""
+        return {"case_id": self.case_id, "routes": [list(map(list, r)) for r in self.routes],
+                "nodes": self.nodes, "closures": self.closures, "length": self.length,
+                "teach_wall_time": self.teach_wall_time, "worker": self.worker}  # fmt: skip
+
+    @classmethod
+    def from_sidecar(cls, data: dict, map_bytes: bytes) -> TaughtMap:
+        return cls(data["case_id"], map_bytes,
+                   tuple(tuple((float(x), float(y)) for x, y in r) for r in data["routes"]),
+                   int(data["nodes"]), int(data["closures"]), float(data["length"]),
+                   float(data["teach_wall_time"]), str(data["worker"]))  # fmt: skip
+
+
+def worker_address() -> str:
+    """The Dask worker running this task, or ``"local"``."""
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):
+        return "local"
+
+
+def announce(phase: str) -> None:
+    """Tell the client (event topic :data:`EVENT_TOPIC`) that this task (its Dask key) starts
+    here."""
+    try:
+        from distributed import get_worker
+
+        w = get_worker()
+    except (ImportError, ValueError):
+        return
+    msg = {"key": w.get_current_task(), "phase": phase, "worker": w.address, "t": time.time()}
+    w.log_event(EVENT_TOPIC, msg)
+
+
+def teach_case(case: Case, key: str = "", hook: Hook | None = None) -> TaughtMap:
+    """Teach ``case``'s routes into one map (route i labelled ``S{i}``/``E{i}``, seed
+    ``teach_seed + i``, routes after the first appended) and return it as bytes.
+
+    Raises:
+        whatever teaching raises (the engine turns it into error records of every run).
+    """
+    from sim.runs import teach_route
+
+    announce("teach")
+    wall0 = time.perf_counter()
+    if hook is not None:
+        hook("teach", case.id, None)
+    with tempfile.TemporaryDirectory(prefix="topo-nav-teach-") as tmp:
+        path = Path(tmp) / "map.db"
+        taught = [
+            teach_route(case.world, route, path, append=i > 0, label_start=f"S{i}",
+                        label_end=f"E{i}", seed=case.teach_seed + i)
+            for i, route in enumerate(case.routes)
+        ]  # fmt: skip
+        data = map_file_bytes(path)
+        routes = _route_positions(path)
+    return TaughtMap(case.id, data, routes, sum(len(t.nodes) for t in taught),
+                     sum(len(t.closures) for t in taught), sum(t.length for t in taught),
+                     time.perf_counter() - wall0, worker_address())  # fmt: skip
+
+
+def map_file_bytes(path: Path) -> bytes:
+    """The bytes of a closed SQLite map with its WAL checkpointed into the main file."""
+    con = sqlite3.connect(path)
+    try:
+        con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    finally:
+        con.close()
+    return path.read_bytes()
+
+
+def _route_positions(path: Path) -> tuple[tuple[tuple[float, float], ...], ...]:
+    from topo_nav.nav.map import TopoMap
+
+    with TopoMap.open(path, readonly=True) as m:
+        by_route: dict[int, list[tuple[float, float]]] = {}
+        for n in m.nodes():
+            if n.gt_pose is not None and n.route is not None:
+                by_route.setdefault(n.route, []).append((round(n.gt_pose[0], 4),
+                                                         round(n.gt_pose[1], 4)))  # fmt: skip
+    return tuple(tuple(by_route[r]) for r in sorted(by_route))
+
+
+def resolve_target(topomap, case: Case, run: Run) -> int | str:
+    """The goal of ``run`` on the taught map: ``mid:I`` is route I's middle node; a label or
+    node id as it is; None the last route's end."""
+    if run.target is None:
+        return f"E{len(case.routes) - 1}"
+    if run.target.startswith("mid:"):
+        i = int(run.target[4:])
+        routes = sorted({n.route for n in topomap.nodes() if n.route is not None})
+        ids = [n.id for n in topomap.nodes() if n.route == routes[i]]
+        return ids[len(ids) // 2]
+    return int(run.target) if run.target.isdigit() else run.target
+
+
+def taught_path(topomap, start_xy: tuple[float, float], goal: int) -> np.ndarray:
+    """(K, 2) true positions [m] of the taught nodes along the map's shortest path (edge costs)
+    from the node nearest ``start_xy`` (by recorded position) to ``goal``."""
+    from topo_nav.nav.plan import plan_path
+
+    nodes = {n.id: n.gt_pose for n in topomap.nodes() if n.gt_pose is not None}
+    ids = list(nodes)
+    xy = np.array([nodes[i][:2] for i in ids])
+    start = ids[int(np.argmin(np.hypot(*(xy - np.asarray(start_xy)).T)))]
+    path = plan_path(topomap.graph(), start, goal)
+    return np.array([nodes[i][:2] for i in path])
+
+
+def run_repeat(case: Case, run: Run, taught: TaughtMap, key: str = "", version: str = "",
+               hook: Hook | None = None) -> dict:  # fmt: skip
+    """Run one repeat on the taught map and judge it on ground truth; never raises.
+
+    Returns:
+        the run's record (keys in ``docs/sweep-cases.md``): status ``"done"`` with the figures,
+        or ``"error"`` with the reason and traceback. The client adds ``overhead`` and
+        ``attempts``.
+    """
+    announce("run")
+    t_start = time.time()
+    wall0 = time.perf_counter()
+    rec = base_record(case, run, key, version)
+    rec.update(worker=worker_address(), teach_wall_time=taught.teach_wall_time, t_start=t_start)
+    try:
+        if hook is not None:
+            hook("run", case.id, run.name)
+        rec.update(_repeat(case, run, taught))
+        rec["status"] = "done"
+    except Exception as exc:
+        rec.update(status="error", success=False, reason=one_line(exc),
+                   traceback=traceback.format_exc())  # fmt: skip
+    rec["wall_time"] = time.perf_counter() - wall0
+    return rec
+
+
+def one_line(exc: BaseException) -> str:
+    """``Type: message``, first line only."""
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+
+
+def base_record(case: Case, run: Run, key: str, version: str) -> dict:
+    """A run's record before it runs: an error with no figures (see :func:`run_repeat`)."""
+    expect = case.run_expect(run)
+    return {
+        "id": f"{case.id}/{run.name}", "case": case.id, "run": run.name, "world": case.world,
+        "family": case.family, "condition": run.condition, "target": run.target,
+        "seed": run.seed, "people": run.people, "expected_fail": expect is not None,
+        "expect_reason": expect, "status": "error", "success": False, "reason": "",
+        "position_error": None, "heading_error_deg": None, "spl": None, "lateral_rmse": None,
+        "ndtw": None, "replans": None, "nodes_visited": None, "sim_time": None,
+        "path_length": None, "shortest": None, "worker": None, "wall_time": 0.0,
+        "teach_wall_time": None, "overhead": None, "key": key, "code_version": version,
+        "traceback": None, "attempts": 1, "taught_path": [], "driven_path": [],
+    }  # fmt: skip
+
+
+def _repeat(case: Case, run: Run, taught: TaughtMap) -> dict:
+    from sim.runs import GotoOptions, goto, offset_start
+    from topo_nav.nav.map import TopoMap
+
+    with tempfile.TemporaryDirectory(prefix="topo-nav-run-") as tmp:
+        path = Path(tmp) / "map.db"
+        path.write_bytes(taught.map_bytes)
+        with TopoMap.open(path, readonly=True) as m:
+            goal = resolve_target(m, case, run)
+            goal = m.resolve(goal)
+            first = m.nodes()[0].gt_pose
+        if run.start.kind == "pose":
+            start = tuple(run.start.values)
+        elif run.start.kind == "offset":
+            start = offset_start(path, case.world, *run.start.values)
+        else:
+            start = None
+        res = goto(path, goal, case.world,
+                   GotoOptions(start=start, people=run.people, seed=run.seed))
+        with TopoMap.open(path, readonly=True) as m:
+            start_xy = (start or first)[:2]
+            reference = taught_path(m, start_xy, goal)
+    driven = np.array([p[:2] for p in res.trail])
+    return {
+        "target": run.target if run.target is not None else f"E{len(case.routes) - 1}",
+        "goal_node": goal, "success": bool(res.success), "reason": res.reason,
+        "position_error": res.position_error,
+        "heading_error_deg": math.degrees(res.heading_error), "spl": res.spl,
+        "lateral_rmse": metrics.lateral_rmse(driven, reference),
+        "ndtw": metrics.ndtw(reference, driven), "replans": res.replans,
+        "nodes_visited": len(res.nodes_visited), "sim_time": res.sim_time,
+        "path_length": res.path_length, "shortest": res.shortest,
+        "taught_path": metrics.thin(reference), "driven_path": metrics.thin(driven),
+    }  # fmt: skip

@@ -1,0 +1,264 @@
+"""Sweep cases (sim/sweep/cases.py) and built-in suites (sim/sweep/suites.py): parsing, every
+bad field, the content keys, and the suites' sizes (counted, not run)."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import shutil
+from pathlib import Path
+
+import pytest
+
+from sim.sweep.cases import (
+    Case,
+    Run,
+    Start,
+    case_key,
+    code_version,
+    family_of,
+    load_cases,
+    parse_cases,
+    run_key,
+)
+from sim.sweep.suites import full, load, smoke, standard, suite
+from topo_nav.errors import InputError
+
+GOOD = """
+[[case]]
+id = "office"
+world = "office"
+routes = ["1.5,1.5;4.5,1.6", "4.5,0.8;4.4,4.3"]
+teach_seed = 3
+expect_fail = "the join is flaky"
+
+[[case.run]]
+name = "end"
+
+[[case.run]]
+name = "people"
+target = "mid:1"
+people = 4
+seed = 100
+start_offset = [0.5, 1.5708]
+
+[[case.run]]
+name = "pose"
+target = 3
+start = "1.5,1.6,0.1"
+time_limit = 60
+
+[[case]]
+id = "rnd"
+world = "random:7"
+routes = "random:3"
+"""
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "cases.toml"
+    p.write_text(text)
+    return p
+
+
+def test_good_file(tmp_path):
+    office, rnd = load_cases(_write(tmp_path, GOOD))
+    assert office.routes == ("1.5,1.5;4.5,1.6", "4.5,0.8;4.4,4.3")
+    assert office.teach_seed == 3
+    assert office.family == "office"
+    assert [r.name for r in office.runs] == ["end", "people", "pose"]
+    end, people, pose = office.runs
+    assert end == Run("end")
+    assert people.condition == "people" and people.people == 4 and people.seed == 100
+    assert people.start == Start("offset", (0.5, 1.5708))
+    assert people.target == "mid:1"
+    assert pose.target == "3" and pose.start == Start("pose", (1.5, 1.6, 0.1))
+    assert pose.time_limit == 60.0
+    assert office.run_expect(end) == "the join is flaky"
+    # defaults: one run "end", seed 0, family "random" of random:SEED
+    assert rnd.family == "random" and rnd.routes == ("random:3",) and rnd.teach_seed == 0
+    assert rnd.runs == (Run("end"),)
+
+
+def test_family_of():
+    assert family_of("office") == "office"
+    assert family_of("random:12") == "random"
+    assert family_of("worlds/my_lab.toml") == "my_lab"
+
+
+def test_world_file_relative_to_the_cases_file(tmp_path):
+    shutil.copytree(Path(__file__).resolve().parents[1] / "sim" / "worlds", tmp_path / "w")
+    (tmp_path / "w" / "office.toml").rename(tmp_path / "w" / "lab.toml")
+    (case,) = load_cases(_write(tmp_path, 'case = [{id = "a", world = "w/lab.toml", '
+                                          'routes = "1.5,1.5;3,1.5"}]\n'))
+    assert case.world == str(tmp_path / "w" / "lab.toml")
+    assert case.family == "lab"
+
+
+BAD = [
+    # (replace this text of a one-case file, with this, the field the message must name)
+    ('world = "office"', 'world = "no_such_world"', "world"),
+    ('world = "office"', "world = 3", "world"),
+    ('routes = "1.5,1.5;3,1.5"', 'routes = "1.5,1.5"', "routes[0]"),
+    ('routes = "1.5,1.5;3,1.5"', 'routes = "random:x"', "routes[0]"),
+    ('routes = "1.5,1.5;3,1.5"', 'routes = "random:1"', "routes[0]"),
+    ('routes = "1.5,1.5;3,1.5"', "routes = []", "routes"),
+    ('id = "c1"', 'id = ""', "id"),
+    ('id = "c1"', 'id = "a/b"', "id"),
+    ('teach_seed = 0', "teach_seed = -1", "teach_seed"),
+    ('teach_seed = 0', "teach_seed = 1.5", "teach_seed"),
+    ('teach_seed = 0', 'teach_seed = 0\ncolour = "red"', "colour"),
+    ('teach_seed = 0', "teach_seed = 0\ntime_limit = 0", "time_limit"),
+    ('teach_seed = 0', "teach_seed = 0\nexpect_fail = 1", "expect_fail"),
+    ('name = "r1"', "name = 1", "name"),
+    ('name = "r1"', 'name = "r1"\npeople = -1', "people"),
+    ('name = "r1"', 'name = "r1"\npeople = 2\ncondition = "static"', "condition"),
+    ('name = "r1"', 'name = "r1"\ncondition = "people"', "condition"),
+    ('name = "r1"', 'name = "r1"\ncondition = "fog"', "condition"),
+    ('name = "r1"', 'name = "r1"\nseed = true', "seed"),
+    ('name = "r1"', 'name = "r1"\nstart = "1,2"', "start"),
+    ('name = "r1"', 'name = "r1"\nstart = [1, 2, "x"]', "start"),
+    ('name = "r1"', 'name = "r1"\nstart_offset = [0.5]', "start_offset"),
+    ('name = "r1"', 'name = "r1"\nstart = "1,2,3"\nstart_offset = "0,1"', "start"),
+    ('name = "r1"', 'name = "r1"\ntarget = "mid:3"', "target"),
+    ('name = "r1"', 'name = "r1"\ntarget = -2', "target"),
+    ('name = "r1"', 'name = "r1"\nspeed = 2', "speed"),
+    ('name = "r1"', 'name = "r1"\ntime_limit = -5', "time_limit"),
+    ('name = "r1"', 'name = "r1"\nexpect_fail = ""', "expect_fail"),
+]
+ONE = """
+[[case]]
+id = "c1"
+world = "office"
+routes = "1.5,1.5;3,1.5"
+teach_seed = 0
+
+[[case.run]]
+name = "r1"
+"""
+
+
+@pytest.mark.parametrize(("old", "new", "field"), BAD, ids=[f"{b[2]}:{b[1]}" for b in BAD])
+def test_bad_field_names_file_case_and_field(tmp_path, old, new, field):
+    assert old in ONE
+    path = _write(tmp_path, ONE.replace(old, new, 1))
+    with pytest.raises(InputError) as err:
+        load_cases(path)
+    msg = str(err.value)
+    assert str(path) in msg
+    assert "case " in msg
+    assert field in msg
+
+
+def test_bad_documents(tmp_path):
+    for text, what in [("x = 1\n", "unknown top-level"), ("", "at least one"),
+                       ("[[case]\n", "not a TOML"),
+                       (ONE + ONE, "used by two cases"),
+                       (ONE + '[[case.run]]\nname = "r1"\n', "used by two runs")]:  # fmt: skip
+        with pytest.raises(InputError, match=what):
+            load_cases(_write(tmp_path, text))
+    with pytest.raises(InputError, match="cannot read"):
+        load_cases(tmp_path / "missing.toml")
+    with pytest.raises(InputError, match="missing"):
+        parse_cases({"case": [{"id": "a", "world": "office"}]})
+
+
+# ---------------------------------------------------------------------------------- keys
+
+
+def _case(**kw) -> Case:
+    base = dict(id="a", world="office", routes=("1.5,1.5;3,1.5",), teach_seed=0,
+                runs=(Run("end"),), family="office")  # fmt: skip
+    return Case(**(base | kw))
+
+
+def test_keys_are_stable_and_follow_content():
+    v = "0123456789abcdef"
+    a = _case()
+    assert case_key(a, v) == case_key(_case(), v)
+    assert run_key(a, a.runs[0], v) == run_key(_case(), Run("end"), v)
+    # the map's key changes with what is taught, and with the code
+    assert case_key(_case(teach_seed=1), v) != case_key(a, v)
+    assert case_key(_case(routes=("1.5,1.5;3.1,1.5",)), v) != case_key(a, v)
+    assert case_key(a, "fedcba9876543210") != case_key(a, v)
+    # not with the runs or the id: one map for every set of runs on it
+    assert case_key(_case(id="b", runs=(Run("x"),)), v) == case_key(a, v)
+    # the run's key changes with anything of the run or its case
+    others = (Run("end", seed=1), Run("end", people=1, condition="people"),
+              Run("end", start=Start("offset", (0.1, 0.0))), Run("end", target="S0"))
+    for other in others:
+        assert run_key(a, other, v) != run_key(a, a.runs[0], v)
+    assert run_key(_case(expect_fail="known"), Run("end"), v) != run_key(a, a.runs[0], v)
+    assert run_key(a, a.runs[0], "fedcba9876543210") != run_key(a, a.runs[0], v)
+
+
+def test_code_version_hashes_the_sources(tmp_path):
+    for pkg in ("topo_nav", "sim"):
+        (tmp_path / pkg).mkdir()
+        (tmp_path / pkg / "m.py").write_text("x = 1\n")
+    v1 = code_version(str(tmp_path))
+    (tmp_path / "sim" / "m.py").write_text("x = 2\n")
+    code_version.cache_clear()
+    assert code_version(str(tmp_path)) != v1
+    code_version.cache_clear()
+    assert len(code_version()) == 16
+
+
+# -------------------------------------------------------------------------------- suites
+
+
+def _runs(cases) -> list[tuple[Case, Run]]:
+    return [(c, r) for c in cases for r in c.runs]
+
+
+def test_smoke_suite_is_small():
+    cases = smoke()
+    assert 1 <= len(_runs(cases)) <= 4
+    assert len(cases) == 1  # taught once
+
+
+def test_standard_suite_has_the_bench_nav_cases():
+    cases = standard()
+    runs = _runs(cases)
+    assert len(runs) >= 30
+    assert sum(r.condition == "static" for _, r in runs) == 20
+    assert sum(r.condition == "people" and r.people == 4 for _, r in runs) == 10
+    by_id = {c.id: c for c in cases}
+    office = by_id["office_offset"]
+    assert office.runs[0].start == Start("offset", (0.5, math.pi / 2))
+    assert by_id["corridor_join"].runs[0].target == "E1"
+    assert by_id["random3_people"].teach_seed == 103 and by_id["random3_people"].runs[0].seed == 103
+
+
+def test_standard_matches_bench_nav_when_it_exists():
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_nav.py"
+    if not path.exists():
+        pytest.skip("benchmarks/bench_nav.py is gone; standard() carries its cases")
+    spec = importlib.util.spec_from_file_location("bench_nav_cases", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    got = {c.id: c for c in standard()}
+    assert len(got) == len(bench.STATIC) + len(bench.PEOPLE)
+    for rc in bench.STATIC + bench.PEOPLE:
+        c = got[rc.name]
+        (run,) = c.runs
+        assert (c.world, c.routes, c.teach_seed) == (rc.world, rc.routes, rc.seed)
+        assert (run.target, run.people, run.seed) == (rc.target, rc.people, rc.seed)
+        offset = run.start.values if run.start.kind == "offset" else (0.0, 0.0)
+        assert offset == rc.start_offset
+
+
+def test_full_suite_counts():
+    cases = full()
+    runs = _runs(cases)
+    assert len(runs) >= 200
+    assert len({c.world for c in cases}) >= 40
+    assert {r.condition for _, r in runs} == {"static", "people"}
+    assert any(r.target == "mid:0" for _, r in runs)
+    assert any(r.start.kind == "offset" for _, r in runs)
+
+
+def test_suite_lookup():
+    assert load("smoke") == smoke()
+    with pytest.raises(InputError, match="suite name"):
+        suite("nope")

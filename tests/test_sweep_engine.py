@@ -1,0 +1,198 @@
+"""The sweep engine (sim/sweep/engine.py) on real two-worker Dask ``LocalCluster``s (worker
+processes, not threads, not a mock) with the smoke suite: one office case, a 2.5 m route taught
+once, two runs (~10 s each here).
+
+Faults are made by a test-only hook the tasks call before their work (pickled by value, so the
+workers need not import this file): a worker process killed with SIGKILL during a run, a run
+that sleeps past its time limit, a run and a teach that raise. The interrupt-and-resume test
+stops a sweep from its progress callback after the first record, as a Ctrl-C would.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import signal
+import sys
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("pybullet")
+distributed = pytest.importorskip("distributed")
+
+import cloudpickle  # noqa: E402  (a dependency of distributed)
+import dask  # noqa: E402
+
+from sim.sweep import engine  # noqa: E402
+from sim.sweep.cases import Case, Run  # noqa: E402
+from sim.sweep.engine import SweepProgress, run_sweep  # noqa: E402
+from sim.sweep.suites import smoke  # noqa: E402
+
+pytestmark = pytest.mark.slow
+cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+RECORD_KEYS = {
+    "id", "case", "run", "world", "family", "condition", "target", "seed", "people",
+    "expected_fail", "expect_reason", "status", "success", "reason", "position_error",
+    "heading_error_deg", "spl", "lateral_rmse", "ndtw", "replans", "nodes_visited", "sim_time",
+    "path_length", "shortest", "worker", "wall_time", "teach_wall_time", "overhead", "key",
+    "code_version", "traceback", "attempts", "taught_path", "driven_path",
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """Two single-threaded worker processes, Dask's own retries off (as run_sweep's cluster)."""
+    config = {"distributed.scheduler.allowed-failures": 0,
+              "distributed.scheduler.worker-saturation": 1.0}  # fmt: skip
+    with dask.config.set(config), distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=None,
+    ) as c, distributed.Client(c, set_as_default=False) as client:  # fmt: skip
+        yield c, client
+
+
+def _files(out: Path) -> list[dict]:
+    return [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*.json"))]
+
+
+def test_smoke_sweep_on_two_workers(tmp_path):
+    seen: list[SweepProgress] = []
+    t0 = time.perf_counter()
+    out = run_sweep(smoke(), tmp_path, workers=2, progress=seen.append)
+    wall = time.perf_counter() - t0
+    assert len(out.records) == 2 and out.ran == 2 and out.skipped == 0 and out.taught == 1
+    for rec in out.records:
+        assert set(rec) >= RECORD_KEYS
+        assert rec["status"] == "done", rec["traceback"]
+        assert rec["success"], rec["reason"]
+        assert rec["attempts"] == 1
+        assert 0 <= rec["lateral_rmse"] < 0.3
+        assert 0 < rec["ndtw"] <= 1
+        assert 0 <= rec["overhead"] < 0.05 * rec["wall_time"] + 1.0
+        assert 2 <= len(rec["driven_path"]) <= 400 and 2 <= len(rec["taught_path"]) <= 400
+        json.dumps(rec)
+    # both runs start when the map exists, one on each single-threaded worker
+    assert len(out.workers) == 2
+    assert {r["worker"] for r in out.records} == set(out.workers)
+    # written as they came, one file per run, and the map
+    assert sorted(r["key"] for r in _files(tmp_path)) == sorted(r["key"] for r in out.records)
+    assert len(list((tmp_path / "maps").glob("*.db"))) == 1
+    assert [p.done for p in seen] == [0, 1, 2] and seen[-1].passed == 2
+    print(f"smoke suite on 2 workers: {wall:.1f} s")
+
+
+def _kill_once(marker: Path, phase: str, case_id: str, run_name: str | None) -> None:
+    """Hook: the first time run 'end' starts, say which worker runs it (the test kills it)."""
+    if phase == "run" and run_name == "end" and not marker.exists():
+        from distributed import get_worker
+
+        marker.write_text(get_worker().address)
+
+
+def test_killed_worker_is_retried_once(cluster, tmp_path):
+    _, client = cluster
+    marker = tmp_path / "running"
+    killed: list[int] = []
+
+    def killer() -> None:
+        deadline = time.monotonic() + 120
+        while not marker.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(2.0)  # in the middle of the goto
+        address = marker.read_text()
+        pid = client.run(os.getpid, workers=[address])[address]
+        os.kill(pid, signal.SIGKILL)
+        killed.append(pid)
+
+    thread = threading.Thread(target=killer, daemon=True)
+    thread.start()
+    out = run_sweep(smoke(), tmp_path / "out", scheduler=cluster[0].scheduler_address,
+                    hook=functools.partial(_kill_once, marker))  # fmt: skip
+    thread.join(5)
+    assert killed, "the worker was not killed"
+    recs = {r["run"]: r for r in out.records}
+    assert set(recs) == {"end", "mid_offset"}
+    assert recs["end"]["attempts"] == 2
+    assert recs["end"]["status"] == "done" and recs["end"]["success"]
+    assert recs["end"]["worker"] != marker.read_text()  # ran again elsewhere (or restarted)
+    assert recs["mid_offset"]["attempts"] == 1 and recs["mid_offset"]["status"] == "done"
+
+
+def _faults(phase: str, case_id: str, run_name: str | None) -> None:
+    """Hook: a teach that raises, a run that raises, a run that hangs."""
+    if phase == "teach" and case_id == "bad_teach":
+        raise RuntimeError("no map today")
+    if phase == "run" and run_name == "boom":
+        raise ValueError("boom\nsecond line")
+    if phase == "run" and run_name == "hang":
+        time.sleep(600)
+
+
+def test_errors_timeouts_and_the_sweep_goes_on(cluster, tmp_path):
+    c, client = cluster
+    (base,) = smoke()
+    case = replace(base, runs=(Run("hang", time_limit=3.0), Run("boom")))
+    bad = Case("bad_teach", "office", base.routes, 0, (Run("a"), Run("b")), "office",
+               expect_fail="known")  # fmt: skip
+    out = run_sweep([case, bad], tmp_path, scheduler=c.scheduler_address, hook=_faults)
+    recs = {r["id"]: r for r in out.records}
+    assert set(recs) == {"office_short/hang", "office_short/boom", "bad_teach/a", "bad_teach/b"}
+    assert all(r["status"] == "error" and not r["success"] for r in recs.values())
+    hang = recs["office_short/hang"]
+    assert hang["reason"] == "timed out after 3 s"
+    assert hang["worker"] and hang["attempts"] == 1
+    boom = recs["office_short/boom"]
+    assert boom["reason"] == "ValueError: boom"
+    assert "ValueError: boom" in boom["traceback"] and "_faults" in boom["traceback"]
+    for k in ("bad_teach/a", "bad_teach/b"):
+        assert recs[k]["reason"] == "teach failed: RuntimeError: no map today"
+        assert "no map today" in recs[k]["traceback"]
+        assert recs[k]["expected_fail"] and recs[k]["expect_reason"] == "known"
+    assert len(_files(tmp_path)) == 4
+    # the hung worker was restarted: two workers again, OpenCV on one thread in each
+    client.wait_for_workers(2, timeout=60)
+    threads = client.run(engine._worker_threads)
+    assert len(threads) == 2 and all(t["cv2"] == 1 for t in threads.values())
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_interrupted_sweep_resumes(cluster, tmp_path):
+    c, _ = cluster
+    cases = smoke()
+
+    def stop_after_first(p: SweepProgress) -> None:
+        if p.done >= 1:
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        run_sweep(cases, tmp_path, scheduler=c.scheduler_address, progress=stop_after_first)
+    (first,) = _files(tmp_path)
+    assert len(list((tmp_path / "maps").glob("*.db"))) == 1
+
+    out = run_sweep(cases, tmp_path, scheduler=c.scheduler_address)
+    assert out.skipped == 1 and out.ran == 1 and out.taught == 0  # the map from DIR/maps
+    recs = {r["key"]: r for r in out.records}
+    assert len(recs) == 2
+    assert recs[first["key"]] == first  # loaded, not run again
+    other = next(r for k, r in recs.items() if k != first["key"])
+    assert other["status"] == "done" and other["success"]
+
+    # everything done: nothing runs, no cluster is needed
+    again = run_sweep(cases, tmp_path, scheduler="tcp://127.0.0.1:1")
+    assert again.skipped == 2 and again.ran == 0 and again.scheduler is None
+
+    # a failure on file: --rerun-failed runs that one only
+    path = tmp_path / "runs" / f"{first['key']}.json"
+    path.write_text(json.dumps(first | {"success": False, "reason": "lost"}))
+    rerun = run_sweep(cases, tmp_path, scheduler=c.scheduler_address, rerun_failed=True)
+    assert rerun.ran == 1 and rerun.skipped == 1
+    assert json.loads(path.read_text())["success"]
