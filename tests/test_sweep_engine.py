@@ -29,11 +29,12 @@ import cloudpickle  # noqa: E402  (a dependency of distributed)
 import dask  # noqa: E402
 
 from sim.sweep import engine  # noqa: E402
-from sim.sweep.cases import Case, Run  # noqa: E402
+from sim.sweep.cases import Case, Run, code_version, run_key  # noqa: E402
 from sim.sweep.engine import SweepProgress, run_sweep  # noqa: E402
 from sim.sweep.suites import smoke  # noqa: E402
+from sim.sweep.tasks import base_record  # noqa: E402
+from topo_nav.errors import InputError  # noqa: E402
 
-pytestmark = pytest.mark.slow
 cloudpickle.register_pickle_by_value(sys.modules[__name__])
 
 RECORD_KEYS = {
@@ -57,10 +58,58 @@ def cluster():
         yield c, client
 
 
+# ------------------------------------------------------------------ without a cluster
+
+
+def test_scheduler_address_from_argument_or_dask_config():
+    assert engine.scheduler_address("tcp://a:8786") == "tcp://a:8786"
+    with dask.config.set({"scheduler-address": "tcp://b:8786"}):
+        assert engine.scheduler_address(None) == "tcp://b:8786"
+        assert engine.scheduler_address("tcp://a:8786") == "tcp://a:8786"
+    with dask.config.set({"scheduler-address": None}):
+        assert engine.scheduler_address(None) is None
+
+
+def test_bad_arguments(tmp_path):
+    (case,) = smoke()
+    with pytest.raises(InputError, match="at least one case"):
+        run_sweep([], tmp_path)
+    with pytest.raises(InputError, match="unique case ids"):
+        run_sweep([case, case], tmp_path)
+    with pytest.raises(InputError, match="workers"):
+        run_sweep([case], tmp_path, workers=0)
+    with pytest.raises(InputError, match="time_limit"):
+        run_sweep([case], tmp_path, time_limit=-1)
+
+
+def test_done_sweep_needs_no_cluster_and_broken_files_run_again(tmp_path):
+    cases = smoke()
+    version = code_version()
+    (tmp_path / "runs").mkdir()
+    recs = []
+    for c in cases:
+        for r in c.runs:
+            rec = base_record(c, r, run_key(c, r, version), version)
+            rec.update(status="done", success=True, reason="reached")
+            engine.write_json(tmp_path / "runs" / f"{rec['key']}.json", rec)
+            recs.append(rec)
+    (tmp_path / "runs" / "junk.json").write_text("{not json")
+    seen = []
+    out = run_sweep(cases, tmp_path, scheduler="tcp://127.0.0.1:1", progress=seen.append)
+    assert out.ran == 0 and out.skipped == 2 and out.scheduler is None
+    assert list(out.records) == recs
+    assert seen == [SweepProgress(2, 2, 2, 0, 0, 2)]
+    assert set(engine.load_records(tmp_path / "runs")) == {r["key"] for r in recs}
+
+
+# -------------------------------------------------------------------- on a real cluster
+
+
 def _files(out: Path) -> list[dict]:
     return [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*.json"))]
 
 
+@pytest.mark.slow
 def test_smoke_sweep_on_two_workers(tmp_path):
     seen: list[SweepProgress] = []
     t0 = time.perf_counter()
@@ -95,6 +144,7 @@ def _kill_once(marker: Path, phase: str, case_id: str, run_name: str | None) -> 
         marker.write_text(get_worker().address)
 
 
+@pytest.mark.slow
 def test_killed_worker_is_retried_once(cluster, tmp_path):
     _, client = cluster
     marker = tmp_path / "running"
@@ -134,6 +184,7 @@ def _faults(phase: str, case_id: str, run_name: str | None) -> None:
         time.sleep(600)
 
 
+@pytest.mark.slow
 def test_errors_timeouts_and_the_sweep_goes_on(cluster, tmp_path):
     c, client = cluster
     (base,) = smoke()
@@ -165,6 +216,7 @@ class _Stop(Exception):
     pass
 
 
+@pytest.mark.slow
 def test_interrupted_sweep_resumes(cluster, tmp_path):
     c, _ = cluster
     cases = smoke()

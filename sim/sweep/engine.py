@@ -208,8 +208,10 @@ class _Sweep:
     # ----------------------------------------------------------------- submit
 
     def _limit(self, case: Case, run: Run | None) -> float:
-        own = run.time_limit if run is not None else None
-        return own or case.time_limit or self.time_limit
+        """A run's limit: its own, its case's, the sweep's; a teach's: the default."""
+        if run is None:
+            return default_time_limit()
+        return run.time_limit or case.time_limit or self.time_limit
 
     def submit_case(self, case: Case, attempt: int = 1) -> None:
         ckey = case_key(case, self.version)
@@ -410,8 +412,8 @@ def run_sweep(
         scheduler: ``tcp://host:8786`` of a running cluster (default Dask's
             ``scheduler-address`` configuration, else a local cluster).
         rerun_failed: run again the runs whose record in DIR is not a success.
-        time_limit: wall-clock limit of a task [s] when its case or run gives none (default
-            :func:`default_time_limit`).
+        time_limit: wall-clock limit of a run [s] when neither it nor its case gives one
+            (default :func:`default_time_limit`; a teach always has the default).
         progress: called with a :class:`SweepProgress` at the start and after each record.
         hook: test-only, passed to the tasks (see :data:`sim.sweep.tasks.Hook`).
 
@@ -470,7 +472,7 @@ def run_sweep(
                     sweep.handle(fut)
             finally:
                 sweep.stop.set()
-                guard.join(timeout=5)
+                guard.join(timeout=180)  # a worker restart under way finishes first
                 with contextlib.suppress(Exception):
                     client.unsubscribe_topic(EVENT_TOPIC)
     recs = tuple(records[k] for k in order if k in records)

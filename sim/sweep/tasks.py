@@ -202,7 +202,8 @@ def base_record(case: Case, run: Run, key: str, version: str) -> dict:
     expect = case.run_expect(run)
     return {
         "id": f"{case.id}/{run.name}", "case": case.id, "run": run.name, "world": case.world,
-        "family": case.family, "condition": run.condition, "target": run.target,
+        "family": case.family, "condition": run.condition,
+        "target": run.target if run.target is not None else f"E{len(case.routes) - 1}",
         "seed": run.seed, "people": run.people, "expected_fail": expect is not None,
         "expect_reason": expect, "status": "error", "success": False, "reason": "",
         "position_error": None, "heading_error_deg": None, "spl": None, "lateral_rmse": None,
@@ -237,7 +238,6 @@ def _repeat(case: Case, run: Run, taught: TaughtMap) -> dict:
             reference = taught_path(m, start_xy, goal)
     driven = np.array([p[:2] for p in res.trail])
     return {
-        "target": run.target if run.target is not None else f"E{len(case.routes) - 1}",
         "goal_node": goal, "success": bool(res.success), "reason": res.reason,
         "position_error": res.position_error,
         "heading_error_deg": math.degrees(res.heading_error), "spl": res.spl,
