@@ -53,7 +53,7 @@ def cluster():
               "distributed.scheduler.worker-saturation": 1.0}  # fmt: skip
     with dask.config.set(config), distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None,
+        dashboard_address="127.0.0.1:0",
     ) as c, distributed.Client(c, set_as_default=False) as client:  # fmt: skip
         yield c, client
 
@@ -136,16 +136,18 @@ def test_smoke_sweep_on_two_workers(tmp_path):
     print(f"smoke suite on 2 workers: {wall:.1f} s")
 
 
-def _kill_once(marker: Path, phase: str, case_id: str, run_name: str | None) -> None:
-    """Hook: the first time run 'end' starts, say which worker runs it (the test kills it)."""
-    if phase == "run" and run_name == "end" and not marker.exists():
+def _kill_once(marker: Path, when: str, phase: str, case_id: str, run_name: str | None) -> None:
+    """Hook: the first time the teach (``when`` "teach") or run 'end' (``when`` "run") starts,
+    say which worker runs it (the test kills it)."""
+    if phase == when and run_name in (None, "end") and not marker.exists():
         from distributed import get_worker
 
         marker.write_text(get_worker().address)
 
 
 @pytest.mark.slow
-def test_killed_worker_is_retried_once(cluster, tmp_path):
+@pytest.mark.parametrize("when", ["run", "teach"])
+def test_killed_worker_is_retried_once(cluster, tmp_path, when):
     _, client = cluster
     marker = tmp_path / "running"
     killed: list[int] = []
@@ -154,7 +156,7 @@ def test_killed_worker_is_retried_once(cluster, tmp_path):
         deadline = time.monotonic() + 120
         while not marker.exists() and time.monotonic() < deadline:
             time.sleep(0.1)
-        time.sleep(2.0)  # in the middle of the goto
+        time.sleep(2.0)  # in the middle of the goto or the teach
         address = marker.read_text()
         pid = client.run(os.getpid, workers=[address])[address]
         os.kill(pid, signal.SIGKILL)
@@ -163,11 +165,16 @@ def test_killed_worker_is_retried_once(cluster, tmp_path):
     thread = threading.Thread(target=killer, daemon=True)
     thread.start()
     out = run_sweep(smoke(), tmp_path / "out", scheduler=cluster[0].scheduler_address,
-                    hook=functools.partial(_kill_once, marker))  # fmt: skip
+                    hook=functools.partial(_kill_once, marker, when))  # fmt: skip
     thread.join(5)
     assert killed, "the worker was not killed"
     recs = {r["run"]: r for r in out.records}
     assert set(recs) == {"end", "mid_offset"}
+    if when == "teach":  # taught again once, then both runs ran once on the new map
+        assert out.taught == 1
+        assert all(r["status"] == "done" and r["success"] and r["attempts"] == 1
+                   for r in recs.values())  # fmt: skip
+        return
     assert recs["end"]["attempts"] == 2
     assert recs["end"]["status"] == "done" and recs["end"]["success"]
     assert recs["end"]["worker"] != marker.read_text()  # ran again elsewhere (or restarted)

@@ -8,9 +8,10 @@ at once, atomically (temp file + rename): each record to ``DIR/runs/<run key>.js
 to ``DIR/maps/<case key>.db`` (with ``<case key>.json``: the taught paths and teach time).
 
 The cluster: by default a ``LocalCluster`` of single-threaded worker processes, one per core,
-OpenCV and BLAS on one thread each (:class:`SingleThreaded`, checked on every worker), no
-dashboard, loopback only; with ``scheduler`` (or Dask's ``DASK_SCHEDULER_ADDRESS`` /
-``scheduler-address`` configuration) a running cluster. No shared file system is assumed: maps
+OpenCV and BLAS on one thread each (:class:`SingleThreaded`, checked on every worker), every
+port (scheduler, workers, the scheduler's HTTP server) on 127.0.0.1 and chosen free; with
+``scheduler`` (or Dask's ``DASK_SCHEDULER_ADDRESS`` / ``scheduler-address`` configuration) a
+running cluster. No shared file system is assumed: maps
 and records travel as task results.
 
 Faults, each one a record with status ``"error"``, the reason and the traceback:
@@ -32,6 +33,7 @@ again.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import os
 import threading
@@ -204,6 +206,7 @@ class _Sweep:
         self.workers: set[str] = set()
         self.teach_futures: dict[str, Any] = {}  # case id -> its current teach (or map) future
         self.stop = threading.Event()
+        self.serial = itertools.count()  # Dask keys are unique per submission
 
     # ----------------------------------------------------------------- submit
 
@@ -222,14 +225,16 @@ class _Sweep:
             except (OSError, ValueError, KeyError, TypeError):
                 taught = None
             if taught is not None:
-                fut = self.client.submit(_loaded, taught, key=f"map-{ckey}", pure=False)
+                key = f"map-{case.id}-{ckey}-{next(self.serial)}"
+                fut = self.client.submit(_loaded, taught, key=key, pure=False)
                 self._track(fut, _Task("map", case, None, attempt, fut, self._limit(case, None)))
                 self.teach[case.id] = fut.key
                 self.teach_futures[case.id] = fut
                 self._submit_runs(case, fut)
                 return
         fut = self.client.submit(teach_case, case, ckey, self.hook,
-                                 key=f"teach-{case.id}-{ckey}-a{attempt}", pure=False)  # fmt: skip
+                                 key=f"teach-{case.id}-{ckey}-{next(self.serial)}",
+                                 pure=False)  # fmt: skip
         self._track(fut, _Task("teach", case, None, attempt, fut, self._limit(case, None)))
         self.teach[case.id] = fut.key
         self.teach_futures[case.id] = fut
@@ -241,9 +246,9 @@ class _Sweep:
 
     def submit_run(self, case: Case, run: Run, teach_future, attempt: int) -> None:
         rkey = run_key(case, run, self.version)
+        key = f"run-{case.id}-{run.name}-{rkey}-{next(self.serial)}"
         fut = self.client.submit(run_repeat, case, run, teach_future, rkey, self.version,
-                                 self.hook, key=f"run-{case.id}-{run.name}-{rkey}-a{attempt}",
-                                 pure=False, priority=1)  # fmt: skip
+                                 self.hook, key=key, pure=False, priority=1)  # fmt: skip
         self._track(fut, _Task("run", case, run, attempt, fut, self._limit(case, run)))
 
     def _track(self, fut, task: _Task) -> None:
@@ -506,7 +511,7 @@ def _cluster(scheduler: str | None, workers: int | None):
               "distributed.scheduler.worker-saturation": 1.0}  # fmt: skip
     with dask.config.set(config), LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None, env=dict(THREAD_ENV),
+        dashboard_address="127.0.0.1:0", env=dict(THREAD_ENV),
     ) as cluster, Client(cluster, set_as_default=False) as client:  # fmt: skip
         _prepare(client)
         yield client
