@@ -181,6 +181,23 @@ def test_killed_worker_is_retried_once(cluster, tmp_path, when):
     assert recs["mid_offset"]["attempts"] == 1 and recs["mid_offset"]["status"] == "done"
 
 
+def _always_die(phase: str, case_id: str, run_name: str | None) -> None:
+    """Hook: run 'end' kills its worker process, every time."""
+    if phase == "run" and run_name == "end":
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+@pytest.mark.slow
+def test_worker_lost_twice_is_an_error(cluster, tmp_path):
+    out = run_sweep(smoke(), tmp_path, scheduler=cluster[0].scheduler_address,
+                    hook=_always_die)  # fmt: skip
+    recs = {r["run"]: r for r in out.records}
+    assert recs["end"]["status"] == "error" and recs["end"]["attempts"] == 2
+    assert recs["end"]["reason"].startswith("worker lost twice: KilledWorker")
+    assert recs["mid_offset"]["status"] == "done" and recs["mid_offset"]["success"]
+    cluster[1].wait_for_workers(2, timeout=60)  # the nannies brought them back
+
+
 def _faults(phase: str, case_id: str, run_name: str | None) -> None:
     """Hook: a teach that raises, a run that raises, a run that hangs."""
     if phase == "teach" and case_id == "bad_teach":
