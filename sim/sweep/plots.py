@@ -46,8 +46,8 @@ def save_success(summary: Sequence[dict[str, Any]], path: Path) -> Path:
             text[i, j] = f"{g['success_rate']:.0%}\n{g['successes']}/{g['runs']}"
         else:
             text[i, j] = f"expected\nfailures {g['expected_failures']}"
-    fig, ax = plt.subplots(figsize=(1.6 + 1.5 * len(conditions), 1.2 + 0.8 * len(families)),
-                           layout="constrained")
+    width = max(4.2, 1.6 + 1.5 * len(conditions))  # the title's width at least
+    fig, ax = plt.subplots(figsize=(width, 1.2 + 0.8 * len(families)), layout="constrained")
     cmap = plt.get_cmap("RdYlGn").with_extremes(bad="lightgrey")
     im = ax.imshow(np.ma.masked_invalid(rates), cmap=cmap, vmin=0.0, vmax=1.0, aspect="auto")
     for (i, j), t in text.items():
