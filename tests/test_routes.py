@@ -4,7 +4,7 @@ Each case teaches with the scripted driver (ground truth drives, the map gets pa
 odometry), then runs ``sim.runs.goto``: the navigator gets a robot with no pose at all
 (``BlindRobot``) and the run is judged on the simulator's ground truth against the target
 node's recorded pose (success = within 0.25 m and 15 deg). The larger set with success rates
-and SPL is ``python benchmarks/bench_nav.py``.
+and SPL is ``topo-nav sweep standard`` (docs/sweep.md).
 """
 
 from __future__ import annotations
