@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import io
 import json
-import sys
 import types
 from pathlib import Path
 
@@ -55,14 +54,11 @@ class FakeEngine:
 
 @pytest.fixture
 def engine(monkeypatch):
-    """The fake engine in place of run_sweep (the module is made if it does not exist yet)."""
-    try:
-        import sim.sweep.engine as module
-    except ImportError:
-        module = types.ModuleType("sim.sweep.engine")
-        monkeypatch.setitem(sys.modules, "sim.sweep.engine", module)
+    """The fake engine in place of run_sweep."""
+    import sim.sweep.engine as module
+
     fake = FakeEngine()
-    monkeypatch.setattr(module, "run_sweep", fake, raising=False)
+    monkeypatch.setattr(module, "run_sweep", fake)
     return fake
 
 

@@ -3,7 +3,6 @@ bad field, the content keys, and the suites' sizes (counted, not run)."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import shutil
 from pathlib import Path
@@ -125,6 +124,14 @@ BAD = [
     ('name = "r1"', 'name = "r1"\nspeed = 2', "speed"),
     ('name = "r1"', 'name = "r1"\ntime_limit = -5', "time_limit"),
     ('name = "r1"', 'name = "r1"\nexpect_fail = ""', "expect_fail"),
+    # values that parse but would fail (exit 1) only when the task runs
+    ('routes = "1.5,1.5;3,1.5"', 'routes = "1.5,1.5;nan,1.5"', "routes[0]"),
+    ('routes = "1.5,1.5;3,1.5"', 'routes = "1.5,1.5;3,inf"', "routes[0]"),
+    ('name = "r1"', 'name = "r1"\ntarget = "E5"', "target"),
+    ('name = "r1"', 'name = "r1"\ntarget = "S1"', "target"),  # one route: S0 and E0 only
+    ('name = "r1"', 'name = "r1"\ntarget = "goal"', "target"),
+    ('name = "r1"', 'name = "r1"\nstart = "nan,1.5,0"', "start"),
+    ('name = "r1"', 'name = "r1"\nstart = [1.5, inf, 0.0]', "start"),
 ]
 ONE = """
 [[case]]
@@ -146,8 +153,24 @@ def test_bad_field_names_file_case_and_field(tmp_path, old, new, field):
         load_cases(path)
     msg = str(err.value)
     assert str(path) in msg
-    assert "case " in msg
+    assert "case " in msg and ("case 'c1'" in msg or field == "id")
     assert field in msg
+    if "run" in new:  # a run's field names the run
+        assert "run 'r1'" in msg
+
+
+def test_the_seed_range_reads_exactly():
+    with pytest.raises(InputError, match=r"teach_seed: expected an integer in \[0, 4294967295\]"):
+        parse_cases({"case": [{"id": "a", "world": "office", "routes": "1,1;2,2",
+                               "teach_seed": 2**32}]})  # fmt: skip
+
+
+def test_labels_of_every_route_are_good_targets():
+    cases = parse_cases({"case": [{"id": "a", "world": "office",
+                                   "routes": ["1.5,1.5;3,1.5", "3,1.5;4.5,1.6"],
+                                   "run": [{"name": n, "target": n}
+                                           for n in ("S0", "E0", "S1", "E1", "7")]}]})  # fmt: skip
+    assert [r.target for r in cases[0].runs] == ["S0", "E0", "S1", "E1", "7"]
 
 
 def test_bad_documents(tmp_path):
@@ -204,6 +227,38 @@ def test_code_version_hashes_the_sources(tmp_path):
     assert len(code_version()) == 16
 
 
+def test_code_version_leaves_out_the_report_only_modules(tmp_path):
+    (tmp_path / "topo_nav").mkdir()
+    (tmp_path / "sim" / "sweep").mkdir(parents=True)
+    for name in ("report.py", "plots.py", "junit.py", "tasks.py"):
+        (tmp_path / "sim" / "sweep" / name).write_text("x = 1\n")
+    code_version.cache_clear()
+    v1 = code_version(str(tmp_path))
+    for name in ("report.py", "plots.py", "junit.py"):  # cosmetic: results stay valid
+        (tmp_path / "sim" / "sweep" / name).write_text("x = 2\n")
+        code_version.cache_clear()
+        assert code_version(str(tmp_path)) == v1, name
+    (tmp_path / "sim" / "sweep" / "tasks.py").write_text("x = 2\n")  # what a run does
+    code_version.cache_clear()
+    assert code_version(str(tmp_path)) != v1
+    code_version.cache_clear()
+
+
+def test_keys_follow_a_world_files_contents(tmp_path):
+    shutil.copytree(Path(__file__).resolve().parents[1] / "sim" / "worlds", tmp_path / "w")
+    world = tmp_path / "w" / "office.toml"
+    (case,) = load_cases(_write(tmp_path, 'case = [{id = "a", world = "w/office.toml", '
+                                          'routes = "1.5,1.5;3,1.5"}]\n'))
+    v = "0123456789abcdef"
+    ck, rk = case_key(case, v), run_key(case, case.runs[0], v)
+    assert (case_key(case, v), run_key(case, case.runs[0], v)) == (ck, rk)  # stable
+    world.write_text(world.read_text() + "\n# edited\n")
+    assert case_key(case, v) != ck and run_key(case, case.runs[0], v) != rk
+    world.unlink()
+    with pytest.raises(InputError, match=r"office\.toml"):
+        case_key(case, v)
+
+
 # -------------------------------------------------------------------------------- suites
 
 
@@ -230,22 +285,58 @@ def test_standard_suite_has_the_bench_nav_cases():
     assert by_id["random3_people"].teach_seed == 103 and by_id["random3_people"].runs[0].seed == 103
 
 
-def test_standard_matches_bench_nav_when_it_exists():
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_nav.py"
-    if not path.exists():
-        pytest.skip("benchmarks/bench_nav.py is gone; standard() carries its cases")
-    spec = importlib.util.spec_from_file_location("bench_nav_cases", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
-    got = {c.id: c for c in standard()}
-    assert len(got) == len(bench.STATIC) + len(bench.PEOPLE)
-    for rc in bench.STATIC + bench.PEOPLE:
-        c = got[rc.name]
+# bench_nav's 30 cases, frozen: copied by hand from ``git show d917afa:benchmarks/bench_nav.py``
+# (STATIC and PEOPLE, lines 44-70) before bench_nav was removed. RouteCase defaults there:
+# target None, start_offset (0, 0), people 0, seed 0.
+# (name, world, routes, target, start_offset, people, seed)
+_OFFICE = "1.5,1.5;4.5,1.6;8.0,1.4;8.5,4.2"
+_CORRIDOR = "1.0,1.0;10.0,1.0"
+_CORRIDOR_TURN = "10.0,1.0;19.0,1.0;19.0,5.0"
+_TWO_ROOMS = "1.5,2.5;6.0,2.6;9.5,2.5"
+BENCH_STATIC = [
+    ("office", "office", (_OFFICE,), None, (0.0, 0.0), 0, 0),
+    ("office_desks", "office", ("1.6,5.0;4.4,4.3;5.6,5.6;8.3,6.5",), None, (0.0, 0.0), 0, 0),
+    ("office_back", "office", ("8.5,4.2;8.0,1.4;4.5,1.6",), None, (0.0, 0.0), 0, 0),
+    ("corridor", "corridor_loop", (_CORRIDOR,), None, (0.0, 0.0), 0, 0),
+    ("corridor_turn", "corridor_loop", (_CORRIDOR_TURN,), None, (0.0, 0.0), 0, 0),
+    ("corridor_north", "corridor_loop", ("1.0,7.0;1.0,13.0;10.0,13.0",), None, (0.0, 0.0), 0, 0),
+    ("two_rooms", "two_rooms", (_TWO_ROOMS,), None, (0.0, 0.0), 0, 0),
+    ("two_rooms_corner", "two_rooms", ("4.8,4.0;6.0,2.6;11.0,0.9",), None, (0.0, 0.0), 0, 0),
+    ("random1", "random:1", ("random:3",), None, (0.0, 0.0), 0, 1),
+    ("random2", "random:2", ("random:3",), None, (0.0, 0.0), 0, 2),
+    ("random3", "random:3", ("random:3",), None, (0.0, 0.0), 0, 3),
+    ("random4", "random:4", ("random:3",), None, (0.0, 0.0), 0, 4),
+    ("random5", "random:5", ("random:3",), None, (0.0, 0.0), 0, 5),
+    ("random6", "random:6", ("random:3",), None, (0.0, 0.0), 0, 6),
+    ("random7", "random:7", ("random:3",), None, (0.0, 0.0), 0, 7),
+    ("random8", "random:8", ("random:3",), None, (0.0, 0.0), 0, 8),
+    ("office_offset", "office", (_OFFICE,), None, (0.5, math.pi / 2), 0, 0),
+    ("two_rooms_offset", "two_rooms", (_TWO_ROOMS,), None, (0.4, -math.pi / 2), 0, 0),
+    ("office_join", "office", ("1.5,1.5;4.5,1.6;8.0,1.4", "4.5,0.8;4.4,4.3;5.6,5.6"), "E1",
+     (0.0, 0.0), 0, 0),
+    ("corridor_join", "corridor_loop", (_CORRIDOR, "10.0,1.0;10.25,6.5"), "E1", (0.0, 0.0), 0, 0),
+]  # fmt: skip
+# PEOPLE = STATIC[i] for these i, renamed "<name>_people", 4 people, seed + 100
+BENCH_PEOPLE = [
+    (n + "_people", w, r, t, o, 4, s + 100)
+    for n, w, r, t, o, _, s in (BENCH_STATIC[i] for i in (0, 1, 3, 4, 6, 7, 8, 9, 10, 18))
+]
+
+
+def test_standard_is_bench_navs_30_cases():
+    got = standard()
+    assert [c.id for c in got] == [b[0] for b in BENCH_STATIC + BENCH_PEOPLE]
+    for c, (name, world, routes, target, offset, people, seed) in zip(
+            got, BENCH_STATIC + BENCH_PEOPLE, strict=True):  # fmt: skip
         (run,) = c.runs
-        assert (c.world, c.routes, c.teach_seed) == (rc.world, rc.routes, rc.seed)
-        assert (run.target, run.people, run.seed) == (rc.target, rc.people, rc.seed)
-        offset = run.start.values if run.start.kind == "offset" else (0.0, 0.0)
-        assert offset == rc.start_offset
+        # bench_nav's run_case taught route i with seed + i and ran with seed
+        assert (c.world, c.routes, c.teach_seed) == (world, routes, seed), name
+        assert (run.target, run.people, run.seed) == (target, people, seed), name
+        assert run.condition == ("people" if people else "static"), name
+        if offset == (0.0, 0.0):
+            assert run.start == Start(), name
+        else:
+            assert run.start == Start("offset", offset), name
 
 
 def test_full_suite_counts():

@@ -70,6 +70,20 @@ def test_scheduler_address_from_argument_or_dask_config():
         assert engine.scheduler_address(None) is None
 
 
+def test_worker_versions_must_match_the_clients():
+    engine.check_versions({"tcp://a:1": "v1", "tcp://b:2": "v1"}, "v1")
+    with pytest.raises(InputError) as err:
+        engine.check_versions({"tcp://a:1": "v1", "tcp://b:2": "v2", "tcp://c:3": None}, "v1")
+    msg = str(err.value)
+    assert "tcp://b:2: code v2" in msg and "tcp://c:3: topo-nav not installed" in msg
+    assert "tcp://a:1" not in msg and "(code v1)" in msg
+
+
+def test_default_workers_are_the_usable_cores():
+    expected = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    assert engine.default_workers() == expected
+
+
 def test_bad_arguments(tmp_path):
     (case,) = smoke()
     with pytest.raises(InputError, match="at least one case"):
@@ -123,12 +137,16 @@ def test_smoke_sweep_on_two_workers(tmp_path):
         assert rec["attempts"] == 1
         assert 0 <= rec["lateral_rmse"] < 0.3
         assert 0 < rec["ndtw"] <= 1
-        assert 0 <= rec["overhead"] < 0.05 * rec["wall_time"] + 1.0
+        # Dask's own timings: the task's compute holds the run; the overhead holds the transfer
+        assert rec["compute_time"] >= rec["wall_time"] > 0
+        assert 0 <= rec["transfer_time"] <= rec["overhead"] < 0.05 * rec["wall_time"] + 1.0
         assert 2 <= len(rec["driven_path"]) <= 400 and 2 <= len(rec["taught_path"]) <= 400
         json.dumps(rec)
     # both runs start when the map exists, one on each single-threaded worker
     assert len(out.workers) == 2
     assert {r["worker"] for r in out.records} == set(out.workers)
+    # the map was taught on one of them and travelled to the other: a transfer Dask timed
+    assert max(r["transfer_time"] for r in out.records) > 0
     # written as they came, one file per run, and the map
     assert sorted(r["key"] for r in _files(tmp_path)) == sorted(r["key"] for r in out.records)
     assert len(list((tmp_path / "maps").glob("*.db"))) == 1
@@ -213,7 +231,8 @@ def test_errors_timeouts_and_the_sweep_goes_on(cluster, tmp_path):
     c, client = cluster
     (base,) = smoke()
     case = replace(base, runs=(Run("hang", time_limit=3.0), Run("boom")))
-    bad = Case("bad_teach", "office", base.routes, 0, (Run("a"), Run("b")), "office",
+    # teach seed 1: its own map (one with the same content as office_short would share its teach)
+    bad = Case("bad_teach", "office", base.routes, 1, (Run("a"), Run("b")), "office",
                expect_fail="known")  # fmt: skip
     out = run_sweep([case, bad], tmp_path, scheduler=c.scheduler_address, hook=_faults)
     recs = {r["id"]: r for r in out.records}
@@ -272,3 +291,61 @@ def test_interrupted_sweep_resumes(cluster, tmp_path):
     rerun = run_sweep(cases, tmp_path, scheduler=c.scheduler_address, rerun_failed=True)
     assert rerun.ran == 1 and rerun.skipped == 1
     assert json.loads(path.read_text())["success"]
+
+
+def _count_teaches(folder: Path, phase: str, case_id: str, run_name: str | None) -> None:
+    """Hook: one file per teach that starts."""
+    if phase == "teach":
+        (folder / f"teach-{time.monotonic_ns()}").write_text(case_id)
+
+
+@pytest.mark.slow
+def test_cases_with_one_teach_content_share_one_teach(cluster, tmp_path):
+    (base,) = smoke()
+    copy = replace(base, id="office_short_copy", runs=(Run("end"),))
+    seen = tmp_path / "teaches"
+    seen.mkdir()
+    out = run_sweep([base, copy], tmp_path / "out", scheduler=cluster[0].scheduler_address,
+                    hook=functools.partial(_count_teaches, seen))  # fmt: skip
+    assert len(list(seen.iterdir())) == 1 and out.taught == 1
+    assert len(list((tmp_path / "out" / "maps").glob("*.db"))) == 1
+    recs = {r["id"]: r for r in out.records}
+    assert set(recs) == {"office_short/end", "office_short/mid_offset", "office_short_copy/end"}
+    assert all(r["status"] == "done" and r["success"] for r in recs.values())
+    assert recs["office_short_copy/end"]["case"] == "office_short_copy"  # records as before
+    assert recs["office_short_copy/end"]["teach_wall_time"] == recs["office_short/end"][
+        "teach_wall_time"]
+
+
+@pytest.mark.slow
+def test_every_worker_runs_the_clients_code(cluster):
+    _, client = cluster
+    engine._prepare(client, code_version())
+    with pytest.raises(InputError) as err:
+        engine._prepare(client, "0000000000000000")
+    msg = str(err.value)
+    assert all(f"{w}: code {code_version()}" in msg for w in client.scheduler_info()["workers"])
+
+
+def _hang_first(phase: str, case_id: str, run_name: str | None) -> None:
+    if phase == "run" and run_name == "hang":
+        time.sleep(600)
+
+
+@pytest.mark.slow
+def test_a_time_out_does_not_cost_the_next_task_on_that_worker_its_retry(tmp_path):
+    """One worker: 'hang' times out and its worker is restarted; 'after', queued behind it for
+    that worker, must not die with the restart (nor use its one retry)."""
+    config = {"distributed.scheduler.allowed-failures": 0,
+              "distributed.scheduler.worker-saturation": 1.0}  # fmt: skip
+    (base,) = smoke()
+    case = replace(base, runs=(Run("hang", time_limit=3.0), Run("after")))
+    with dask.config.set(config), distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
+    ) as c:  # fmt: skip
+        out = run_sweep([case], tmp_path, scheduler=c.scheduler_address, hook=_hang_first)
+    recs = {r["run"]: r for r in out.records}
+    assert recs["hang"]["status"] == "error" and recs["hang"]["reason"] == "timed out after 3 s"
+    assert recs["after"]["status"] == "done" and recs["after"]["success"], recs["after"]
+    assert recs["after"]["attempts"] == 1

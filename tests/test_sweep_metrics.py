@@ -67,11 +67,17 @@ def test_dtw_by_hand():
     assert dtw(np.array([[0, 0]]), np.array([[1, 0], [2, 0]])) == 3.0
 
 
-def test_ndtw_penalises_a_detour_more_than_a_short_stop():
+def test_ndtw_penalises_a_short_stop_more_than_a_detour():
+    # The taught LINE resampled every 0.05 m: |R| = 201 samples; d_th = 0.25 m.
+    # A 1 m out-and-back detour at x = 5: its 40 extra samples (5, y) all match R's (5, 0),
+    # up 0.05..1.0 (sum 0.05 * 210 = 10.5) and down 0.95..0 (0.05 * 190 = 9.5): DTW = 20.
     detour = [[0, 0], [5, 0], [5, 1], [5, 0], [10, 0]]
+    # Stopping 2 m short at x = 8: R's last 40 samples (8.05..10) all match (8, 0),
+    # 0.05..2.0: DTW = 0.05 * 820 = 41.
     short = [[0, 0], [8, 0]]
-    assert ndtw(LINE, detour) < 1.0
-    assert ndtw(LINE, short) < ndtw(LINE, LINE)
+    assert ndtw(LINE, detour) == pytest.approx(math.exp(-20 / (201 * 0.25)), rel=1e-9)
+    assert ndtw(LINE, short) == pytest.approx(math.exp(-41 / (201 * 0.25)), rel=1e-9)
+    assert ndtw(LINE, short) < ndtw(LINE, detour) < 1.0
 
 
 def test_thin_keeps_ends_and_caps():

@@ -96,6 +96,8 @@ def test_summary_by_family_and_condition(records):
     p = _group(summary, "office", "people")
     assert (p["runs"], p["successes"], p["errors"], p["success_rate"]) == (2, 1, 1, 0.5)
     assert p["median_position_error"] == pytest.approx(0.1)  # the error has none
+    # SPL counts the error as a failed episode, 0 (not left out, which would make it 0.9)
+    assert p["mean_spl"] == pytest.approx((0.0 + 0.9) / 2)
     c = _group(summary, "corridor", "static")
     assert (c["runs"], c["success_rate"], c["mean_spl"]) == (0, None, None)
     assert (c["expected_failures"], c["unexpectedly_passed"]) == (1, 1)
@@ -109,6 +111,11 @@ def test_overall_figures(records):
     assert o["workers"] == {"tcp://127.0.0.1:40001": 5, "tcp://127.0.0.1:40002": 2}
     assert o["overhead_mean"] == pytest.approx(0.05)
     assert o["overhead_fraction"] == pytest.approx(0.05 / 10.0)
+    # Dask's compute time, when the records have it, is the runs' own time
+    timed = [r | {"compute_time": 8.0, "transfer_time": 0.01} for r in records]
+    o = overall(timed)
+    assert o["overhead_fraction"] == pytest.approx(0.05 / 8.0)
+    assert o["transfer_time_mean"] == pytest.approx(0.01)
     assert overall(records)["ran"] == 7 and overall(records)["runs_per_hour"] is None
 
 

@@ -77,14 +77,18 @@ class Range:
     def describe(self) -> str:
         """The range in words, e.g. ``'an integer >= 1'`` or ``'in (0, 1]'``."""
         kind = "an integer" if self.integer else "a number"
+
+        def num(v: float) -> str:  # an integer bound exactly (4294967295, not 4.29497e+09)
+            return str(int(v)) if self.integer and float(v).is_integer() else f"{v:g}"
+
         if math.isinf(self.lo) and math.isinf(self.hi):
             return f"{kind}" if self.integer else "a finite number"
         if math.isinf(self.hi):
-            return f"{kind} {'>' if self.lo_open else '>='} {self.lo:g}"
+            return f"{kind} {'>' if self.lo_open else '>='} {num(self.lo)}"
         if math.isinf(self.lo):
-            return f"{kind} {'<' if self.hi_open else '<='} {self.hi:g}"
+            return f"{kind} {'<' if self.hi_open else '<='} {num(self.hi)}"
         left, right = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
-        return f"{kind} in {left}{self.lo:g}, {self.hi:g}{right}"
+        return f"{kind} in {left}{num(self.lo)}, {num(self.hi)}{right}"
 
 
 FINITE = Range()

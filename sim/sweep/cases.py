@@ -19,9 +19,10 @@ Format reference, with an example file: ``docs/sweep-cases.md``::
     seed = 100
 
 Every field is checked here, once; a bad one raises :class:`InputError` naming the file, the
-case and the field. Keys (:func:`case_key`, :func:`run_key`) hash a case's content together with
-the code version (:func:`code_version`, a hash of the sources of ``topo_nav/`` and ``sim/``), so
-a resumed sweep skips exactly the runs whose content and code are unchanged.
+case and the field. Keys (:func:`case_key`, :func:`run_key`) hash a case's content (a world
+file's bytes included) together with the code version (:func:`code_version`, a hash of the
+sources of ``topo_nav/`` and ``sim/`` but the report-only modules), so a resumed sweep skips
+exactly the runs whose content and code are unchanged.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import functools
 import hashlib
 import json
 import math
+import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -49,6 +51,9 @@ CONDITIONS: dict[str, str] = {
 
 SEED = Range(0, 2**32 - 1, integer=True)
 PEOPLE = Range(0, 50, integer=True)
+
+#: The labels a case's map has: route i's start ``S{i}`` and end ``E{i}``.
+_LABEL = re.compile(r"([SE])(\d+)")
 
 _CASE_KEYS = {"id", "world", "routes", "teach_seed", "family", "expect_fail", "time_limit", "run"}
 _RUN_KEYS = {"name", "target", "start", "start_offset", "seed", "people", "condition",
@@ -146,16 +151,24 @@ def condition_of(people: int) -> str:
 # --------------------------------------------------------------------------- keys
 
 
+#: Files that only turn records into the report (tables, JUnit, pictures): left out of
+#: :func:`code_version`, so a change to them keeps a sweep's results (the report is always
+#: written again from the records). ``cli_sweep.py`` is outside ``topo_nav/`` and ``sim/``.
+REPORT_ONLY = ("sim/sweep/report.py", "sim/sweep/junit.py", "sim/sweep/plots.py")
+
+
 @functools.cache
 def code_version(root: str | None = None) -> str:
     """A hash of the source files of ``topo_nav/`` and ``sim/`` (``.py``, ``.toml``, ``.urdf``,
-    ``.obj``; paths and contents), 16 hex digits. Computed once per process (on the client)."""
+    ``.obj``; paths and contents) but :data:`REPORT_ONLY`, 16 hex digits. Computed once per
+    process (on the client)."""
     base = Path(root) if root is not None else Path(__file__).resolve().parents[2]
     h = hashlib.sha256()
     for pkg in ("topo_nav", "sim"):
         files = sorted(p for p in (base / pkg).rglob("*")
                        if p.suffix in (".py", ".toml", ".urdf", ".obj") and p.is_file()
-                       and "__pycache__" not in p.parts)  # fmt: skip
+                       and "__pycache__" not in p.parts
+                       and p.relative_to(base).as_posix() not in REPORT_ONLY)  # fmt: skip
         for p in files:
             h.update(str(p.relative_to(base)).encode())
             h.update(b"\0")
@@ -168,19 +181,41 @@ def _digest(obj: Any) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()[:20]
 
 
-def _teach_content(case: Case) -> dict:
-    return {"world": case.world, "routes": list(case.routes), "teach_seed": case.teach_seed}
+def world_digest(world: str) -> str | None:
+    """A hash of a world file's bytes, or None for a bundled world (its file is in the code
+    version) and for ``random:SEED`` (the text says it all).
+
+    Raises:
+        InputError: a world file that cannot be read.
+    """
+    from sim.world import bundled_worlds
+
+    if world == "random" or world.startswith("random:") or world in bundled_worlds():
+        return None
+    try:
+        data = Path(world).read_bytes()
+    except OSError as exc:
+        raise InputError(f"world {world!r}: cannot read the world file ({exc.strerror})") from None
+    return hashlib.sha256(data).hexdigest()[:20]
+
+
+def teach_content(case: Case) -> dict:
+    """What a case's map depends on: world (and a world file's bytes), routes, teach seed."""
+    return {"world": case.world, "world_file": world_digest(case.world),
+            "routes": list(case.routes), "teach_seed": case.teach_seed}  # fmt: skip
 
 
 def case_key(case: Case, version: str) -> str:
-    """Key of a case's map: its world, routes and teach seed, and the code version."""
-    return _digest({"teach": _teach_content(case), "code": version})
+    """Key of a case's map: its world (a world file's contents too), routes and teach seed,
+    and the code version."""
+    return _digest({"teach": teach_content(case), "code": version})
 
 
 def run_key(case: Case, run: Run, version: str) -> str:
     """Key of a run: everything of the run and its case (id, family, expectations included,
-    since the record carries them) and the code version."""
+    since the record carries them; a world file's contents) and the code version."""
     content = {k: v for k, v in asdict(case).items() if k != "runs"}
+    content["world_file"] = world_digest(case.world)
     return _digest({"case": content, "run": asdict(run), "code": version})
 
 
@@ -286,9 +321,13 @@ def _route(value: Any, where: str) -> str:
         _number(n, where + " (N of random:N)", Range(2, 50, integer=True))
         return text
     try:
-        parse_route(text)
+        points = parse_route(text)
     except InputError as exc:
         raise InputError(f"{where}: {exc}") from None
+    bad = next((k for k, p in enumerate(points) if not all(map(math.isfinite, p))), None)
+    if bad is not None:
+        raise InputError(f"{where}: route point {bad + 1}: expected finite 'x,y' numbers [m], "
+                         f"got {points[bad][0]:g},{points[bad][1]:g}")  # fmt: skip
     return text
 
 
@@ -372,6 +411,12 @@ def _parse_run(raw: Any, source: str, case: str, index: int, n_routes: int) -> R
                 raise InputError(f"{w('target')}: expected 'mid:I' with I an integer, got "
                                  f"{target!r}") from None  # fmt: skip
             _number(i, w("target") + " (I of mid:I)", Range(0, n_routes - 1, integer=True))
+        elif not target.isdigit():
+            label = _LABEL.fullmatch(target)
+            if label is None or int(label.group(2)) >= n_routes:
+                raise InputError(f"{w('target')}: expected a label S{{i}} or E{{i}} with i in "
+                                 f"[0, {n_routes - 1}] (the case's routes), a node id or "
+                                 f"'mid:I', got {target!r}")  # fmt: skip
     if "start" in raw and "start_offset" in raw:
         raise InputError(f"{w('start')}: give start or start_offset, not both")
     start = Start()

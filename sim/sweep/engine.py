@@ -1,8 +1,9 @@
 """The sweep engine, Dask's client side: the task graph, the cluster, faults, results, resume.
 
-:func:`run_sweep` submits one task per case's teach (:func:`sim.sweep.tasks.teach_case`) and
-one per repeat run (:func:`sim.sweep.tasks.run_repeat`) depending on its teach's future, so a
-map is taught once and its runs start as soon as it exists (a task graph, not a flat pool).
+:func:`run_sweep` submits one teach task (:func:`sim.sweep.tasks.teach_case`) per distinct map
+(cases with the same world, routes and teach seed share it) and one task per repeat run
+(:func:`sim.sweep.tasks.run_repeat`) depending on its teach's future, so a map is taught once
+and its runs start as soon as it exists (a task graph, not a flat pool).
 Results are handled as they complete (``distributed.as_completed``) and written into ``DIR``
 at once, atomically (temp file + rename): each record to ``DIR/runs/<run key>.json``, each map
 to ``DIR/maps/<case key>.db`` (with ``<case key>.json``: the taught paths and teach time).
@@ -11,16 +12,18 @@ The cluster: by default a ``LocalCluster`` of single-threaded worker processes, 
 OpenCV and BLAS on one thread each (:class:`SingleThreaded`, checked on every worker), every
 port (scheduler, workers, the scheduler's HTTP server) on 127.0.0.1 and chosen free; with
 ``scheduler`` (or Dask's ``DASK_SCHEDULER_ADDRESS`` / ``scheduler-address`` configuration) a
-running cluster. No shared file system is assumed: maps
-and records travel as task results.
+running cluster. Every worker must run the client's code (:func:`check_versions`, else
+InputError). No shared file system is assumed: maps and records travel as task results. Each
+run's Dask overhead comes from Dask's own timings (:meth:`_Sweep.timings`).
 
 Faults, each one a record with status ``"error"``, the reason and the traceback:
 
 - a run that raises (caught in the task);
 - a teach that raises: every run of its case, with the teach's reason;
 - a task past its time limit (timed by a watchdog thread from the start event the task logs on
-  :data:`~sim.sweep.tasks.EVENT_TOPIC`): "timed out after N s"; the future is cancelled and its
-  worker restarted (``Client.restart_workers``: Dask cannot stop a running task's thread);
+  :data:`~sim.sweep.tasks.EVENT_TOPIC`): "timed out after N s"; its worker is restarted
+  (``Client.restart_workers``: Dask cannot stop a running task's thread) and then the future
+  cancelled; a task lost with a worker so restarted is submitted again without using its retry;
 - a lost worker: the task is submitted again once (``attempts`` 2; on the local cluster Dask's
   own ``allowed-failures`` is 0 so Dask does not retry behind it; a remote scheduler's own
   setting applies first); lost a second time: "worker lost twice: <Dask's KilledWorker>".
@@ -175,16 +178,29 @@ def scheduler_address(scheduler: str | None) -> str | None:
 
 @dataclass
 class _Task:
-    kind: str  # "teach" or "run"
-    case: Case
+    kind: str  # "teach", "map" (a map from DIR/maps) or "run"
+    case: Case  # a teach's: the first case of its group
     run: Run | None
     attempt: int
     future: Any
     limit: float
+    ckey: str  # the case key (the teach's group)
+    free: int = 0  # resubmissions that did not count as an attempt (see _Sweep.restarted)
+
+
+#: Resubmissions of one task after a worker the watchdog restarted (not counted as attempts).
+FREE_RESUBMITS = 3
+#: Times a group's map is sent again from DIR/maps after Dask lost it and its recomputation
+#: was killed too.
+RELOADS = 2
 
 
 class _Sweep:
-    """The client's state during one sweep (one instance per :func:`run_sweep`)."""
+    """The client's state during one sweep (one instance per :func:`run_sweep`).
+
+    Cases with the same teach content (:func:`~sim.sweep.cases.case_key`) form a **group**
+    that shares one teach (or map) task; its runs all depend on that one future.
+    """
 
     def __init__(self, client, cases, out, version, todo, records, total, skipped,
                  time_limit, progress, hook):  # fmt: skip
@@ -196,15 +212,21 @@ class _Sweep:
         self.total, self.skipped = total, skipped
         self.time_limit, self.progress, self.hook = time_limit, progress, hook
         self.tasks: dict[str, _Task] = {}  # dask key -> task (current ones only)
-        self.teach: dict[str, str] = {}  # case id -> dask key of its current teach
         self.starts: dict[str, tuple[str, float]] = {}  # dask key -> (worker, monotonic)
         self.timed_out: dict[str, tuple[float, str]] = {}  # dask key -> (limit, worker)
+        self.restarted: set[str] = set()  # worker addresses the watchdog restarted
         self.lock = threading.Lock()
         self.ac = as_completed(loop=client.loop)
         self.taught = 0
         self.ran = 0
         self.workers: set[str] = set()
-        self.teach_futures: dict[str, Any] = {}  # case id -> its current teach (or map) future
+        self.groups: dict[str, list[Case]] = {}  # case key -> its cases with runs to do
+        for case in cases:
+            if todo[case.id]:
+                self.groups.setdefault(case_key(case, version), []).append(case)
+        self.teach_keys: dict[str, str] = {}  # case key -> dask key of its current teach
+        self.teach_futures: dict[str, Any] = {}  # case key -> its current teach (or map) future
+        self.reloads: dict[str, int] = {}
         self.stop = threading.Event()
         self.serial = itertools.count()  # Dask keys are unique per submission
 
@@ -216,40 +238,49 @@ class _Sweep:
             return default_time_limit()
         return run.time_limit or case.time_limit or self.time_limit
 
-    def submit_case(self, case: Case, attempt: int = 1) -> None:
-        ckey = case_key(case, self.version)
+    def _map_on_disk(self, ckey: str) -> TaughtMap | None:
         db, side = self.out / "maps" / f"{ckey}.db", self.out / "maps" / f"{ckey}.json"
-        if attempt == 1 and db.exists() and side.exists():
-            try:
-                taught = TaughtMap.from_sidecar(json.loads(side.read_text()), db.read_bytes())
-            except (OSError, ValueError, KeyError, TypeError):
-                taught = None
-            if taught is not None:
-                key = f"map-{case.id}-{ckey}-{next(self.serial)}"
-                fut = self.client.submit(_loaded, taught, key=key, pure=False)
-                self._track(fut, _Task("map", case, None, attempt, fut, self._limit(case, None)))
-                self.teach[case.id] = fut.key
-                self.teach_futures[case.id] = fut
-                self._submit_runs(case, fut)
-                return
-        fut = self.client.submit(teach_case, case, ckey, self.hook,
-                                 key=f"teach-{case.id}-{ckey}-{next(self.serial)}",
-                                 pure=False)  # fmt: skip
-        self._track(fut, _Task("teach", case, None, attempt, fut, self._limit(case, None)))
-        self.teach[case.id] = fut.key
-        self.teach_futures[case.id] = fut
-        self._submit_runs(case, fut)
+        if not (db.exists() and side.exists()):
+            return None
+        try:
+            return TaughtMap.from_sidecar(json.loads(side.read_text()), db.read_bytes())
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
 
-    def _submit_runs(self, case: Case, teach_future) -> None:
-        for run in self.todo[case.id]:
-            self.submit_run(case, run, teach_future, 1)
+    def submit_group(self, ckey: str, attempt: int = 1, free: int = 0) -> None:
+        """The group's map (:meth:`submit_map`) and every run of its cases that has no record
+        yet."""
+        fut = self.submit_map(ckey, attempt, free)
+        for c in self.groups[ckey]:
+            for run in self.todo[c.id]:
+                if run_key(c, run, self.version) not in self.records:
+                    self.submit_run(c, run, fut, 1)
 
-    def submit_run(self, case: Case, run: Run, teach_future, attempt: int) -> None:
+    def submit_map(self, ckey: str, attempt: int = 1, free: int = 0):
+        """The group's map as a task: from DIR/maps if it is there, else taught."""
+        case = self.groups[ckey][0]
+        taught = self._map_on_disk(ckey)
+        if taught is not None:
+            fut = self.client.submit(_loaded, taught, pure=False,
+                                     key=f"map-{case.id}-{ckey}-{next(self.serial)}")  # fmt: skip
+            kind = "map"
+        else:
+            fut = self.client.submit(teach_case, case, ckey, self.hook, pure=False,
+                                     key=f"teach-{case.id}-{ckey}-{next(self.serial)}")  # fmt: skip
+            kind = "teach"
+        self._track(fut, _Task(kind, case, None, attempt, fut, self._limit(case, None), ckey,
+                               free))  # fmt: skip
+        self.teach_keys[ckey] = fut.key
+        self.teach_futures[ckey] = fut
+        return fut
+
+    def submit_run(self, case: Case, run: Run, teach_future, attempt: int, free: int = 0) -> None:
         rkey = run_key(case, run, self.version)
         key = f"run-{case.id}-{run.name}-{rkey}-{next(self.serial)}"
         fut = self.client.submit(run_repeat, case, run, teach_future, rkey, self.version,
                                  self.hook, key=key, pure=False, priority=1)  # fmt: skip
-        self._track(fut, _Task("run", case, run, attempt, fut, self._limit(case, run)))
+        self._track(fut, _Task("run", case, run, attempt, fut, self._limit(case, run),
+                               case_key(case, self.version), free))  # fmt: skip
 
     def _track(self, fut, task: _Task) -> None:
         with self.lock:
@@ -274,11 +305,18 @@ class _Sweep:
                         and not self.tasks[k].future.done()]  # fmt: skip
                 for k, w, task in late:
                     self.timed_out[k] = (task.limit, w)
-            for _, w, task in late:
-                with contextlib.suppress(Exception):
-                    self.client.cancel(task.future)
+                    self.restarted.add(w)
+            for k, w, task in late:
+                if task.future.done():  # finished after all: it keeps its result
+                    with self.lock:
+                        self.timed_out.pop(k, None)
+                    continue
+                # restart first, cancel after: a task cancelled first frees the worker in the
+                # scheduler's eyes, which hands it the next task, killed by the restart
                 with contextlib.suppress(Exception):  # a worker without a nanny stays stuck
                     self.client.restart_workers([w], timeout=120, raise_for_error=False)
+                with contextlib.suppress(Exception):
+                    self.client.cancel(task.future)
 
     # ----------------------------------------------------------------- results
 
@@ -288,8 +326,16 @@ class _Sweep:
             self.workers.add(rec["worker"])
         write_json(self.out / "runs" / f"{rec['key']}.json", rec)
         self.ran += 1
+        self._release(case_key(case, self.version))
         if self.progress is not None:
             self.progress(self.counts(rec["id"]))
+
+    def _release(self, ckey: str) -> None:
+        """Let go of a group's map future once none of its runs is pending (its data can go)."""
+        with self.lock:
+            pending = any(t.ckey == ckey for t in self.tasks.values())
+        if not pending:
+            self.teach_futures.pop(ckey, None)
 
     def counts(self, last: str | None) -> SweepProgress:
         recs = list(self.records.values())
@@ -308,39 +354,49 @@ class _Sweep:
         with self.lock:
             task = self.tasks.pop(fut.key, None)
             late = self.timed_out.get(fut.key)
-        if task is None:  # superseded (a resubmitted case's old runs)
+        if task is None:  # superseded (a resubmitted group's old runs)
             return
         if task.kind in ("teach", "map"):
             self.handle_teach(fut, task, late)
         else:
             self.handle_run(fut, task, late)
 
+    def _by_restart(self, fut) -> bool:
+        """Lost on a worker the watchdog restarted (for another task's time-out)."""
+        worker = getattr(getattr(fut.exception(), "last_worker", None), "address", None)
+        with self.lock:
+            return worker in self.restarted
+
     def handle_teach(self, fut, task: _Task, late) -> None:
-        case = task.case
+        ckey = task.ckey
         if fut.status == "finished":
             taught: TaughtMap = fut.result()
             if task.kind == "teach":
-                ckey = case_key(case, self.version)
                 atomic_write(self.out / "maps" / f"{ckey}.db", taught.map_bytes)
                 write_json(self.out / "maps" / f"{ckey}.json", taught.sidecar())
                 self.taught += 1
             return
         reason, tb = self._failure(fut, late)
-        if _lost_worker(fut) and late is None and task.attempt == 1:
-            self._drop_runs(case)
-            self.submit_case(case, attempt=2)
+        self._drop_runs(ckey)
+        lost = _lost_worker(fut) and late is None
+        if lost and self._by_restart(fut) and task.free < FREE_RESUBMITS:
+            self.submit_group(ckey, task.attempt, task.free + 1)
             return
-        if _lost_worker(fut) and late is None:
+        if lost and task.attempt == 1:
+            self.submit_group(ckey, attempt=2)
+            return
+        if lost:
             reason = f"worker lost twice: {reason}"
-        self._drop_runs(case)
-        for run in self.todo[case.id]:
-            self.error_record(case, run, f"teach failed: {reason}", tb, task.attempt,
-                              late[1] if late else None)  # fmt: skip
+        for case in self.groups[ckey]:
+            for run in self.todo[case.id]:
+                if run_key(case, run, self.version) not in self.records:
+                    self.error_record(case, run, f"teach failed: {reason}", tb, task.attempt,
+                                      late[1] if late else None)  # fmt: skip
 
-    def _drop_runs(self, case: Case) -> None:
-        """Forget (and cancel) the current run tasks of ``case``."""
+    def _drop_runs(self, ckey: str) -> None:
+        """Forget (and cancel) the current run tasks of a group."""
         with self.lock:
-            keys = [k for k, t in self.tasks.items() if t.kind == "run" and t.case.id == case.id]
+            keys = [k for k, t in self.tasks.items() if t.kind == "run" and t.ckey == ckey]
             futs = [self.tasks.pop(k).future for k in keys]
         if futs:
             with contextlib.suppress(Exception):
@@ -349,15 +405,18 @@ class _Sweep:
     def handle_run(self, fut, task: _Task, late) -> None:
         case, run = task.case, task.run
         assert run is not None
-        if fut.status == "finished" and late is None:
-            rec = fut.result()
-            t_start = rec.pop("t_start", None)
-            if t_start is not None:
-                rec["overhead"] = max(0.0, time.time() - t_start - rec["wall_time"])
+        rec = None
+        if fut.status == "finished":  # even just past its limit: it has its result
+            try:
+                rec = fut.result(timeout=60)
+            except Exception:  # its worker was restarted under it: the time-out stands
+                rec = None
+        if rec is not None:
+            rec.update(self.timings(fut.key))
             rec["attempts"] = task.attempt
             self.record(case, run, rec)
             return
-        teach = self.tasks.get(self.teach.get(case.id, ""))
+        teach = self.tasks.get(self.teach_keys.get(task.ckey, ""))
         if late is None and teach is not None and teach.future.status in ("error", "cancelled"):
             # the teach failed: its own result (handled next) accounts for this run
             with self.lock:
@@ -365,11 +424,67 @@ class _Sweep:
             return
         reason, tb = self._failure(fut, late)
         if _lost_worker(fut) and late is None:
-            if task.attempt == 1:
-                self.submit_run(case, run, self.teach_futures[case.id], 2)
+            lost_key = getattr(fut.exception(), "task", None)
+            if teach is None and lost_key is not None and lost_key != fut.key:
+                # the map was lost after its teach finished, and its recomputation was killed
+                # too: send it again from DIR/maps with the group's runs (no attempt used)
+                n = self.reloads.get(task.ckey, 0)
+                if n < RELOADS and self._map_on_disk(task.ckey) is not None:
+                    self.reloads[task.ckey] = n + 1
+                    self._drop_runs(task.ckey)
+                    self.submit_group(task.ckey)
+                    return
+                reason = f"map lost: {reason}"
+            elif self._by_restart(fut) and task.free < FREE_RESUBMITS:
+                self.submit_run(case, run, self._map_future(task.ckey), task.attempt,
+                                task.free + 1)  # fmt: skip
                 return
-            reason = f"worker lost twice: {reason}"
+            elif task.attempt == 1:
+                self.submit_run(case, run, self._map_future(task.ckey), 2, task.free)
+                return
+            else:
+                reason = f"worker lost twice: {reason}"
         self.error_record(case, run, reason, tb, task.attempt, late[1] if late else None)
+
+    def _map_future(self, ckey: str):
+        """The group's current map future (sent again if it was released)."""
+        fut = self.teach_futures.get(ckey)
+        return fut if fut is not None else self.submit_map(ckey)
+
+    def timings(self, key: str) -> dict:
+        """Dask's own timings of a finished task: ``compute_time`` [s] (the compute interval
+        the worker reports), ``transfer_time`` [s] (fetching its inputs, the map, from other
+        workers) and ``overhead`` [s]: the time the scheduler had it assigned to a worker
+        (processing -> memory, the scheduler's clock) less ``compute_time`` (a duration on the
+        worker's clock): the message to the worker, the transfer, deserialising, and the
+        report back. Both are durations on one clock each. None where Dask no longer has them.
+        """
+        out: dict[str, float | None] = {"overhead": None, "transfer_time": None,
+                                        "compute_time": None}  # fmt: skip
+        try:
+            story = self.client.sync(self.client.scheduler.get_story, keys_or_stimuli=[key])
+            stream = self.client.sync(self.client.scheduler.get_task_stream, count=64)
+        except Exception:
+            return out
+        t_proc = t_mem = None
+        for t in story:
+            if t[0] != key:
+                continue
+            if t[2] == "processing":
+                t_proc = t[-1]
+            elif t[1] == "processing" and t[2] == "memory":
+                t_mem = t[-1]
+        entry = next((r for r in reversed(stream) if r.get("key") == key), None)
+        if entry is None:
+            return out
+        spans = entry.get("startstops") or ()
+        compute = sum(s["stop"] - s["start"] for s in spans if s.get("action") == "compute")
+        out["compute_time"] = compute
+        out["transfer_time"] = sum(s["stop"] - s["start"] for s in spans
+                                   if s.get("action") == "transfer")  # fmt: skip
+        if t_proc is not None and t_mem is not None:
+            out["overhead"] = max(0.0, t_mem - t_proc - compute)
+        return out
 
     def _failure(self, fut, late) -> tuple[str, str | None]:
         if late is not None:
@@ -462,7 +577,7 @@ def run_sweep(
     if progress is not None:
         progress(SweepProgress(skipped, len(order), *_tally(records.values()), skipped))
     if any(todo.values()):
-        with _cluster(scheduler, workers) as client:
+        with _cluster(scheduler, workers, version) as client:
             address = client.scheduler.address
             sweep = _Sweep(client, cases, out, version, todo, records, len(order), skipped,
                            time_limit or default_time_limit(), progress, hook)  # fmt: skip
@@ -470,9 +585,8 @@ def run_sweep(
             guard = threading.Thread(target=sweep.watchdog, name="sweep-watchdog", daemon=True)
             guard.start()
             try:
-                for case in cases:
-                    if todo[case.id]:
-                        sweep.submit_case(case)
+                for ckey in sweep.groups:
+                    sweep.submit_group(ckey)
                 for fut in sweep.ac:
                     sweep.handle(fut)
             finally:
@@ -494,31 +608,69 @@ def _tally(recs) -> tuple[int, int, int]:
     return ok, len(recs) - ok - err, err
 
 
+def default_workers() -> int:
+    """One worker per core this process may run on (``os.sched_getaffinity``, else
+    ``os.cpu_count()``)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 @contextlib.contextmanager
-def _cluster(scheduler: str | None, workers: int | None):
-    """A client of the given scheduler, or of a new local cluster (closed after)."""
+def _cluster(scheduler: str | None, workers: int | None, version: str):
+    """A client of the given scheduler, or of a new local cluster (closed after), prepared
+    (:func:`_prepare`)."""
     import dask
     from distributed import Client, LocalCluster
 
     address = scheduler_address(scheduler)
     if address is not None:
         with Client(address, set_as_default=False) as client:
-            _prepare(client)
+            _prepare(client, version)
             yield client
         return
-    n = workers or os.cpu_count() or 1
+    n = workers or default_workers()
     config = {"distributed.scheduler.allowed-failures": 0,
               "distributed.scheduler.worker-saturation": 1.0}  # fmt: skip
     with dask.config.set(config), LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
         dashboard_address="127.0.0.1:0", env=dict(THREAD_ENV),
     ) as cluster, Client(cluster, set_as_default=False) as client:  # fmt: skip
-        _prepare(client)
+        _prepare(client, version)
         yield client
 
 
-def _prepare(client) -> None:
-    """OpenCV and BLAS on one thread in every worker, and check that it took."""
+def worker_versions(client) -> dict[str, str | None]:
+    """The code version every worker runs (None: it cannot import topo-nav's ``sim``)."""
+
+    def version() -> str | None:  # local: pickled by value, so it runs without topo-nav
+        try:
+            from sim.sweep.cases import code_version
+        except ImportError:
+            return None
+        return code_version()
+
+    return client.run(version)
+
+
+def check_versions(versions: dict[str, str | None], mine: str) -> None:
+    """Raise :class:`InputError` naming every worker whose code version is not ``mine``."""
+    wrong = {w: v for w, v in sorted(versions.items()) if v != mine}
+    if wrong:
+        each = "; ".join(f"{w}: " + ("topo-nav not installed" if v is None else f"code {v}")
+                         for w, v in wrong.items())  # fmt: skip
+        raise InputError(f"expected every Dask worker to run this topo-nav (code {mine}), got "
+                         f"{each}; install the same topo-nav on the workers")
+
+
+def _prepare(client, version: str) -> None:
+    """Check that every worker runs this code (:func:`check_versions`); OpenCV and BLAS on one
+    thread in every worker, and check that it took."""
+    check_versions(worker_versions(client), version)
+    # the scheduler's task stream (Dask's per-task timings, see _Sweep.timings) records from
+    # its first use on
+    client.sync(client.scheduler.get_task_stream_index)
     client.register_plugin(SingleThreaded(), name=SingleThreaded.name)
     threads = client.run(_worker_threads)
     wrong = {w: t for w, t in threads.items() if t["cv2"] != 1}

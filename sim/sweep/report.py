@@ -78,6 +78,12 @@ def _median(values: Iterable[float | None]) -> float | None:
     return statistics.median(vals) if vals else None
 
 
+def _spl(record: Record) -> float | None:
+    """A run's SPL for the mean: 0 for an error (a crashed episode did not reach), else its
+    own (None when it has none)."""
+    return 0.0 if record.get("status") == "error" else record.get("spl")
+
+
 def _counts(entries: Sequence[Record]) -> dict[str, Any]:
     """Runs, successes and the figures over the runs that count (not expected to fail)."""
     counted = [e for e in entries if not e.get("expected_fail")]
@@ -88,7 +94,7 @@ def _counts(entries: Sequence[Record]) -> dict[str, Any]:
         "success_rate": successes / len(counted) if counted else None,
         "failures": sum(1 for e in counted if verdict(e) == FAILED),
         "errors": sum(1 for e in counted if verdict(e) == ERROR),
-        "mean_spl": _mean(e.get("spl") for e in counted),
+        "mean_spl": _mean(_spl(e) for e in counted),
         "median_position_error": _median(e.get("position_error") for e in counted),
         "median_lateral_rmse": _median(e.get("lateral_rmse") for e in counted),
         "expected_failures": sum(1 for e in entries if verdict(e) == EXPECTED),
@@ -99,9 +105,10 @@ def _counts(entries: Sequence[Record]) -> dict[str, Any]:
 def summarize(records: Sequence[Record]) -> list[Record]:
     """One row per (world family, condition), sorted: :func:`_counts` with the two names.
 
-    ``runs``, ``successes``, ``success_rate``, ``failures``, ``errors``, ``mean_spl`` and the
-    medians (``median_position_error`` [m], ``median_lateral_rmse`` [m], over the runs that have
-    them, i.e. not errors) count runs not expected to fail; ``expected_failures`` and
+    ``runs``, ``successes``, ``success_rate``, ``failures``, ``errors``, ``mean_spl`` (an error
+    counts as SPL 0, as a failed episode) and the medians (``median_position_error`` [m],
+    ``median_lateral_rmse`` [m], over the runs that have them, i.e. not errors) count runs not
+    expected to fail; ``expected_failures`` and
     ``unexpectedly_passed`` count the others. ``success_rate`` is None when every run of the
     group is expected to fail.
     """
@@ -109,6 +116,11 @@ def summarize(records: Sequence[Record]) -> list[Record]:
     for r in records:
         groups.setdefault((str(r.get("family")), str(r.get("condition"))), []).append(r)
     return [{"family": f, "condition": c, **_counts(rs)} for (f, c), rs in sorted(groups.items())]
+
+
+def _own_time(record: Record) -> float | None:
+    """A run's own time [s]: Dask's compute time of its task, else its wall time."""
+    return record.get("compute_time") or record.get("wall_time")
 
 
 def overall(records: Sequence[Record], *, wall_time: float | None = None, ran: int | None = None,
@@ -124,12 +136,14 @@ def overall(records: Sequence[Record], *, wall_time: float | None = None, ran: i
     Returns:
         :func:`_counts` over all runs, and ``ran``, ``skipped``, ``wall_time`` [s],
         ``runs_per_hour`` (runs executed per hour of wall time), ``workers`` (address -> runs
-        it did), ``run_time_mean`` [s] and ``overhead_mean`` [s] (Dask's scheduling and
-        transfer per run) and ``overhead_fraction`` (total overhead / total run time).
+        it did), ``run_time_mean`` [s], ``overhead_mean`` [s] and ``transfer_time_mean`` [s]
+        (Dask's scheduling and transfer per run, see ``docs/sweep.md``) and
+        ``overhead_fraction`` (total overhead / total own time: the runs' Dask compute time,
+        their wall time where that is unknown).
     """
     ran = len(records) - skipped if ran is None else ran
-    timed = [r for r in records if r.get("overhead") is not None and r.get("wall_time")]
-    run_time = sum(r["wall_time"] for r in timed)
+    timed = [r for r in records if r.get("overhead") is not None and _own_time(r)]
+    run_time = sum(_own_time(r) for r in timed)
     workers = Counter(str(r["worker"]) for r in records if r.get("worker"))
     return {
         **_counts(records),
@@ -141,6 +155,7 @@ def overall(records: Sequence[Record], *, wall_time: float | None = None, ran: i
         "workers": dict(sorted(workers.items())),
         "run_time_mean": _mean(r.get("wall_time") for r in records),
         "overhead_mean": _mean(r["overhead"] for r in timed),
+        "transfer_time_mean": _mean(r.get("transfer_time") for r in timed),
         "overhead_fraction": sum(r["overhead"] for r in timed) / run_time if run_time else None,
     }
 

@@ -1,10 +1,12 @@
 """The built-in sweep suites, generated from seeds (no data files).
 
 - ``smoke``: one case in the office, a 2.5 m route taught once, 2 runs (to its end, and to its
-  middle from 0.3 m off the start): about a minute on two workers, for CI.
-- ``standard``: the 30 cases of ``benchmarks/bench_nav.py`` (20 static, 10 with 4 people),
-  same worlds, routes, seeds, offsets and people, one run each, so its figures compare with
-  bench_nav's.
+  middle from 0.3 m off the start): about 15 s on two workers here (cluster start included),
+  for CI.
+- ``standard``: the 30 cases of the former ``benchmarks/bench_nav.py`` (20 static, 10 with 4
+  people), same worlds, routes, seeds, offsets and people, one run each, so its figures compare
+  with bench_nav's (frozen in ``tests/test_sweep_cases.py``); 28 maps, since
+  ``office_offset`` and ``two_rooms_offset`` share the maps of ``office`` and ``two_rooms``.
 - ``full``: 43 worlds (``random:1`` .. ``random:40`` and the three bundled ones), one map
   each, 5 runs per map (to the end, to the middle, to the end from 0.4 m off and turned 90
   deg, and with 4 people to the end and to the middle): 215 runs.

@@ -171,14 +171,13 @@ def run_repeat(case: Case, run: Run, taught: TaughtMap, key: str = "", version: 
 
     Returns:
         the run's record (keys in ``docs/sweep-cases.md``): status ``"done"`` with the figures,
-        or ``"error"`` with the reason and traceback. The client adds ``overhead`` and
-        ``attempts``.
+        or ``"error"`` with the reason and traceback. The client adds ``overhead``,
+        ``transfer_time``, ``compute_time`` (from Dask's own timings) and ``attempts``.
     """
     announce("run")
-    t_start = time.time()
     wall0 = time.perf_counter()
     rec = base_record(case, run, key, version)
-    rec.update(worker=worker_address(), teach_wall_time=taught.teach_wall_time, t_start=t_start)
+    rec.update(worker=worker_address(), teach_wall_time=taught.teach_wall_time)
     try:
         if hook is not None:
             hook("run", case.id, run.name)
@@ -209,7 +208,8 @@ def base_record(case: Case, run: Run, key: str, version: str) -> dict:
         "position_error": None, "heading_error_deg": None, "spl": None, "lateral_rmse": None,
         "ndtw": None, "replans": None, "nodes_visited": None, "sim_time": None,
         "path_length": None, "shortest": None, "worker": None, "wall_time": 0.0,
-        "teach_wall_time": None, "overhead": None, "key": key, "code_version": version,
+        "teach_wall_time": None, "overhead": None, "compute_time": None,
+        "transfer_time": None, "path_note": None, "key": key, "code_version": version,
         "traceback": None, "attempts": 1, "taught_path": [], "driven_path": [],
     }  # fmt: skip
 
@@ -233,17 +233,47 @@ def _repeat(case: Case, run: Run, taught: TaughtMap) -> dict:
             start = None
         res = goto(path, goal, case.world,
                    GotoOptions(start=start, people=run.people, seed=run.seed))
+        driven = np.array([p[:2] for p in res.trail])
         with TopoMap.open(path, readonly=True) as m:
-            start_xy = (start or first)[:2]
-            reference = taught_path(m, start_xy, goal)
-    driven = np.array([p[:2] for p in res.trail])
+            paths = path_metrics(m, (start or first)[:2], goal, driven)
     return {
         "goal_node": goal, "success": bool(res.success), "reason": res.reason,
         "position_error": res.position_error,
         "heading_error_deg": math.degrees(res.heading_error), "spl": res.spl,
-        "lateral_rmse": metrics.lateral_rmse(driven, reference),
-        "ndtw": metrics.ndtw(reference, driven), "replans": res.replans,
+        "replans": res.replans,
         "nodes_visited": len(res.nodes_visited), "sim_time": res.sim_time,
-        "path_length": res.path_length, "shortest": res.shortest,
-        "taught_path": metrics.thin(reference), "driven_path": metrics.thin(driven),
+        "path_length": res.path_length, "shortest": res.shortest, **paths,
     }  # fmt: skip
+
+
+def path_metrics(topomap, start_xy: tuple[float, float], goal: int, driven: np.ndarray) -> dict:
+    """``lateral_rmse``, ``ndtw``, ``taught_path``, ``driven_path`` and ``path_note`` of a
+    finished run.
+
+    The taught path is computed apart from the run: when the map has no path from the node
+    nearest the start to the goal (a disconnected map, e.g. a loop closure that failed; the
+    navigator then stops with its own "no path" reason), ``lateral_rmse`` and ``ndtw`` are
+    None, ``taught_path`` is empty and ``path_note`` says why; the run's own result stands.
+
+    Args:
+        topomap: the taught map, open.
+        start_xy: the run's true start position [m].
+        goal: the goal node id.
+        driven: (N, 2) the robot's true positions [m].
+    """
+    from topo_nav.errors import TopoNavError
+
+    out = {"lateral_rmse": None, "ndtw": None, "taught_path": [],
+           "driven_path": metrics.thin(driven), "path_note": None}  # fmt: skip
+    try:
+        reference = taught_path(topomap, start_xy, goal)
+    except TopoNavError as exc:
+        out["path_note"] = f"no taught path to compare with: {one_line(exc)}"
+        return out
+    out["taught_path"] = metrics.thin(reference)
+    if len(driven) == 0:
+        out["path_note"] = "no driven path"
+        return out
+    out.update(lateral_rmse=metrics.lateral_rmse(driven, reference),
+               ndtw=metrics.ndtw(reference, driven))  # fmt: skip
+    return out

@@ -1,0 +1,54 @@
+"""What a sweep task computes after its goto (sim/sweep/tasks.py): the path metrics apart from
+the run's result. Fast: a hand-made map graph, no simulator."""
+
+from __future__ import annotations
+
+import types
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from sim.sweep.tasks import path_metrics, taught_path
+from topo_nav.errors import DegenerateInputError
+
+
+class _Map:
+    """The two methods of a TopoMap the metrics use: ``nodes()`` (id, gt_pose) and ``graph()``."""
+
+    def __init__(self, poses: dict[int, tuple[float, float, float]], edges) -> None:
+        self._nodes = [types.SimpleNamespace(id=i, gt_pose=p) for i, p in poses.items()]
+        self._graph = nx.Graph()
+        self._graph.add_nodes_from(poses)
+        for a, b in edges:
+            self._graph.add_edge(a, b, cost=1.0)
+
+    def nodes(self):
+        return self._nodes
+
+    def graph(self):
+        return self._graph
+
+
+POSES = {0: (0.0, 0.0, 0.0), 1: (1.0, 0.0, 0.0), 2: (2.0, 0.0, 0.0), 3: (2.0, 5.0, 0.0)}
+DRIVEN = np.array([[0.0, 0.1], [1.0, 0.1], [2.0, 0.1]])
+
+
+def test_connected_map_gives_the_metrics():
+    m = _Map(POSES, [(0, 1), (1, 2), (2, 3)])
+    out = path_metrics(m, (0.0, 0.0), 2, DRIVEN)
+    assert out["path_note"] is None
+    assert out["lateral_rmse"] == pytest.approx(0.1)  # parallel 0.1 m off the taught 0 -> 2
+    assert out["ndtw"] == pytest.approx(np.exp(-0.1 / 0.25))
+    assert out["taught_path"][0] == [0.0, 0.0] and out["taught_path"][-1] == [2.0, 0.0]
+
+
+def test_disconnected_map_keeps_the_run_and_says_why():
+    # node 3 is on its own (a loop closure that failed): no taught path from 0 to 3
+    m = _Map(POSES, [(0, 1), (1, 2)])
+    with pytest.raises(DegenerateInputError):
+        taught_path(m, (0.0, 0.0), 3)
+    out = path_metrics(m, (0.0, 0.0), 3, DRIVEN)
+    assert out["lateral_rmse"] is None and out["ndtw"] is None and out["taught_path"] == []
+    assert out["path_note"].startswith("no taught path to compare with: DegenerateInputError")
+    assert out["driven_path"] == DRIVEN.tolist()
