@@ -132,6 +132,10 @@ BAD = [
     ('name = "r1"', 'name = "r1"\ntarget = "goal"', "target"),
     ('name = "r1"', 'name = "r1"\nstart = "nan,1.5,0"', "start"),
     ('name = "r1"', 'name = "r1"\nstart = [1.5, inf, 0.0]', "start"),
+    # outside the office's floor (10 x 8 m from the origin, sim/worlds/office.toml)
+    ('routes = "1.5,1.5;3,1.5"', 'routes = "1.5,1.5;30,1.5"', "routes[0]"),
+    ('routes = "1.5,1.5;3,1.5"', 'routes = "-1,1.5;3,1.5"', "routes[0]"),
+    ('name = "r1"', 'name = "r1"\nstart = "1.5,9,0"', "start"),
 ]
 ONE = """
 [[case]]
@@ -337,6 +341,13 @@ def test_standard_is_bench_navs_30_cases():
             assert run.start == Start(), name
         else:
             assert run.start == Start("offset", offset), name
+
+
+def test_the_suites_pass_the_cases_files_checks():
+    # every built-in route inside its world's floor, as a cases file would be checked
+    for c in standard() + full():
+        doc = {"id": c.id, "world": c.world, "routes": list(c.routes), "teach_seed": c.teach_seed}
+        assert parse_cases({"case": [doc]})[0].routes == c.routes
 
 
 def test_full_suite_counts():

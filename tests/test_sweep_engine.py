@@ -332,20 +332,58 @@ def _hang_first(phase: str, case_id: str, run_name: str | None) -> None:
         time.sleep(600)
 
 
-@pytest.mark.slow
-def test_a_time_out_does_not_cost_the_next_task_on_that_worker_its_retry(tmp_path):
-    """One worker: 'hang' times out and its worker is restarted; 'after', queued behind it for
-    that worker, must not die with the restart (nor use its one retry)."""
+@pytest.fixture(scope="module")
+def one_worker():
+    """One single-threaded worker process (so the next task surely goes to the same one)."""
     config = {"distributed.scheduler.allowed-failures": 0,
               "distributed.scheduler.worker-saturation": 1.0}  # fmt: skip
-    (base,) = smoke()
-    case = replace(base, runs=(Run("hang", time_limit=3.0), Run("after")))
     with dask.config.set(config), distributed.LocalCluster(
         n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
         dashboard_address="127.0.0.1:0",
     ) as c:  # fmt: skip
-        out = run_sweep([case], tmp_path, scheduler=c.scheduler_address, hook=_hang_first)
+        yield c
+
+
+@pytest.mark.slow
+def test_a_time_out_does_not_cost_the_next_task_on_that_worker_its_retry(one_worker, tmp_path):
+    """'hang' times out and its worker is restarted; 'after', queued behind it for that
+    worker, must not die with the restart (nor use its one retry)."""
+    (base,) = smoke()
+    case = replace(base, runs=(Run("hang", time_limit=3.0), Run("after")))
+    out = run_sweep([case], tmp_path, scheduler=one_worker.scheduler_address, hook=_hang_first)
     recs = {r["run"]: r for r in out.records}
     assert recs["hang"]["status"] == "error" and recs["hang"]["reason"] == "timed out after 3 s"
     assert recs["after"]["status"] == "done" and recs["after"]["success"], recs["after"]
     assert recs["after"]["attempts"] == 1
+
+
+def _lose_the_map(folder: Path, maps: Path, phase: str, case_id: str,
+                  run_name: str | None) -> None:  # fmt: skip
+    """Hook: the first run, once the client has written the map into DIR/maps, kills its worker
+    (and the map on it, taught there); the teach that Dask then recomputes kills its worker
+    too."""
+    if phase == "run" and not (folder / "run-killed").exists():
+        deadline = time.monotonic() + 60
+        while not list(maps.glob("*.db")) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        (folder / "run-killed").write_text("")
+        os.kill(os.getpid(), signal.SIGKILL)
+    if phase == "teach" and (folder / "run-killed").exists() \
+            and not (folder / "teach-killed").exists():  # fmt: skip
+        (folder / "teach-killed").write_text("")
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+@pytest.mark.slow
+def test_a_map_lost_after_its_teach_is_sent_again_from_dir(one_worker, tmp_path):
+    (base,) = smoke()
+    case = replace(base, runs=(Run("end"),))
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    out = run_sweep([case], tmp_path / "out", scheduler=one_worker.scheduler_address,
+                    hook=functools.partial(_lose_the_map, marks, tmp_path / "out" / "maps"))
+    assert (marks / "teach-killed").exists()  # the recomputed teach was killed
+    (rec,) = out.records
+    assert rec["status"] == "done" and rec["success"], rec["reason"]
+    assert rec["attempts"] == 2  # its own worker lost once; the map's loss used no attempt
+    assert out.taught == 1

@@ -294,7 +294,12 @@ def _numbers(value: Any, n: int, where: str, what: str) -> tuple[float, ...]:
     return out
 
 
-def _world(value: Any, where: str, base: Path | None) -> str:
+#: The floor rectangle of a world: (x0, y0, x1, y1) [m].
+Bounds = tuple[float, float, float, float]
+
+
+def _world(value: Any, where: str, base: Path | None) -> tuple[str, Bounds]:
+    """The world spec and its floor's extent (from the spec alone: no PyBullet)."""
     from sim.world import resolve_spec  # light: specs only, no PyBullet
 
     text = _text(value, where, "a world spec (bundled name, world file, random:SEED)")
@@ -302,13 +307,22 @@ def _world(value: Any, where: str, base: Path | None) -> str:
         candidate = base / text
         text = str(candidate) if candidate.exists() else text
     try:
-        resolve_spec(text)
+        spec = resolve_spec(text)
     except TopoNavError as exc:
         raise InputError(f"{where}: {exc}") from None
-    return text
+    (x0, y0), (sx, sy) = spec.floor.origin, spec.floor.size
+    return text, (x0, y0, x0 + sx, y0 + sy)
 
 
-def _route(value: Any, where: str) -> str:
+def _inside(x: float, y: float, floor: Bounds | None) -> bool:
+    return floor is None or (floor[0] <= x <= floor[2] and floor[1] <= y <= floor[3])
+
+
+def _floor_text(floor: Bounds) -> str:
+    return f"x in [{floor[0]:g}, {floor[2]:g}], y in [{floor[1]:g}, {floor[3]:g}] (the floor)"
+
+
+def _route(value: Any, where: str, floor: Bounds | None = None) -> str:
     from sim.runs import parse_route
 
     text = _text(value, where, "a route 'x,y;x,y' or 'random:N'")
@@ -328,6 +342,10 @@ def _route(value: Any, where: str) -> str:
     if bad is not None:
         raise InputError(f"{where}: route point {bad + 1}: expected finite 'x,y' numbers [m], "
                          f"got {points[bad][0]:g},{points[bad][1]:g}")  # fmt: skip
+    out = next((k for k, p in enumerate(points) if not _inside(*p, floor)), None)
+    if out is not None:
+        raise InputError(f"{where}: route point {out + 1}: expected {_floor_text(floor)}, "
+                         f"got {points[out][0]:g},{points[out][1]:g}")  # fmt: skip
     return text
 
 
@@ -353,14 +371,14 @@ def _parse_case(raw: Any, source: str, index: int, base: Path | None) -> Case:
     cid = _text(raw["id"], _where(source, label, "id"), "a non-empty string")
     if "/" in cid:
         raise InputError(f"{_where(source, label, 'id')}: expected no '/', got {cid!r}")
-    world = _world(raw["world"], _where(source, label, "world"), base)
+    world, floor = _world(raw["world"], _where(source, label, "world"), base)
     routes_raw = raw["routes"]
     if isinstance(routes_raw, str):
         routes_raw = [routes_raw]
     if not isinstance(routes_raw, list) or not routes_raw:
         raise InputError(f"{_where(source, label, 'routes')}: expected a route or a list of "
                          f"routes, got {raw['routes']!r}")  # fmt: skip
-    routes = tuple(_route(r, _where(source, label, f"routes[{k}]"))
+    routes = tuple(_route(r, _where(source, label, f"routes[{k}]"), floor)
                    for k, r in enumerate(routes_raw))  # fmt: skip
     teach_seed = _number(raw.get("teach_seed", 0), _where(source, label, "teach_seed"), SEED)
     family = _text(raw.get("family", family_of(world)), _where(source, label, "family"),
@@ -372,7 +390,8 @@ def _parse_case(raw: Any, source: str, index: int, base: Path | None) -> Case:
     runs_raw = raw.get("run", [{"name": "end"}])
     if not isinstance(runs_raw, list) or not runs_raw:
         raise InputError(f"{_where(source, label, 'run')}: expected [[case.run]] tables")
-    runs = tuple(_parse_run(r, source, label, k, len(routes)) for k, r in enumerate(runs_raw))
+    runs = tuple(_parse_run(r, source, label, k, len(routes), floor)
+                 for k, r in enumerate(runs_raw))  # fmt: skip
     names = [r.name for r in runs]
     dup = next((n for n in names if names.count(n) > 1), None)
     if dup is not None:
@@ -380,7 +399,8 @@ def _parse_case(raw: Any, source: str, index: int, base: Path | None) -> Case:
     return Case(cid, world, routes, teach_seed, runs, family, expect, limit)
 
 
-def _parse_run(raw: Any, source: str, case: str, index: int, n_routes: int) -> Run:
+def _parse_run(raw: Any, source: str, case: str, index: int, n_routes: int,
+               floor: Bounds | None = None) -> Run:  # fmt: skip
     here = f"run #{index + 1}"
     if not isinstance(raw, dict):
         raise InputError(f"{_where(source, case, here)}: expected a table, got {raw!r}")
@@ -423,6 +443,9 @@ def _parse_run(raw: Any, source: str, case: str, index: int, n_routes: int) -> R
     if "start" in raw:
         start = Start("pose", _numbers(raw["start"], 3, w("start"),
                                        "'x,y,theta' or [x, y, theta] numbers [m, m, rad]"))
+        if not _inside(*start.values[:2], floor):
+            raise InputError(f"{w('start')}: expected {_floor_text(floor)}, got "
+                             f"{start.values[0]:g},{start.values[1]:g}")  # fmt: skip
     elif "start_offset" in raw:
         start = Start("offset", _numbers(raw["start_offset"], 2, w("start_offset"),
                                          "'lateral,turn' or [lateral, turn] numbers [m, rad]"))

@@ -227,6 +227,7 @@ class _Sweep:
         self.teach_keys: dict[str, str] = {}  # case key -> dask key of its current teach
         self.teach_futures: dict[str, Any] = {}  # case key -> its current teach (or map) future
         self.reloads: dict[str, int] = {}
+        self.attempts: dict[str, int] = {}  # run key -> its latest attempt
         self.stop = threading.Event()
         self.serial = itertools.count()  # Dask keys are unique per submission
 
@@ -253,8 +254,9 @@ class _Sweep:
         fut = self.submit_map(ckey, attempt, free)
         for c in self.groups[ckey]:
             for run in self.todo[c.id]:
-                if run_key(c, run, self.version) not in self.records:
-                    self.submit_run(c, run, fut, 1)
+                rkey = run_key(c, run, self.version)
+                if rkey not in self.records:
+                    self.submit_run(c, run, fut, self.attempts.get(rkey, 1))
 
     def submit_map(self, ckey: str, attempt: int = 1, free: int = 0):
         """The group's map as a task: from DIR/maps if it is there, else taught."""
@@ -276,6 +278,7 @@ class _Sweep:
 
     def submit_run(self, case: Case, run: Run, teach_future, attempt: int, free: int = 0) -> None:
         rkey = run_key(case, run, self.version)
+        self.attempts[rkey] = attempt
         key = f"run-{case.id}-{run.name}-{rkey}-{next(self.serial)}"
         fut = self.client.submit(run_repeat, case, run, teach_future, rkey, self.version,
                                  self.hook, key=key, pure=False, priority=1)  # fmt: skip
@@ -370,12 +373,19 @@ class _Sweep:
     def handle_teach(self, fut, task: _Task, late) -> None:
         ckey = task.ckey
         if fut.status == "finished":
-            taught: TaughtMap = fut.result()
-            if task.kind == "teach":
-                atomic_write(self.out / "maps" / f"{ckey}.db", taught.map_bytes)
-                write_json(self.out / "maps" / f"{ckey}.json", taught.sidecar())
-                self.taught += 1
-            return
+            try:
+                taught: TaughtMap | None = fut.result(timeout=120)
+            except Exception:  # its worker died before the map reached the client
+                taught = None
+            if taught is not None:
+                if task.kind == "teach":
+                    atomic_write(self.out / "maps" / f"{ckey}.db", taught.map_bytes)
+                    write_json(self.out / "maps" / f"{ckey}.json", taught.sidecar())
+                    self.taught += 1
+                return
+            if fut.status not in ("error", "cancelled"):  # Dask recomputes it: wait again
+                self._track(fut, task)
+                return
         reason, tb = self._failure(fut, late)
         self._drop_runs(ckey)
         lost = _lost_worker(fut) and late is None
