@@ -240,14 +240,21 @@ def _polyline_length(pts: np.ndarray) -> float:
     return float(np.hypot(*np.diff(pts, axis=0).T).sum()) if len(pts) > 1 else 0.0
 
 
+def random_route_size(text: str, what: str) -> int | None:
+    """N of a ``random:N`` route spec (None for waypoints); :class:`InputError` naming ``what``
+    when N is not an integer."""
+    if not text.startswith("random:"):
+        return None
+    try:
+        return int(text.split(":", 1)[1])
+    except ValueError:
+        raise InputError(f"{what}: expected random:N with N an integer, got {text!r}") from None
+
+
 def _route_waypoints(world: World, route, rng) -> list[tuple[float, float]]:
     if isinstance(route, str):
-        if route.startswith("random:"):
-            try:
-                n = int(route.split(":", 1)[1])
-            except ValueError:
-                raise InputError(f"expected --route random:N with N an integer, got {route!r}")\
-                    from None
+        n = random_route_size(route, "--route")
+        if n is not None:
             return world.random_route(n, rng)
         route = parse_route(route)
     pts = [(float(x), float(y)) for x, y in route]

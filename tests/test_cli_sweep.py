@@ -23,10 +23,9 @@ CASES = """
 [[case]]
 id = "a"
 world = "office"
-routes = ["1.5,1.5;4.5,1.6"]
-
-[[case.run]]
-name = "r0"
+routes = "1.5,1.5;4.5,1.6"
+teach_seed = 0
+run = [{name = "r0"}]
 """
 
 

@@ -10,6 +10,7 @@ stops a sweep from its progress callback after the first record, as a Ctrl-C wou
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
@@ -28,7 +29,8 @@ distributed = pytest.importorskip("distributed")
 import cloudpickle  # noqa: E402  (a dependency of distributed)
 import dask  # noqa: E402
 
-from sim.sweep import engine  # noqa: E402
+from sim.sweep import cluster as clusterlib  # noqa: E402
+from sim.sweep import store  # noqa: E402
 from sim.sweep.cases import Case, Run, code_version, run_key  # noqa: E402
 from sim.sweep.engine import SweepProgress, run_sweep  # noqa: E402
 from sim.sweep.suites import smoke  # noqa: E402
@@ -46,15 +48,23 @@ RECORD_KEYS = {
 }  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    """Two single-threaded worker processes, Dask's own retries off (as run_sweep's cluster)."""
+def _local_cluster(n: int) -> tuple[contextlib.ExitStack, distributed.LocalCluster]:
+    """``n`` single-threaded worker processes, Dask's own retries off (as run_sweep's), and
+    the stack that closes them and the configuration."""
     config = {"distributed.scheduler.allowed-failures": 0,
               "distributed.scheduler.worker-saturation": 1.0}  # fmt: skip
-    with dask.config.set(config), distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address="127.0.0.1:0",
-    ) as c, distributed.Client(c, set_as_default=False) as client:  # fmt: skip
+    stack = contextlib.ExitStack()
+    stack.enter_context(dask.config.set(config))
+    return stack, stack.enter_context(distributed.LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address="127.0.0.1:0"))  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """Two single-threaded worker processes and a client of them."""
+    stack, c = _local_cluster(2)
+    with stack, distributed.Client(c, set_as_default=False) as client:
         yield c, client
 
 
@@ -62,18 +72,18 @@ def cluster():
 
 
 def test_scheduler_address_from_argument_or_dask_config():
-    assert engine.scheduler_address("tcp://a:8786") == "tcp://a:8786"
+    assert clusterlib.scheduler_address("tcp://a:8786") == "tcp://a:8786"
     with dask.config.set({"scheduler-address": "tcp://b:8786"}):
-        assert engine.scheduler_address(None) == "tcp://b:8786"
-        assert engine.scheduler_address("tcp://a:8786") == "tcp://a:8786"
+        assert clusterlib.scheduler_address(None) == "tcp://b:8786"
+        assert clusterlib.scheduler_address("tcp://a:8786") == "tcp://a:8786"
     with dask.config.set({"scheduler-address": None}):
-        assert engine.scheduler_address(None) is None
+        assert clusterlib.scheduler_address(None) is None
 
 
 def test_worker_versions_must_match_the_clients():
-    engine.check_versions({"tcp://a:1": "v1", "tcp://b:2": "v1"}, "v1")
+    clusterlib.check_versions({"tcp://a:1": "v1", "tcp://b:2": "v1"}, "v1")
     with pytest.raises(InputError) as err:
-        engine.check_versions({"tcp://a:1": "v1", "tcp://b:2": "v2", "tcp://c:3": None}, "v1")
+        clusterlib.check_versions({"tcp://a:1": "v1", "tcp://b:2": "v2", "tcp://c:3": None}, "v1")
     msg = str(err.value)
     assert "tcp://b:2: code v2" in msg and "tcp://c:3: topo-nav not installed" in msg
     assert "tcp://a:1" not in msg and "(code v1)" in msg
@@ -81,7 +91,7 @@ def test_worker_versions_must_match_the_clients():
 
 def test_default_workers_are_the_usable_cores():
     expected = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    assert engine.default_workers() == expected
+    assert clusterlib.default_workers() == expected
 
 
 def test_bad_arguments(tmp_path):
@@ -105,7 +115,7 @@ def test_done_sweep_needs_no_cluster_and_broken_files_run_again(tmp_path):
         for r in c.runs:
             rec = base_record(c, r, run_key(c, r, version), version)
             rec.update(status="done", success=True, reason="reached")
-            engine.write_json(tmp_path / "runs" / f"{rec['key']}.json", rec)
+            store.write_json(tmp_path / "runs" / f"{rec['key']}.json", rec)
             recs.append(rec)
     (tmp_path / "runs" / "junk.json").write_text("{not json")
     seen = []
@@ -113,7 +123,7 @@ def test_done_sweep_needs_no_cluster_and_broken_files_run_again(tmp_path):
     assert out.ran == 0 and out.skipped == 2 and out.scheduler is None
     assert list(out.records) == recs
     assert seen == [SweepProgress(2, 2, 2, 0, 0, 2)]
-    assert set(engine.load_records(tmp_path / "runs")) == {r["key"] for r in recs}
+    assert set(store.load_records(tmp_path / "runs")) == {r["key"] for r in recs}
 
 
 # -------------------------------------------------------------------- on a real cluster
@@ -251,7 +261,7 @@ def test_errors_timeouts_and_the_sweep_goes_on(cluster, tmp_path):
     assert len(_files(tmp_path)) == 4
     # the hung worker was restarted: two workers again, OpenCV on one thread in each
     client.wait_for_workers(2, timeout=60)
-    threads = client.run(engine._worker_threads)
+    threads = client.run(clusterlib.worker_threads)
     assert len(threads) == 2 and all(t["cv2"] == 1 for t in threads.values())
 
 
@@ -320,9 +330,9 @@ def test_cases_with_one_teach_content_share_one_teach(cluster, tmp_path):
 @pytest.mark.slow
 def test_every_worker_runs_the_clients_code(cluster):
     _, client = cluster
-    engine._prepare(client, code_version())
+    clusterlib.prepare(client, code_version())
     with pytest.raises(InputError) as err:
-        engine._prepare(client, "0000000000000000")
+        clusterlib.prepare(client, "0000000000000000")
     msg = str(err.value)
     assert all(f"{w}: code {code_version()}" in msg for w in client.scheduler_info()["workers"])
 
@@ -335,12 +345,8 @@ def _hang_first(phase: str, case_id: str, run_name: str | None) -> None:
 @pytest.fixture(scope="module")
 def one_worker():
     """One single-threaded worker process (so the next task surely goes to the same one)."""
-    config = {"distributed.scheduler.allowed-failures": 0,
-              "distributed.scheduler.worker-saturation": 1.0}  # fmt: skip
-    with dask.config.set(config), distributed.LocalCluster(
-        n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address="127.0.0.1:0",
-    ) as c:  # fmt: skip
+    stack, c = _local_cluster(1)
+    with stack:
         yield c
 
 

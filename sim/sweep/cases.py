@@ -323,15 +323,11 @@ def _floor_text(floor: Bounds) -> str:
 
 
 def _route(value: Any, where: str, floor: Bounds | None = None) -> str:
-    from sim.runs import parse_route
+    from sim.runs import parse_route, random_route_size
 
     text = _text(value, where, "a route 'x,y;x,y' or 'random:N'")
-    if text.startswith("random:"):
-        try:
-            n = int(text.split(":", 1)[1])
-        except ValueError:
-            raise InputError(f"{where}: expected 'random:N' with N an integer, got {text!r}")\
-                from None
+    n = random_route_size(text, where)
+    if n is not None:
         _number(n, where + " (N of random:N)", Range(2, 50, integer=True))
         return text
     try:

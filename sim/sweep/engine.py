@@ -38,7 +38,6 @@ from __future__ import annotations
 import contextlib
 import itertools
 import json
-import os
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -46,9 +45,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from distributed import WorkerPlugin
-
 from sim.sweep.cases import Case, Run, case_key, code_version, run_key
+from sim.sweep.cluster import connect
+from sim.sweep.store import atomic_write, load_records, write_json
 from sim.sweep.tasks import (
     EVENT_TOPIC,
     Hook,
@@ -59,9 +58,6 @@ from sim.sweep.tasks import (
     teach_case,
 )
 from topo_nav.errors import InputError
-
-#: Environment of every worker: one thread for OpenMP, OpenBLAS and MKL.
-THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def default_time_limit() -> float:
@@ -112,68 +108,6 @@ class SweepOutcome:
     taught: int
     code_version: str
     scheduler: str | None
-
-
-class SingleThreaded(WorkerPlugin):
-    """A Dask ``WorkerPlugin``: OpenCV and the BLAS on one thread in every worker (set again
-    on each restarted worker)."""
-
-    name = "topo-nav-single-threaded"
-    idempotent = True
-
-    def setup(self, worker: Any) -> None:
-        os.environ.update(THREAD_ENV)
-        import cv2
-
-        cv2.setNumThreads(1)
-
-
-def _worker_threads() -> dict:
-    import cv2
-
-    return {"cv2": cv2.getNumThreads(), **{k: os.environ.get(k) for k in THREAD_ENV}}
-
-
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temp file and a rename."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(data)
-    tmp.replace(path)
-
-
-def _json_default(v: Any) -> Any:
-    if hasattr(v, "item"):
-        return v.item()
-    if isinstance(v, tuple | set):
-        return list(v)
-    raise TypeError(f"not JSON-serialisable: {type(v).__name__}")
-
-
-def write_json(path: Path, obj: Any) -> None:
-    atomic_write(path, json.dumps(obj, default=_json_default, indent=1).encode())
-
-
-def load_records(runs_dir: Path) -> dict[str, dict]:
-    """Records in ``DIR/runs`` by key (unreadable files are left out: they run again)."""
-    out: dict[str, dict] = {}
-    for p in sorted(runs_dir.glob("*.json")):
-        try:
-            rec = json.loads(p.read_text())
-        except (OSError, ValueError):
-            continue
-        if isinstance(rec, dict) and isinstance(rec.get("key"), str):
-            out[rec["key"]] = rec
-    return out
-
-
-def scheduler_address(scheduler: str | None) -> str | None:
-    """``scheduler``, else Dask's ``scheduler-address`` configuration (set by
-    ``DASK_SCHEDULER_ADDRESS``), else None (a local cluster)."""
-    if scheduler:
-        return scheduler
-    import dask
-
-    return dask.config.get("scheduler-address", None) or None
 
 
 @dataclass
@@ -587,7 +521,7 @@ def run_sweep(
     if progress is not None:
         progress(SweepProgress(skipped, len(order), *_tally(records.values()), skipped))
     if any(todo.values()):
-        with _cluster(scheduler, workers, version) as client:
+        with connect(scheduler, workers, version) as client:
             address = client.scheduler.address
             sweep = _Sweep(client, cases, out, version, todo, records, len(order), skipped,
                            time_limit or default_time_limit(), progress, hook)  # fmt: skip
@@ -618,71 +552,3 @@ def _tally(recs) -> tuple[int, int, int]:
     return ok, len(recs) - ok - err, err
 
 
-def default_workers() -> int:
-    """One worker per core this process may run on (``os.sched_getaffinity``, else
-    ``os.cpu_count()``)."""
-    try:
-        return len(os.sched_getaffinity(0)) or 1
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
-@contextlib.contextmanager
-def _cluster(scheduler: str | None, workers: int | None, version: str):
-    """A client of the given scheduler, or of a new local cluster (closed after), prepared
-    (:func:`_prepare`)."""
-    import dask
-    from distributed import Client, LocalCluster
-
-    address = scheduler_address(scheduler)
-    if address is not None:
-        with Client(address, set_as_default=False) as client:
-            _prepare(client, version)
-            yield client
-        return
-    n = workers or default_workers()
-    config = {"distributed.scheduler.allowed-failures": 0,
-              "distributed.scheduler.worker-saturation": 1.0}  # fmt: skip
-    with dask.config.set(config), LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address="127.0.0.1:0", env=dict(THREAD_ENV),
-    ) as cluster, Client(cluster, set_as_default=False) as client:  # fmt: skip
-        _prepare(client, version)
-        yield client
-
-
-def worker_versions(client) -> dict[str, str | None]:
-    """The code version every worker runs (None: it cannot import topo-nav's ``sim``)."""
-
-    def version() -> str | None:  # local: pickled by value, so it runs without topo-nav
-        try:
-            from sim.sweep.cases import code_version
-        except ImportError:
-            return None
-        return code_version()
-
-    return client.run(version)
-
-
-def check_versions(versions: dict[str, str | None], mine: str) -> None:
-    """Raise :class:`InputError` naming every worker whose code version is not ``mine``."""
-    wrong = {w: v for w, v in sorted(versions.items()) if v != mine}
-    if wrong:
-        each = "; ".join(f"{w}: " + ("topo-nav not installed" if v is None else f"code {v}")
-                         for w, v in wrong.items())  # fmt: skip
-        raise InputError(f"expected every Dask worker to run this topo-nav (code {mine}), got "
-                         f"{each}; install the same topo-nav on the workers")
-
-
-def _prepare(client, version: str) -> None:
-    """Check that every worker runs this code (:func:`check_versions`); OpenCV and BLAS on one
-    thread in every worker, and check that it took."""
-    check_versions(worker_versions(client), version)
-    # the scheduler's task stream (Dask's per-task timings, see _Sweep.timings) records from
-    # its first use on
-    client.sync(client.scheduler.get_task_stream_index)
-    client.register_plugin(SingleThreaded(), name=SingleThreaded.name)
-    threads = client.run(_worker_threads)
-    wrong = {w: t for w, t in threads.items() if t["cv2"] != 1}
-    if wrong:
-        raise RuntimeError(f"OpenCV did not take one thread on the workers: {wrong}")

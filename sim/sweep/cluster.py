@@ -1,0 +1,123 @@
+"""The Dask cluster of a sweep: a local one, or a running one by address, prepared alike.
+
+:func:`connect` yields a client: of the scheduler given (or of Dask's ``DASK_SCHEDULER_ADDRESS``
+/ ``scheduler-address`` configuration, :func:`scheduler_address`), else of a new
+``LocalCluster`` of single-threaded worker processes, one per core (:func:`default_workers`),
+every port on 127.0.0.1, Dask's own retries off (the engine retries a lost task once itself).
+Either way :func:`prepare` checks that every worker runs the client's code
+(:func:`check_versions`, else :class:`~topo_nav.errors.InputError`) and puts OpenCV and the
+BLAS on one thread in every worker (:class:`SingleThreaded`), checking that it took.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from typing import Any
+
+from distributed import WorkerPlugin
+
+from topo_nav.errors import InputError
+
+#: Environment of every worker: one thread for OpenMP, OpenBLAS and MKL.
+THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+class SingleThreaded(WorkerPlugin):
+    """A Dask ``WorkerPlugin``: OpenCV and the BLAS on one thread in every worker (set again
+    on each restarted worker)."""
+
+    name = "topo-nav-single-threaded"
+    idempotent = True
+
+    def setup(self, worker: Any) -> None:
+        os.environ.update(THREAD_ENV)
+        import cv2
+
+        cv2.setNumThreads(1)
+
+
+def worker_threads() -> dict:
+    import cv2
+
+    return {"cv2": cv2.getNumThreads(), **{k: os.environ.get(k) for k in THREAD_ENV}}
+
+
+def scheduler_address(scheduler: str | None) -> str | None:
+    """``scheduler``, else Dask's ``scheduler-address`` configuration (set by
+    ``DASK_SCHEDULER_ADDRESS``), else None (a local cluster)."""
+    if scheduler:
+        return scheduler
+    import dask
+
+    return dask.config.get("scheduler-address", None) or None
+
+
+def default_workers() -> int:
+    """One worker per core this process may run on (``os.sched_getaffinity``, else
+    ``os.cpu_count()``)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+@contextlib.contextmanager
+def connect(scheduler: str | None, workers: int | None, version: str):
+    """A client of the given scheduler, or of a new local cluster (closed after), prepared
+    (:func:`prepare`)."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    address = scheduler_address(scheduler)
+    if address is not None:
+        with Client(address, set_as_default=False) as client:
+            prepare(client, version)
+            yield client
+        return
+    n = workers or default_workers()
+    config = {"distributed.scheduler.allowed-failures": 0,
+              "distributed.scheduler.worker-saturation": 1.0}  # fmt: skip
+    with dask.config.set(config), LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address="127.0.0.1:0", env=dict(THREAD_ENV),
+    ) as cluster, Client(cluster, set_as_default=False) as client:  # fmt: skip
+        prepare(client, version)
+        yield client
+
+
+def worker_versions(client) -> dict[str, str | None]:
+    """The code version every worker runs (None: it cannot import topo-nav's ``sim``)."""
+
+    def version() -> str | None:  # local: pickled by value, so it runs without topo-nav
+        try:
+            from sim.sweep.cases import code_version
+        except ImportError:
+            return None
+        return code_version()
+
+    return client.run(version)
+
+
+def check_versions(versions: dict[str, str | None], mine: str) -> None:
+    """Raise :class:`InputError` naming every worker whose code version is not ``mine``."""
+    wrong = {w: v for w, v in sorted(versions.items()) if v != mine}
+    if wrong:
+        each = "; ".join(f"{w}: " + ("topo-nav not installed" if v is None else f"code {v}")
+                         for w, v in wrong.items())  # fmt: skip
+        raise InputError(f"expected every Dask worker to run this topo-nav (code {mine}), got "
+                         f"{each}; install the same topo-nav on the workers")
+
+
+def prepare(client, version: str) -> None:
+    """Check that every worker runs this code (:func:`check_versions`); OpenCV and BLAS on one
+    thread in every worker, and check that it took."""
+    check_versions(worker_versions(client), version)
+    # the scheduler's task stream (Dask's per-task timings, see _Sweep.timings) records from
+    # its first use on
+    client.sync(client.scheduler.get_task_stream_index)
+    client.register_plugin(SingleThreaded(), name=SingleThreaded.name)
+    threads = client.run(worker_threads)
+    wrong = {w: t for w, t in threads.items() if t["cv2"] != 1}
+    if wrong:
+        raise RuntimeError(f"OpenCV did not take one thread on the workers: {wrong}")
