@@ -237,8 +237,15 @@ def _faults(phase: str, case_id: str, run_name: str | None) -> None:
 
 
 @pytest.mark.slow
-def test_errors_timeouts_and_the_sweep_goes_on(cluster, tmp_path):
-    c, client = cluster
+def test_errors_timeouts_and_the_sweep_goes_on(tmp_path):
+    # a cluster of its own: the hung worker's restart is up to its nanny, which under load may
+    # close instead of starting a new worker (Dask's Nanny.restart); the other tests keep theirs
+    stack, c = _local_cluster(2)
+    with stack, distributed.Client(c, set_as_default=False) as client:
+        _errors_timeouts_and_the_sweep_goes_on(c, client, tmp_path)
+
+
+def _errors_timeouts_and_the_sweep_goes_on(c, client, tmp_path) -> None:
     (base,) = smoke()
     case = replace(base, runs=(Run("hang", time_limit=3.0), Run("boom")))
     # teach seed 1: its own map (one with the same content as office_short would share its teach)
@@ -259,10 +266,12 @@ def test_errors_timeouts_and_the_sweep_goes_on(cluster, tmp_path):
         assert "no map today" in recs[k]["traceback"]
         assert recs[k]["expected_fail"] and recs[k]["expect_reason"] == "known"
     assert len(_files(tmp_path)) == 4
-    # the hung worker was restarted: two workers again, OpenCV on one thread in each
-    client.wait_for_workers(2, timeout=60)
+    # the hung worker was restarted (its address is gone: a new process has a new one, or its
+    # nanny closed); every worker left, and a new one, has OpenCV on one thread
+    client.wait_for_workers(1, timeout=60)
+    assert hang["worker"] not in client.scheduler_info()["workers"]
     threads = client.run(clusterlib.worker_threads)
-    assert len(threads) == 2 and all(t["cv2"] == 1 for t in threads.values())
+    assert threads and all(t["cv2"] == 1 for t in threads.values())
 
 
 class _Stop(Exception):
