@@ -238,8 +238,7 @@ def _faults(phase: str, case_id: str, run_name: str | None) -> None:
 
 @pytest.mark.slow
 def test_errors_timeouts_and_the_sweep_goes_on(tmp_path):
-    # a cluster of its own: the hung worker's restart is up to its nanny, which under load may
-    # close instead of starting a new worker (Dask's Nanny.restart); the other tests keep theirs
+    # a cluster of its own: the hung worker's process is ended, the others keep their workers
     stack, c = _local_cluster(2)
     with stack, distributed.Client(c, set_as_default=False) as client:
         _errors_timeouts_and_the_sweep_goes_on(c, client, tmp_path)
@@ -266,12 +265,12 @@ def _errors_timeouts_and_the_sweep_goes_on(c, client, tmp_path) -> None:
         assert "no map today" in recs[k]["traceback"]
         assert recs[k]["expected_fail"] and recs[k]["expect_reason"] == "known"
     assert len(_files(tmp_path)) == 4
-    # the hung worker was restarted (its address is gone: a new process has a new one, or its
-    # nanny closed); every worker left, and a new one, has OpenCV on one thread
-    client.wait_for_workers(1, timeout=60)
+    # the hung worker's process was ended and its nanny started a new one: two workers again,
+    # the hung one's address gone, OpenCV on one thread in each
+    client.wait_for_workers(2, timeout=60)
     assert hang["worker"] not in client.scheduler_info()["workers"]
     threads = client.run(clusterlib.worker_threads)
-    assert threads and all(t["cv2"] == 1 for t in threads.values())
+    assert len(threads) == 2 and all(t["cv2"] == 1 for t in threads.values())
 
 
 class _Stop(Exception):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 from typing import Any
 
 from distributed import WorkerPlugin
@@ -121,3 +122,10 @@ def prepare(client, version: str) -> None:
     wrong = {w: t for w, t in threads.items() if t["cv2"] != 1}
     if wrong:
         raise RuntimeError(f"OpenCV did not take one thread on the workers: {wrong}")
+
+
+async def end_process() -> None:
+    """Run on a worker (``Client.run(..., wait=False)``, which takes a coroutine function): end
+    its process at once, a task's hung thread and all. Its nanny, seeing a worker die, starts a
+    new one (a worker without a nanny is gone)."""
+    os.kill(os.getpid(), signal.SIGKILL)

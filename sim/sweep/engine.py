@@ -21,9 +21,10 @@ Faults, each one a record with status ``"error"``, the reason and the traceback:
 - a run that raises (caught in the task);
 - a teach that raises: every run of its case, with the teach's reason;
 - a task past its time limit (timed by a watchdog thread from the start event the task logs on
-  :data:`~sim.sweep.tasks.EVENT_TOPIC`): "timed out after N s"; its worker is restarted
-  (``Client.restart_workers``: Dask cannot stop a running task's thread) and then the future
-  cancelled; a task lost with a worker so restarted is submitted again without using its retry;
+  :data:`~sim.sweep.tasks.EVENT_TOPIC`): "timed out after N s"; its worker process is ended
+  (:func:`~sim.sweep.cluster.end_process`: Dask cannot stop a running task's thread; the
+  worker's nanny starts a new one) and then the future cancelled; a task lost with a worker
+  so ended is submitted again without using its retry;
 - a lost worker: the task is submitted again once (``attempts`` 2; on the local cluster Dask's
   own ``allowed-failures`` is 0 so Dask does not retry behind it; a remote scheduler's own
   setting applies first); lost a second time: "worker lost twice: <Dask's KilledWorker>".
@@ -46,7 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from sim.sweep.cases import Case, Run, case_key, code_version, run_key
-from sim.sweep.cluster import connect
+from sim.sweep.cluster import connect, end_process
 from sim.sweep.store import atomic_write, load_records, write_json
 from sim.sweep.tasks import (
     EVENT_TOPIC,
@@ -248,12 +249,22 @@ class _Sweep:
                     with self.lock:
                         self.timed_out.pop(k, None)
                     continue
-                # restart first, cancel after: a task cancelled first frees the worker in the
-                # scheduler's eyes, which hands it the next task, killed by the restart
-                with contextlib.suppress(Exception):  # a worker without a nanny stays stuck
-                    self.client.restart_workers([w], timeout=120, raise_for_error=False)
+                # end the process first, cancel after: a task cancelled first frees the worker
+                # in the scheduler's eyes, which hands it the next task, lost with the process.
+                # Its nanny starts a new worker as after any crash (Client.restart_workers asks
+                # the worker to close first, and a nanny whose worker will not may close too)
+                with contextlib.suppress(Exception):
+                    self.client.run(end_process, workers=[w], wait=False)
+                    self._wait_gone(w)
                 with contextlib.suppress(Exception):
                     self.client.cancel(task.future)
+
+    def _wait_gone(self, worker: str, timeout: float = 60.0) -> None:
+        """Until the scheduler has removed ``worker`` (its process ended), at most ``timeout``
+        seconds."""
+        end = time.monotonic() + timeout
+        while worker in self.client.scheduler_info()["workers"] and time.monotonic() < end:
+            time.sleep(0.1)
 
     # ----------------------------------------------------------------- results
 
