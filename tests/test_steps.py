@@ -365,3 +365,63 @@ def test_out_of_time():
     # a failure with no time left gives up at once
     assert s.phase is Phase.FAILED and s.reason == "gave up after 0 re-plans: out of time"
     assert cmd.wait is False
+
+
+# --------------------------------------------------------------------------- a kidnapping
+
+
+def _tracked(compass: float = 0.0, level: float = 60.0) -> NavState:
+    """Homing on node 2 for a while: 60 inliers on average, the compass expected at
+    ``compass``."""
+    return _following(k=1, track=Track(along=1.0, cycles=5, driven=0.1, compass=compass,
+                                       level=level))  # fmt: skip
+
+
+def test_a_view_that_jumps_stops_and_localizes_globally():
+    # 30 inliers < 0.7 * 60 = 42, and the compass moved 1.2 rad with nothing commanded
+    # (> jump_angle 0.7): carried away. No bump, so re-plan at once: globally (LOCALIZE, not
+    # RELOCALIZE near node 2, which the robot is no longer near)
+    ctx = _ctx()
+    s, cmd = step(_tracked(), _obs((2, _view(30, rotation=1.2)), (3, _view(10, usable=False))),
+                  ctx)  # fmt: skip
+    assert s.phase is Phase.LOCALIZE and s.replans == 1, s
+    assert "jumped" in s.reason and s.last_target is None
+    assert cmd.v == 0.0 and cmd.omega == 0.0
+
+
+def test_a_commanded_turn_or_a_strong_view_is_no_jump():
+    ctx = _ctx()
+    nxt = (3, _view(10, usable=False))
+    # the robot was turned: 1.1 rad expected, 1.2 seen (0.1 rad apart): follows on
+    s, _ = step(_tracked(compass=1.1), _obs((2, _view(30, rotation=1.2)), nxt), ctx)
+    assert s.phase is Phase.FOLLOW
+    # a compass off by 1.2 rad on a view as strong as ever (60 >= 42): a glitch, follows on
+    s, _ = step(_tracked(), _obs((2, _view(60, rotation=1.2)), nxt), ctx)
+    assert s.phase is Phase.FOLLOW
+    # the same jump on a stale frame (the same image again) is not judged
+    stale = Observation({2: _view(30, rotation=1.2), 3: _view(10, usable=False)}, stale=True)
+    s, _ = step(_tracked(), stale, ctx)
+    assert s.phase is Phase.FOLLOW
+
+
+def test_inliers_that_collapse_for_five_views_stop():
+    # 15 inliers (usable: >= 12) < 0.3 * 60 = 18, compass steady: the 5th such view in a row
+    # (collapse_cycles) fails and localizes globally; the level stays 60 meanwhile
+    ctx = _ctx()
+    obs = _obs((2, _view(15, rotation=0.0)), (3, _view(10, usable=False)))
+    s, _ = _run(_tracked(), obs, ctx, 4)
+    assert s.phase is Phase.FOLLOW and s.track.collapsed == 4 and s.track.level == 60.0
+    s, _ = step(s, obs, ctx)
+    assert s.phase is Phase.LOCALIZE and "jumped" in s.reason
+
+
+def test_a_failure_homing_on_node_0_relocalizes_near_it():
+    # node 0 is a node like any other (it used to count as no last target): the 8th lost view
+    # in a row (lost_cycles) homing on it re-localizes near it, not globally
+    g = nx.Graph()
+    g.add_edge(0, 1, cost=0.5, kind="route")
+    ctx = NavContext(g, 1, P)
+    s = NavState(phase=Phase.FOLLOW, path=(0, 1), k=0, lost=7, edge_budget=40.0)
+    lost = _view(3, usable=False)
+    s, _ = step(s, _obs((0, lost), (1, lost)), ctx)
+    assert s.phase is Phase.RELOCALIZE and s.last_target == 0, s

@@ -159,3 +159,45 @@ def test_teach_killed_with_sigkill_leaves_a_readable_map(tmp_path):
         assert len(edges) == n - 1
         last = m.node(m.nodes()[-1].id)  # the last node reads back whole
         assert len(last.features) > 0
+
+
+def _unrelated(k: int) -> np.ndarray:
+    """View k of a sequence in which every view is unrelated to the last (no inliers)."""
+    return synthetic_panorama(360, 64, seed=100 + k)
+
+
+def test_keyframe_spacing_is_bounded_by_odometry(tmp_path):
+    # every view is unrelated to the last: fewer than 2 * 12 inliers, "about to lose the
+    # keyframe", so each one is written although they are 0.05 m apart, under the 0.15 m
+    # minimum: the lower bound never hides a real loss of the view
+    with TopoMap.create(tmp_path / "a.db") as m:
+        t = Teacher(m, TeachParams(keyframe_min_distance=0.15))
+        for k in range(6):
+            t.observe(_unrelated(k), (0.05 * k, 0.0, 0.0), force=k == 0)
+        assert len(m) == 6
+    # the same place seen again and again (one panorama, the robot "moving" by odometry
+    # only): nothing changes in the view, so only the upper bound writes keyframes: 0.45 m,
+    # reached at every 5th step of 0.1 m: x = 0, 0.5, 1.0, 1.5 (up to 1.9 m)
+    pano = synthetic_panorama(360, 64, seed=5)
+    with TopoMap.create(tmp_path / "b.db") as m:
+        t = Teacher(m, TeachParams(keyframe_min_distance=0.1, keyframe_max_distance=0.45))
+        for k in range(20):
+            t.observe(pano, (0.1 * k, 0.0, 0.0), force=k == 0)
+        xs = [n.odom_pose[0] for n in m.nodes()]
+        assert xs == pytest.approx([0.0, 0.5, 1.0, 1.5], abs=1e-6)
+    with pytest.raises(ValueError, match="keyframe_max_distance"):
+        TeachParams(keyframe_min_distance=1.0, keyframe_max_distance=0.5)
+
+
+def test_the_inlier_threshold_follows_what_the_keyframe_can_match(tmp_path):
+    with TopoMap.create(tmp_path / "c.db") as m:
+        t = Teacher(m, TeachParams(keyframe_inliers=45, keyframe_inlier_fraction=0.35))
+        pano = synthetic_panorama(360, 64, seed=5)
+        t.observe(pano, force=True)
+        # no view against the new keyframe yet: the floor, 2 * 12
+        assert t.inlier_threshold() == 24
+        ev = t.observe(np.roll(pano, 3, axis=1))  # the keyframe against itself, turned
+        n = ev.comparison.inliers
+        assert ev.node is None and n > 45
+        # a rich scene: 0.35 * n above 45, so the absolute 45 applies
+        assert t.inlier_threshold() == min(45, max(24, math.ceil(0.35 * n)))

@@ -28,8 +28,11 @@ recovery from lost views and bumps, are listed with their transitions in
 from __future__ import annotations
 
 import time
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
+
+import numpy as np
 
 from topo_nav.homing.features import Features, extract_features
 from topo_nav.nav import phases
@@ -145,6 +148,7 @@ class Navigator:
         self._bearing = robot if isinstance(robot, BumpBearing) else None
         self._latency = robot if isinstance(robot, FrameLatency) else None
         self.frames = 0  # panoramas processed
+        self._last_crc: int | None = None  # of the last panorama: a stale frame repeats it
         # what carries over from one goto to the next: time, cycles, bumps in a row, last turn
         self.state = NavState()
 
@@ -176,6 +180,9 @@ class Navigator:
             return Observation(collided=collided, bump_bearing=bearing)
         self.frames += 1
         pano = self.robot.panorama()
+        # a dropped or frozen frame: the very same image again (zlib.crc32 of 300 KB: ~0.1 ms)
+        crc = zlib.crc32(np.ascontiguousarray(pano).data)
+        stale, self._last_crc = crc == self._last_crc, crc
         latency = float(self._latency.latency) if self._latency is not None else 0.0
         feats = extract_features(pano, self.params.compare.features)
         views = {n: compare_views(feats, self.keyframe(n), self.params.compare)
@@ -184,7 +191,7 @@ class Navigator:
         if look.localize:
             loc = self.localizer.localize(features=feats, descriptor=global_descriptor(pano))
             localized = loc.node if loc.localized else None
-        return Observation(views, localized, collided, bearing, latency)
+        return Observation(views, localized, collided, bearing, latency, stale)
 
     def arrival_rival(self, goal: int) -> int | None:
         """The arrival check at ``goal`` from the current view: a node that matches clearly

@@ -158,6 +158,15 @@ class RecoveryParams:
         max_yields: see ``yield_bearing``.
         bump_wait: time waited after backing off [s]; it grows by this much with every bump
             in a row without reaching a new node (a person pacing across the route), up to 3x.
+        jump_angle: the view jumped (the robot was carried away: a kidnapping) when the
+            compass against the node homed on moves by more than this beyond the turn
+            commanded since the last view [rad] ...
+        jump_inliers: ... while its inliers fall below this fraction of their running level;
+        collapse_fraction: ... or when the inliers stay below this fraction of their running
+            level ...
+        collapse_cycles: ... for this many views in a row (a person in front of the camera
+            hides a sector, not most of the scene). Either way the robot stops and localizes
+            globally (not near the node it homed on: it is elsewhere).
     """
 
     coast_cycles: Annotated[int, COUNT] = 3
@@ -172,6 +181,10 @@ class RecoveryParams:
     yield_wait: Annotated[float, NON_NEGATIVE, "s"] = 1.0
     max_yields: Annotated[int, COUNT] = 3
     bump_wait: Annotated[float, NON_NEGATIVE, "s"] = 4.0
+    jump_angle: Annotated[float, POSITIVE_ANGLE, "rad"] = 0.7
+    jump_inliers: Annotated[float, POSITIVE_FRACTION] = 0.7
+    collapse_fraction: Annotated[float, FRACTION] = 0.3
+    collapse_cycles: Annotated[int, POSITIVE_COUNT] = 5
 
 
 @dataclass(frozen=True)

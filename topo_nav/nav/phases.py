@@ -17,7 +17,9 @@ Phases (:class:`Phase`) and their transitions:
   view with too few inliers coasts at half speed for ``coast_cycles`` (recorded as 'lost'),
   ``lost_cycles`` of them fail. The goal stop -> ``DOCK`` (bearing steering) or ``ALIGN``; a
   bump from the side -> ``YIELD``; a bump ahead or the edge over its budget blocks the edge and
-  fails; out of time fails.
+  fails; out of time fails. A view that jumps (the compass moves far beyond the turn commanded
+  while the inliers fall, or the inliers collapse: the robot was carried away) fails too, and
+  localization starts again globally (a stale frame, the same image again, is not judged).
 - ``YIELD``: stand still ``yield_wait`` -> ``FOLLOW``.
 - ``BACK_OFF``: (after any failure whose last step bumped) reverse ``back_off`` away from the
   bump, the other way once if still touching -> ``PAUSE``.
@@ -30,7 +32,8 @@ Phases (:class:`Phase`) and their transitions:
 
 A failure (a value: :func:`topo_nav.nav.steps.fail`, never an exception) stops the robot,
 backs off if the last step bumped, then re-plans: ``replans + 1``, give up beyond
-``max_replans`` or out of time, else ``RELOCALIZE`` (or ``LOCALIZE`` without a last target).
+``max_replans`` or out of time, else ``RELOCALIZE`` (or ``LOCALIZE`` without a last target, or
+after a jump).
 """
 
 from __future__ import annotations
@@ -106,6 +109,10 @@ class Track:
         cycles: views of the node folded in.
         ahead: consecutive cycles in which the next node had more inliers.
         driven: distance commanded forward while homing on this node [m].
+        compass: the compass against this node expected now: the last view's, plus the turns
+            commanded since [rad]; None before the first view.
+        level: running mean of the inliers against this node (0 before the first view).
+        collapsed: consecutive views with inliers below ``collapse_fraction`` of ``level``.
     """
 
     along: float = math.inf
@@ -113,10 +120,39 @@ class Track:
     cycles: int = 0
     ahead: int = 0
     driven: float = 0.0
+    compass: float | None = None
+    level: float = 0.0
+    collapsed: int = 0
 
     def next_node(self) -> Track:
         """The track of the next node: the lateral error carries over (same route)."""
         return Track(lateral=self.lateral)
+
+    def turned(self, omega: float, dt: float) -> Track:
+        """The expected compass after turning at ``omega`` [rad/s] for ``dt`` [s]."""
+        if self.compass is None:
+            return self
+        return replace(self, compass=float(wrap_angle(self.compass + omega * dt)))
+
+    def jumped(self, cmp: ViewComparison, params: NavParams) -> tuple[Track, bool]:
+        """Fold a usable view into the inlier level and the expected compass; whether the
+        view jumped (see :class:`~topo_nav.nav.params.RecoveryParams` ``jump_angle``): the
+        robot was carried away."""
+        r, w = params.recovery, params.follow.smoothing
+        jump = False
+        collapsed = 0
+        if self.cycles >= 2 and self.level > 0:
+            weak = cmp.inliers < r.jump_inliers * self.level
+            turn = abs(float(wrap_angle(cmp.rotation - self.compass))) \
+                if self.compass is not None else 0.0
+            collapsed = self.collapsed + 1 if cmp.inliers < r.collapse_fraction * self.level \
+                else 0
+            jump = (weak and turn > r.jump_angle) or collapsed >= r.collapse_cycles
+        level = float(cmp.inliers) if self.level == 0 else \
+            self.level + w * (cmp.inliers - self.level)
+        if collapsed:  # a collapse is not the new level until it is a jump
+            level = self.level
+        return replace(self, compass=float(cmp.rotation), level=level, collapsed=collapsed), jump
 
     def update(self, cmp: ViewComparison, backward: bool, weight: float, clip: float) -> Track:
         """Fold in one view (its ``route_direction``, reversed when driving backward)."""
@@ -228,6 +264,8 @@ class Observation:
         bump_bearing: bearing of the contact in the robot frame [rad] (0 ahead, CCW), None
             without a bump or a bumper that tells.
         latency: age of the frame the views come from [s].
+        stale: the panorama is the same image as the last one (a dropped or frozen frame: a
+            real sensor's noise makes two frames differ); its views say nothing new.
     """
 
     views: Mapping[int, ViewComparison] = field(default_factory=dict)
@@ -235,6 +273,7 @@ class Observation:
     collided: bool = False
     bump_bearing: float | None = None
     latency: float = 0.0
+    stale: bool = False
 
 
 @dataclass(frozen=True)

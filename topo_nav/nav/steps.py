@@ -112,9 +112,10 @@ def _act(
     return s, Command(v, omega, label=label, target=target, view=view)
 
 
-def fail(s: NavState, obs: Observation, ctx: NavContext, reason: str) -> Step:
-    """An ordinary failure: stop; back off if the last step bumped; else re-plan."""
-    s = replace(s, reason=reason)
+def fail(s: NavState, obs: Observation, ctx: NavContext, reason: str, near: bool = True) -> Step:
+    """An ordinary failure: stop; back off if the last step bumped; else re-plan (``near``:
+    re-localize near the last target first; False: the robot is elsewhere, globally)."""
+    s = replace(s, reason=reason, last_target=s.last_target if near else None)
     if obs.collided:
         bearing = obs.bump_bearing
         sign = 1.0 if bearing is not None and math.cos(bearing) < 0 else -1.0  # away from it
@@ -124,12 +125,12 @@ def fail(s: NavState, obs: Observation, ctx: NavContext, reason: str) -> Step:
 
 def _replan(s: NavState, ctx: NavContext) -> NavState:
     """Count a re-plan; give up beyond ``max_replans`` or out of time, else re-localize
-    (first near the last target; a target 0 counts as none, as it always has)."""
+    (first near the last target, if there is one)."""
     replans = s.replans + 1
     if replans > ctx.params.recovery.max_replans or _out_of_time(s, ctx):
         return replace(s, phase=Phase.FAILED, replans=replans,
                        reason=f"gave up after {replans - 1} re-plans: {s.reason}")  # fmt: skip
-    phase = Phase.RELOCALIZE if s.last_target else Phase.LOCALIZE
+    phase = Phase.RELOCALIZE if s.last_target is not None else Phase.LOCALIZE
     return replace(s, phase=phase, replans=replans, attempt=0, retries=0)
 
 
@@ -278,6 +279,12 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         v = 0.5 * s.follow_v if lost <= r.coast_cycles else 0.0
         track = replace(track, driven=track.driven + max(v, 0.0) * p.dt)
         return _act(s, ctx, "lost", target, cmp, v, 0.0, lost=lost, track=track)
+    # a stale frame (the same image again: dropped, frozen) is steered by as before, but its
+    # compass is old: it says nothing about a jump
+    track, jumped = (track, False) if obs.stale else track.jumped(cmp, p)
+    if jumped:
+        return fail(replace(s, track=track), obs, ctx,
+                    f"the view jumped against node {target} (moved?)", near=False)
     back = backward(ctx, path, k)
     track = track.update(cmp, back, f.smoothing, f.lateral_clip)
     s = replace(s, lost=0, track=track)
@@ -310,7 +317,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         # the corner before the next node takes over
         speed = float(np.clip(f.approach_gain * cmp.error, f.corner_speed, f.cruise))
     v, omega = ph.follow_command(heading, track.lateral, speed, p)
-    track = replace(track, driven=track.driven + v * p.dt)
+    track = replace(track.turned(omega, p.dt), driven=track.driven + v * p.dt)
     s, cmd = _act(s, ctx, "converge" if last else "follow", target, cmp, v, omega,
                   follow_v=v, track=track)  # fmt: skip
     if last:

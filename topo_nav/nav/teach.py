@@ -6,12 +6,20 @@ keyframe node is written when the view has changed enough:
 
 - the scale-error measure ``error`` (length of the mean normalised SSVS vector) against the last
   keyframe exceeds ``keyframe_error``, or
-- fewer than ``keyframe_inliers`` matches survive the rotation vote,
+- fewer matches survive the rotation vote than the inlier threshold: ``keyframe_inliers``, or,
+  in a scene that offers few stable features (grass, plain walls), ``keyframe_inlier_fraction``
+  of the most inliers any view had against this keyframe (what the keyframe *can* match here),
+  but never fewer than twice ``compare.min_inliers``;
 
 and an edge joins it to the previous node, its cost the odometry distance driven between them
 (or 1 per edge without odometry). Both thresholds were chosen by measurement in the bundled
 worlds (``docs/teach.md``): they keep the next keyframe well inside the range where the homing
 vector of the previous one points home and enough features match to home on it.
+
+With odometry the spacing is bounded: no keyframe closer than ``keyframe_min_distance`` to the
+last one (near features -- a tussock beside the camera -- change the view every few centimetres;
+the navigator homes on the farther ones) unless the view is about to lose it (fewer than twice
+``compare.min_inliers`` inliers), and always one after ``keyframe_max_distance``.
 
 Loop closure: each new node is localized by appearance (:class:`topo_nav.nav.localize.Localizer`)
 among the nodes it is not already near -- the nodes of other routes and the nodes of its own
@@ -31,7 +39,7 @@ from typing import Annotated
 
 import numpy as np
 
-from topo_nav.checks import NON_NEGATIVE, POSITIVE, POSITIVE_COUNT, checked
+from topo_nav.checks import NON_NEGATIVE, POSITIVE, POSITIVE_COUNT, POSITIVE_FRACTION, checked
 from topo_nav.errors import InputError
 from topo_nav.homing.drive import Pose
 from topo_nav.homing.features import Features, extract_features
@@ -57,11 +65,21 @@ class TeachParams:
         closure_max_odometry_gap: a loop closure within one route is refused when the two
             nodes' odometry poses are farther apart than this [m]: the bundled two_rooms world
             has two look-alike rooms, and a route through both was closed between them.
+        keyframe_inlier_fraction: ... or fewer than this fraction of the most inliers a view
+            had against the last keyframe (the lower of the two thresholds applies, never below
+            twice ``compare.min_inliers``).
+        keyframe_min_distance: with odometry, no keyframe closer than this to the last one
+            unless fewer than twice ``compare.min_inliers`` inliers remain [m].
+        keyframe_max_distance: with odometry, a keyframe at the latest this far from the last
+            one [m].
         compare: how views are compared.
     """
 
     keyframe_error: Annotated[float, POSITIVE] = 0.12
     keyframe_inliers: Annotated[int, POSITIVE_COUNT] = 45
+    keyframe_inlier_fraction: Annotated[float, POSITIVE_FRACTION] = 0.35
+    keyframe_min_distance: Annotated[float, NON_NEGATIVE, "m"] = 0.15
+    keyframe_max_distance: Annotated[float, POSITIVE, "m"] = 2.0
     compare: CompareParams = field(default_factory=CompareParams)
     closure_min_inliers: Annotated[int, POSITIVE_COUNT] = 40
     closure_min_route_distance: Annotated[float, NON_NEGATIVE, "m"] = 3.0
@@ -73,6 +91,11 @@ class TeachParams:
             raise InputError(
                 f"expected keyframe_inliers > compare.min_inliers ({self.compare.min_inliers}), "
                 f"got {self.keyframe_inliers}"
+            )
+        if self.keyframe_max_distance <= self.keyframe_min_distance:
+            raise InputError(
+                f"expected keyframe_max_distance > keyframe_min_distance "
+                f"({self.keyframe_min_distance} m), got {self.keyframe_max_distance} m"
             )
 
 
@@ -114,6 +137,7 @@ class Teacher:
         self._last: tuple[int, Features] | None = None
         self._odom_since = 0.0
         self._last_odom: Pose | None = None
+        self._best_inliers = 0  # the most inliers a view had against the last keyframe
 
     # ------------------------------------------------------------------ routes
 
@@ -127,6 +151,7 @@ class Teacher:
         self._last = None
         self._odom_since = 0.0
         self._last_odom = None
+        self._best_inliers = 0
         return self.route
 
     def observe(
@@ -156,11 +181,8 @@ class Teacher:
         comparison = None
         if self._last is not None:
             comparison = compare_views(full, self._last[1], self.params.compare)
-            changed = (
-                comparison.inliers < self.params.keyframe_inliers
-                or comparison.error > self.params.keyframe_error
-            )
-            if not (changed or force):
+            self._best_inliers = max(self._best_inliers, comparison.inliers)
+            if not (force or self._changed(comparison, odom_pose is not None)):
                 return TeachEvent(None, comparison)
         feats = keep_strongest(full, self._features_per_node)
         descriptor = global_descriptor(panorama)
@@ -189,7 +211,26 @@ class Teacher:
         self._route_nodes.append((node, self._along))
         self._last = (node, feats)
         self._odom_since = 0.0
+        self._best_inliers = 0
         return TeachEvent(node, comparison, closures)
+
+    def inlier_threshold(self) -> int:
+        """Fewer inliers than this against the last keyframe and a new one is written (see the
+        module docstring): the absolute ``keyframe_inliers`` or the relative threshold, the
+        lower, and at least twice ``compare.min_inliers``."""
+        p = self.params
+        relative = math.ceil(p.keyframe_inlier_fraction * self._best_inliers)
+        return max(min(p.keyframe_inliers, relative), 2 * p.compare.min_inliers)
+
+    def _changed(self, comparison: ViewComparison, odometry: bool) -> bool:
+        """Whether the view has changed enough from the last keyframe for a new one."""
+        p = self.params
+        if odometry:
+            if self._odom_since >= p.keyframe_max_distance:
+                return True
+            if self._odom_since < p.keyframe_min_distance:
+                return comparison.inliers < 2 * p.compare.min_inliers
+        return comparison.inliers < self.inlier_threshold() or comparison.error > p.keyframe_error
 
     def _accumulate(self, odom_pose: Pose | None) -> None:
         if odom_pose is not None and self._last_odom is not None:
