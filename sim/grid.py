@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sim.nature import blob_points
 from sim.spec import WorldSpec
 from topo_nav.checks import POSITIVE, check_value
 from topo_nav.errors import WorldSpecError
@@ -128,6 +129,14 @@ def footprints(spec: WorldSpec, clearance: float = CLEARANCE) -> tuple[list, lis
         xy = v[:, :2] @ _rot(m.yaw).T + np.asarray(m.position[:2])
         hull = cv2.convexHull(xy.astype(np.float32)).reshape(-1, 2)
         polys.append(hull.astype(np.float64))
+    for b in spec.blobs:  # solid blobs (rocks): the hull of their vertices below clearance
+        if not b.collision:
+            continue
+        v = blob_points(b)
+        v = v[v[:, 2] + b.z < clearance]
+        if len(v) >= 3:
+            xy = v[:, :2] @ _rot(b.yaw).T + np.asarray(b.center)
+            polys.append(cv2.convexHull(xy.astype(np.float32)).reshape(-1, 2).astype(np.float64))
     return polys, circles
 
 

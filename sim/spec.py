@@ -217,6 +217,93 @@ class Light:
     specular: float = 0.05
 
 
+SCATTER_KINDS = ("grass", "bush")
+
+
+@dataclass(frozen=True)
+class Scatter:
+    """A patch of vegetation generated from a seed (:func:`sim.nature.scatter_mesh`).
+
+    Tussocks of grass blades or leafy bushes: thin double-sided triangles, all of one patch
+    merged into one mesh body. Seen, not solid: no collision, not in the free-space grid.
+
+    Attributes:
+        kind: "grass" (tussocks of narrow upright blades) or "bush" (clumps of wide leaves).
+        seed: layout seed (positions, blade shapes, colours).
+        center: (x, y) centre of the disc-shaped patch [m].
+        radius: radius of the patch [m]; the tussock centres are uniform in it.
+        count: number of tussocks (or bushes).
+        height: (min, max) height of a tussock [m].
+        spread: (min, max) radius of one tussock [m].
+        blades: blades (leaves) per tussock.
+        material: colour, and a texture each blade samples one colour of.
+    """
+
+    kind: str
+    seed: int
+    center: Point
+    radius: float
+    count: int
+    height: tuple[float, float] = (0.25, 0.6)
+    spread: tuple[float, float] = (0.08, 0.2)
+    blades: int = 10
+    material: Material = Material(color=(0.35, 0.55, 0.2))
+
+
+@dataclass(frozen=True)
+class Blob:
+    """A lumpy closed shape generated from a seed (:func:`sim.nature.blob_mesh`): a rock, a
+    tree's canopy, a hedge.
+
+    Attributes:
+        center: (x, y) [m].
+        size: (sx, sy, sz) extent before the lumps and the yaw [m].
+        seed: shape seed.
+        z: height of the bottom above the ground [m] (negative: partly buried).
+        yaw: rotation about z [rad].
+        roughness: relative size of the lumps, 0 (an ellipsoid) to 0.5.
+        collision: whether it is solid (its convex hull); a solid blob whose bottom is below
+            :data:`sim.grid.CLEARANCE` is an obstacle of the free-space grid.
+        material: appearance.
+    """
+
+    center: Point
+    size: tuple[float, float, float]
+    seed: int = 0
+    z: float = 0.0
+    yaw: float = 0.0
+    roughness: float = 0.25
+    collision: bool = True
+    material: Material = Material(color=(0.5, 0.48, 0.45))
+
+
+@dataclass(frozen=True)
+class Sky:
+    """A distant skyline round the world (:func:`sim.nature.skyline_meshes`): the ground (in the
+    floor's material) out to a ring of hills, a tree line in front of them and a sky-coloured
+    backdrop. Visual only.
+
+    Attributes:
+        seed: shape seed (hill profile, tree positions and sizes).
+        radius: distance of the hills from the floor's centre [m]; keep ``radius`` plus half
+            the floor's diagonal within the camera's far plane.
+        hill_height: highest hill top above the ground [m].
+        trees: number of trees in the tree line.
+        tree_height: (min, max) height of a tree [m].
+        hill_color, tree_color: RGB in [0, 1].
+        sky_color: RGB in [0, 1] of the backdrop, or None for none (TinyRenderer's white).
+    """
+
+    seed: int = 0
+    radius: float = 30.0
+    hill_height: float = 5.0
+    trees: int = 60
+    tree_height: tuple[float, float] = (3.0, 7.0)
+    hill_color: Color = (0.42, 0.5, 0.35)
+    tree_color: Color = (0.16, 0.3, 0.14)
+    sky_color: Color | None = (0.72, 0.82, 0.95)
+
+
 @dataclass(frozen=True)
 class WorldSpec:
     """Everything a world is made of.
@@ -226,6 +313,9 @@ class WorldSpec:
         source: where it came from (a file path, or ``random:SEED``), for messages.
         floor: the floor; its rectangle bounds the free space.
         walls, boxes, cylinders, meshes: static geometry.
+        scatter: vegetation patches (seen, not solid).
+        blobs: rocks, canopies (solid or not).
+        sky: a distant skyline, or None.
         people: moving people.
         light: lighting of the renders.
         start: default start pose (x [m], y [m], theta [rad]).
@@ -240,12 +330,14 @@ class WorldSpec:
     boxes: tuple[Box, ...] = ()
     cylinders: tuple[Cylinder, ...] = ()
     meshes: tuple[Mesh, ...] = ()
+    scatter: tuple[Scatter, ...] = ()
+    blobs: tuple[Blob, ...] = ()
+    sky: Sky | None = None
     people: tuple[Person, ...] = ()
     light: Light = Light()
     start: tuple[float, float, float] = (0.0, 0.0, 0.0)
     places: Mapping[str, Point] = field(default_factory=dict)
     description: str = ""
-
 
 
 # --------------------------------------------------------------------------- lighting changes

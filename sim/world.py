@@ -32,7 +32,8 @@ from numpy.typing import NDArray
 from sim import grid as gridlib
 from sim._bullet import p
 from sim.camera import CameraParams, PanoramaCamera
-from sim.generate import random_world_spec
+from sim.catalog import WORLDS_DIR, bundled_worlds, resolve_spec  # noqa: F401 (re-exported)
+from sim.nature import blob_mesh, blob_points, scatter_mesh, skyline_meshes
 from sim.people import person_pose, step_aside
 from sim.shapes import TriMesh, box_mesh, cylinder_mesh, floor_mesh
 from sim.textures import procedural_texture
@@ -42,13 +43,10 @@ from sim.worldfile import (
     ProceduralTexture,
     Texture,
     WorldSpec,
-    load_world_file,
 )
 from topo_nav.checks import NON_NEGATIVE, POSITIVE, Range, check_value
 from topo_nav.errors import InputError, WorldSpecError
 from topo_nav.homing.panorama import make_ring_tables, remap_to_ring
-
-WORLDS_DIR = Path(__file__).parent / "worlds"
 
 #: Lateral friction of the floor (Bullet multiplies the two bodies' coefficients).
 FLOOR_FRICTION = 1.0
@@ -63,58 +61,6 @@ PERSON_GAP = 0.15
 MAX_POINTS = 1_000_000
 MAX_WAYPOINTS = 1000
 _WAYPOINTS = Range(2, MAX_WAYPOINTS, integer=True)
-
-
-def bundled_worlds() -> tuple[str, ...]:
-    """Names of the worlds shipped in ``sim/worlds``."""
-    return tuple(sorted(f.stem for f in WORLDS_DIR.glob("*.toml")))
-
-
-def resolve_spec(spec: str | Path | WorldSpec, *, seed: int | None = None) -> WorldSpec:
-    """Turn a spec string into a :class:`WorldSpec`.
-
-    Args:
-        spec: a bundled world's name, a path to a ``.toml`` world file, ``random:SEED``, or
-            ``random`` together with ``seed``; a WorldSpec is returned as it is.
-        seed: the seed of ``random``; only random worlds take one.
-
-    Raises:
-        WorldSpecError: unknown name (the message lists the bundled worlds), bad seed, or a bad
-            world file.
-    """
-    if isinstance(spec, WorldSpec):
-        if seed is not None:
-            raise WorldSpecError("a seed only applies to random worlds, got a WorldSpec")
-        return spec
-    text = str(spec)
-    if text == "random" or text.startswith("random:"):
-        if text == "random":
-            if seed is None:
-                raise WorldSpecError("world 'random' needs a seed: use random:SEED or seed=N")
-            return random_world_spec(seed)
-        raw = text.split(":", 1)[1]
-        try:
-            value = int(raw)
-        except ValueError:
-            value = None
-        if value is None or value < 0:
-            raise WorldSpecError(
-                f"world {text!r}: expected random:SEED with SEED an integer >= 0, got {raw!r}"
-            )
-        if seed is not None and seed != value:
-            raise WorldSpecError(f"world {text!r}: conflicting seed={seed}")
-        return random_world_spec(value)
-    if seed is not None:
-        raise WorldSpecError(f"world {text!r}: a seed only applies to random worlds")
-    if text in bundled_worlds():
-        return load_world_file(WORLDS_DIR / f"{text}.toml")
-    path = Path(text)
-    if path.suffix.lower() == ".toml" or path.exists():
-        return load_world_file(path)
-    raise WorldSpecError(
-        f"unknown world {text!r}: expected a bundled world ({', '.join(bundled_worlds())}), "
-        "a path to a .toml world file, or random:SEED"
-    )
 
 
 def _rgba(material: Material) -> list[float]:
@@ -141,7 +87,8 @@ class World:
 
     Attributes:
         spec: the spec it was built from.
-        body_ids: {"floor" | "wall" | "box" | "cylinder" | "mesh" | "person": [body ids]}.
+        body_ids: {"floor" | "wall" | "box" | "cylinder" | "mesh" | "scatter" | "blob" | "sky"
+            | "person": [body ids]}.
     """
 
     def __init__(
@@ -167,7 +114,8 @@ class World:
         self._steps = 0
         self._requested = 0.0
         self.body_ids: dict[str, list[int]] = {
-            k: [] for k in ("floor", "wall", "box", "cylinder", "mesh", "person")
+            k: [] for k in ("floor", "wall", "box", "cylinder", "mesh", "scatter", "blob", "sky",
+                            "person")
         }
         self._robots: dict[int, float] = {}  # body id -> footprint radius, people step aside
         self._tmp = tempfile.TemporaryDirectory(prefix="topo_nav_world_")
@@ -320,6 +268,8 @@ class World:
                 raise WorldSpecError(f"{spec.source}: cannot load mesh {m.path}")
             self._body("mesh", col, vis, m.position, m.yaw, m.material)
 
+        self._build_nature()
+
         for person in spec.people:
             col = p.createCollisionShape(
                 p.GEOM_CYLINDER, radius=person.radius, height=person.height, physicsClientId=c
@@ -328,6 +278,36 @@ class World:
             vis = self._mesh_visual(mesh, person.material)
             x, y = person.waypoints[0]
             self._body("person", col, vis, (x, y, person.height / 2), 0.0, person.material)
+
+    def _build_nature(self) -> None:
+        """Vegetation patches (no collision), blobs (a convex hull when solid), the skyline."""
+        c, spec = self._client, self.spec
+        for s in spec.scatter:
+            vis = self._mesh_visual(scatter_mesh(s), s.material)
+            self._body("scatter", -1, vis, (0.0, 0.0, 0.0), 0.0, s.material)
+        for b in spec.blobs:
+            col = -1
+            if b.collision:
+                col = p.createCollisionShape(
+                    p.GEOM_MESH, vertices=blob_points(b).tolist(), physicsClientId=c
+                )
+            vis = self._mesh_visual(blob_mesh(b, _tile(b.material.texture)[0]), b.material)
+            self._body("blob", col, vis, (*b.center, b.z), b.yaw, b.material)
+        if spec.sky is not None:
+            sky = spec.sky
+            colors = {"hills": sky.hill_color, "trees": sky.tree_color, "backdrop": sky.sky_color}
+            tile = _tile(spec.floor.material.texture)[0]
+            for part, mesh in skyline_meshes(sky, spec.floor, tile).items():
+                if part == "ground":
+                    material = spec.floor.material
+                elif part == "hills":  # textured: features on the horizon
+                    dark = tuple(0.6 * v for v in sky.hill_color)
+                    texture = ProceduralTexture("noise", sky.seed, 1.0, 256, (sky.hill_color, dark))
+                    material = Material((1.0, 1.0, 1.0), texture)  # type: ignore[arg-type]
+                else:
+                    material = Material(colors[part])  # type: ignore[arg-type]
+                vis = self._mesh_visual(mesh, material)
+                self._body("sky", -1, vis, (0.0, 0.0, 0.0), 0.0, material)
 
     # ------------------------------------------------------------------ lifetime
 
