@@ -42,6 +42,7 @@ from topo_nav.nav.map import TopoMap
 from topo_nav.nav.params import FollowParams, GoalParams, NavParams, RecoveryParams
 from topo_nav.nav.phases import NavContext, NavState, Observation, follow_command, node_passed
 from topo_nav.nav.robot import BumpBearing, Bumper, FrameLatency, Robot
+from topo_nav.nav.scene import scene_scale
 from topo_nav.nav.steps import arrival_rival, check_nodes, needs, step
 
 __all__ = [
@@ -235,7 +236,8 @@ class Navigator:
         """Go to ``goal`` (node id or label): localize, plan, follow, dock, align, check."""
         wall0 = time.perf_counter()
         goal_id = self.map.resolve(goal)
-        ctx = NavContext(self.graph, goal_id, self.params)
+        scale = scene_scale(self.graph, goal_id, self.keyframe, self.params.compare)
+        ctx = NavContext(self.graph, goal_id, self.params, scale)
         prev = self.state
         s = NavState(t=prev.t, cycles=prev.cycles, omega=prev.omega, bumps=prev.bumps)
         while not s.phase.terminal:

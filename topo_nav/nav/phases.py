@@ -51,6 +51,7 @@ from topo_nav.homing.drive import turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
+from topo_nav.nav.scene import SceneScale
 
 __all__ = [
     "LOCALIZE_ATTEMPTS",
@@ -309,11 +310,15 @@ class NavContext:
         graph: the map's graph (edges with ``cost`` [m] and ``kind``); read only.
         goal: goal node id.
         params: navigation parameters.
+        scale: how fast the view changes near the goal: its factors tighten the goal
+            thresholds of the scale error and the offset where the features are far
+            (:mod:`topo_nav.nav.scene`).
     """
 
     graph: nx.Graph
     goal: int
     params: NavParams = field(default_factory=NavParams)
+    scale: SceneScale = field(default_factory=SceneScale)
 
     def edge(self, a: int, b: int) -> dict[str, Any]:
         """The attributes of edge (a, b)."""

@@ -256,6 +256,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     if _out_of_time(s, ctx):
         return fail(s, obs, ctx, "out of time")
     path, k, track = s.path, s.k, s.track
+    fe = ctx.scale.error_factor  # the goal thresholds, relative to how fast the view changes
     cmp = nxt = obs.views[path[k]]
     if k < len(path) - 1:
         nxt = obs.views[path[k + 1]]
@@ -291,8 +292,8 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     # the goal is abeam or behind, and the robot is or has been near it (the error grows
     # again once it has driven past: the frame it stopped on may already be beyond)
     if last and track.cycles >= f.min_node_cycles and (
-        (track.along < g.goal_along and min(cmp.error, s.best) < g.goal_near_error)
-        or cmp.error < g.goal_error
+        (track.along < g.goal_along and min(cmp.error, s.best) < g.goal_near_error * fe)
+        or cmp.error < g.goal_error * fe
     ):
         return _at_goal(s, ctx), None
     bearing = obs.bump_bearing if obs.collided else None
@@ -309,7 +310,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
                                - (math.pi if back else 0.0)))  # fmt: skip
     speed = f.cruise
     if last:
-        speed = float(np.clip(f.approach_gain * cmp.error, f.min_speed, f.cruise))
+        speed = float(np.clip(f.approach_gain * cmp.error / fe, f.min_speed, f.cruise))
     elif (nxt is not cmp and nxt.usable  # (nxt is cmp on the cycle a node is passed)
           and abs(wrap_angle(cmp.rotation - nxt.rotation)) > f.corner_angle):
         # the route turns sharply at this node (the two keyframes' headings differ by the
@@ -322,7 +323,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
                   follow_v=v, track=track)  # fmt: skip
     if last:
         s = _settle(s, cmp.error, ctx)
-        if s.best < g.settle_error and s.since >= g.settle_cycles:
+        if s.best < g.settle_error * fe and s.since >= g.settle_cycles:
             s = _at_goal(s, ctx)
     return s, cmd
 
@@ -391,8 +392,8 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     keyframe by bearing parallax (keyframe frame, so turning does not disturb its running mean)
     says which way the goal lies; the robot turns toward it, or away when backing is the
     shorter turn, and creeps at ``dock_speed`` until the smoothed offset is below
-    ``dock_offset``, stops improving over ``settle_cycles`` cycles of creeping, or
-    ``dock_time`` is spent. Then align."""
+    ``dock_offset`` (times the scene's offset factor), stops improving over ``settle_cycles``
+    cycles of creeping, or ``dock_time`` is spent. Then align."""
     p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
     align = replace(s, phase=Phase.ALIGN, count=0, lost=0)
     if s.count >= round(g.dock_time / p.dt):
@@ -412,7 +413,7 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             best, since = size, 0
         else:
             since += 1
-    if size < g.dock_offset or since >= g.settle_cycles:
+    if size < g.dock_offset * ctx.scale.offset_factor or since >= g.settle_cycles:
         return align, None
     # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
     ux, uy = toward_keyframe(mean, ph.heading_now(cmp.rotation, s.omega, obs.latency))
