@@ -40,6 +40,7 @@ from rich.table import Table
 from rich.text import Text
 from typer.core import TyperGroup
 
+from cli_conditions import CameraOpt, KidnapOpt, LightingOpt, ObstacleOpt, goto_conditions
 from cli_sweep import SWEEP_EPILOG, sweep
 from sim.people import MAX_PEOPLE
 from sim.spec import LIGHTING_PRESETS, Light, parse_lighting
@@ -536,6 +537,8 @@ def goto(
     steer: Annotated[Steer, typer.Option(
         help="What steers between nodes: bearings (bearing parallax) or a homing law "
              "(docs/teach.md compares them).")] = Steer.bearings,
+    lighting: LightingOpt = None, kidnap: KidnapOpt = None,
+    obstacle: ObstacleOpt = None, camera: CameraOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Repeat: go to a node by visual homing (simulated robot), judged on ground truth."""
@@ -546,7 +549,8 @@ def goto(
 
     nav = NavParams(compare=CompareParams(steer_method=steer.value))
     opts = GotoOptions(start=_parse_pose(start) if start else None, people=people,
-                       seed=seed, trajectory=trajectory, pipelined=camera_thread, nav=nav)
+                       seed=seed, trajectory=trajectory, pipelined=camera_thread, nav=nav,
+                       conditions=goto_conditions(lighting, kidnap, obstacle, camera))
     target_id: int | str = int(target) if target.isdigit() else target
     with _progress("goto", "node") as progress:
         res = run_goto(map_path, target_id, world, opts, progress=progress)

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from sim._bullet import p
 from sim.camera import CameraParams
+from sim.effects import CameraEffects, EffectsFilter
 from sim.world import World
 from topo_nav.checks import NON_NEGATIVE, POSITIVE, checked
 from topo_nav.errors import InputError
@@ -157,8 +158,11 @@ class SimRobot:
             the current pose). Render and the caller's processing of the previous frame then
             share the two cores. Deterministic: which frame is returned never depends on
             timing. Call :meth:`close` before the world is closed.
+        effects: camera effects (gain, noise, motion blur, dropped and frozen frames) applied
+            to every frame, drawn from ``seed`` (:class:`sim.effects.EffectsFilter`).
 
     The odometry frame is the start pose: ``odometry()`` starts at (0, 0, 0).
+    :meth:`teleport` carries the robot elsewhere (a kidnapping) without its odometry knowing.
     """
 
     def __init__(
@@ -168,6 +172,7 @@ class SimRobot:
         params: RobotParams | None = None,
         seed: int | np.random.Generator | None = 0,
         pipelined: bool = False,
+        effects: CameraEffects | None = None,
     ) -> None:
         self.world = world
         self.params = params or RobotParams()
@@ -175,6 +180,9 @@ class SimRobot:
         pose = world.spec.start if start_pose is None else start_pose
         x, y, th = (_finite_float(v, "start_pose") for v in pose)
         self._rng = np.random.default_rng(seed)
+        self._effects = None
+        if effects is not None and effects.active:
+            self._effects = EffectsFilter(effects, seed if isinstance(seed, int) else 0)
         c = world.client
         self.body = p.loadURDF(
             str(URDF_PATH),
@@ -209,6 +217,7 @@ class SimRobot:
         self._static_others = set(world.body_ids["floor"])
         world.add_robot(self.body, self.geometry.radius)
         self._pose = self._read_pose()
+        self._motion = (0.0, 0.0)  # true (v [m/s], omega [rad/s]) after the last step
         self._camera = ThreadPoolExecutor(1, "camera") if pipelined else None
         self._frame: NDArray[np.uint8] | None = None  # pipelined: the frame panorama() gives
         self._pending: Future | None = None  # pipelined: the frame rendering now
@@ -222,9 +231,10 @@ class SimRobot:
         """The panorama, (H, W, 3) uint8, rendered at the true pose (pipelined: at the pose
         after the step before last, see the class)."""
         if self._camera is None:
-            return self._render(self._pose)
+            return self._shot(self._pose, self._time, self._motion)
         if self._frame is None:
-            self._frame, self._frame_time = self._render(self._pose), self._time
+            self._frame = self._shot(self._pose, self._time, self._motion)
+            self._frame_time = self._time
         return self._frame
 
     @property
@@ -256,9 +266,11 @@ class SimRobot:
         self._ramp_motors()
         self.world.step(dt, on_substep=self._after_physics_step)
         self._pose = self._read_pose()
+        self._motion = self._read_motion()
         self._time += dt
         if self._camera is not None:
-            self._pending = self._camera.submit(self._render, self._pose)
+            self._pending = self._camera.submit(self._shot, self._pose, self._time,
+                                                self._motion)
             self._pending_time = self._time
 
     def close(self) -> None:
@@ -276,6 +288,29 @@ class SimRobot:
 
     # ------------------------------------------------------------------ extras
 
+    def teleport(self, pose: tuple[float, float, float]) -> None:
+        """Carry the robot to ``pose`` (x [m], y [m], theta [rad]) and set it down at rest
+        (base and wheels still, motors aiming at 0 until the next command ramps them up).
+
+        The wheel angles are kept, so odometry goes on from where it was: it does not know.
+        Pipelined, the frame rendering now (at the old pose) is still delivered next.
+        """
+        x, y, th = (_finite_float(v, "teleport pose") for v in pose)
+        if self._pending is not None:
+            self._frame, self._pending = self._pending.result(), None
+            self._frame_time = self._pending_time
+        c = self.world.client
+        p.resetBasePositionAndOrientation(
+            self.body, (x, y, self.geometry.wheel_radius + 0.001),
+            p.getQuaternionFromEuler((0.0, 0.0, th)), physicsClientId=c)
+        p.resetBaseVelocity(self.body, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), physicsClientId=c)
+        for j, phi in zip(self._wheels, self._wheel_angles(), strict=True):
+            p.resetJointState(self.body, j, phi, 0.0, physicsClientId=c)
+        self._motor = (0.0, 0.0)
+        self._apply_motors(0.0, 0.0)
+        self._pose = self._read_pose()
+        self._motion = (0.0, 0.0)
+
     def ground_truth_pose(self) -> Pose:
         """True pose (x [m], y [m], theta [rad]) in the world frame -- for evaluation only.
 
@@ -292,6 +327,11 @@ class SimRobot:
         return self._bump
 
     @property
+    def time(self) -> float:
+        """Robot time: the sum of the steps so far [s]."""
+        return self._time
+
+    @property
     def command(self) -> tuple[float, float]:
         """The last (v, omega) passed to :meth:`set_velocity`, before clipping."""
         return self._command
@@ -305,6 +345,18 @@ class SimRobot:
 
     def _render(self, pose: tuple[float, float, float]) -> NDArray[np.uint8]:
         return self.world.render_panorama(*pose, camera=self.params.camera)
+
+    def _shot(self, pose: tuple[float, float, float], t: float,
+              motion: tuple[float, float]) -> NDArray[np.uint8]:  # fmt: skip
+        """The frame the camera delivers at ``pose`` and robot time ``t`` (effects applied)."""
+        if self._effects is None:
+            return self._render(pose)
+        return self._effects.apply(self._render(pose), t, *motion)
+
+    def _read_motion(self) -> tuple[float, float]:
+        lin, ang = p.getBaseVelocity(self.body, physicsClientId=self.world.client)
+        th = self._pose[2]
+        return (float(lin[0] * math.cos(th) + lin[1] * math.sin(th)), float(ang[2]))
 
     def _apply_motors(self, left: float, right: float) -> None:
         p.setJointMotorControlArray(

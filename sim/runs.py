@@ -23,8 +23,9 @@ from typing import Annotated
 
 import numpy as np
 
+from sim.conditions import Conditions, Stage, check_kidnap_poses, repeat_spec
 from sim.people import random_people
-from sim.robot import RobotParams, SimRobot
+from sim.robot import RobotParams, SimRobot, read_geometry
 from sim.world import World, resolve_spec
 from topo_nav.checks import POSITIVE, POSITIVE_ANGLE, checked
 from topo_nav.errors import InputError
@@ -279,8 +280,9 @@ class BlindRobot:
     :func:`blind`).
     """
 
-    def __init__(self, robot: SimRobot) -> None:
+    def __init__(self, robot: SimRobot, after_step: Callable[[], None] | None = None) -> None:
         self._robot = robot
+        self._after_step = after_step  # the run's conditions (sim.conditions.Stage)
 
     def panorama(self) -> np.ndarray:
         return self._robot.panorama()
@@ -290,6 +292,8 @@ class BlindRobot:
 
     def step(self, dt: float) -> None:
         self._robot.step(dt)
+        if self._after_step is not None:
+            self._after_step()
 
     def collided(self) -> bool:
         return self._robot.collided()
@@ -310,10 +314,11 @@ class BlindOdometryRobot(BlindRobot):
         return self._robot.odometry()
 
 
-def blind(robot: SimRobot, odometry: bool = False) -> BlindRobot:
+def blind(robot: SimRobot, odometry: bool = False,
+          after_step: Callable[[], None] | None = None) -> BlindRobot:  # fmt: skip
     """``robot`` without its pose: a :class:`BlindRobot`, with odometry a
-    :class:`BlindOdometryRobot`."""
-    return BlindOdometryRobot(robot) if odometry else BlindRobot(robot)
+    :class:`BlindOdometryRobot`; ``after_step()`` runs after each of its steps."""
+    return (BlindOdometryRobot if odometry else BlindRobot)(robot, after_step)
 
 
 @dataclass(frozen=True)
@@ -336,6 +341,11 @@ class GotoResult:
         cycle_rate: panoramas the navigator processed per second of wall time, render and
             everything else of the run included [Hz] (cycles that only back off or wait are
             cheaper and not counted as frames, their time is).
+        false_success: the navigator said it reached, but ground truth is not within the
+            tolerances.
+        bumps: times the robot started touching something (rising edges of ``collided()``).
+        kidnaps: the kidnappings done: ``{"time": s, "from": [x, y, theta], "to": [...]}``.
+        conditions: the conditions of the run (:meth:`sim.conditions.Conditions.to_json`).
     """
 
     success: bool
@@ -358,6 +368,10 @@ class GotoResult:
     cycles: int
     cycle_rate: float
     trail: tuple[Pose, ...] = ()
+    false_success: bool = False
+    bumps: int = 0
+    kidnaps: tuple[dict, ...] = ()
+    conditions: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
         d = dict(vars(self))
@@ -365,6 +379,7 @@ class GotoResult:
         d["heading_error_deg"] = math.degrees(self.heading_error)
         d["nodes_visited"] = list(self.nodes_visited)
         d["blocked"] = [list(e) for e in self.blocked]
+        d["kidnaps"] = list(self.kidnaps)
         return d
 
 
@@ -382,6 +397,8 @@ class GotoOptions:
         pipelined: the camera renders the next frame while the navigator processes the last
             one (:class:`sim.robot.SimRobot`, one control period of latency, as a real
             camera); False (default) renders each frame on demand, at the current pose.
+        conditions: what differs from the teach run (:class:`sim.conditions.Conditions`:
+            lighting, kidnappings, obstacles, camera effects), in the repeat world only.
     """
 
     start: Pose | None = None
@@ -394,6 +411,7 @@ class GotoOptions:
     pipelined: bool = False
     nav: NavParams = field(default_factory=NavParams)
     robot: RobotParams | None = None
+    conditions: Conditions = field(default_factory=Conditions)
 
 
 def goto(
@@ -425,7 +443,8 @@ def goto(
             raise InputError(f"{map_path}: node {goal} has no recorded pose to judge against")
         first = topomap.nodes()[0]
         start = o.start if o.start is not None else first.gt_pose
-        spec = resolve_spec(spec_name)
+        cond = o.conditions
+        spec = repeat_spec(resolve_spec(spec_name), cond, start, read_geometry().radius)
         if o.people:
             with World(spec) as plain:
                 people = random_people(plain, o.people, np.random.default_rng(o.seed))
@@ -433,7 +452,11 @@ def goto(
         with World(spec) as world:
             if not world.is_free(start[0], start[1]):
                 raise InputError(f"start {start[:2]} is not free space in {spec_name}")
-            robot = SimRobot(world, start, o.robot, seed=o.seed, pipelined=o.pipelined)
+            check_kidnap_poses(world, cond)
+            robot = SimRobot(world, start, o.robot, seed=o.seed, pipelined=o.pipelined,
+                             effects=cond.camera)
+            nodes_xy = [n.gt_pose[:2] for n in topomap.nodes() if n.gt_pose is not None]
+            stage = Stage(robot, cond, nodes_xy, o.seed)
             rows: list[tuple] = []
             trail = [robot.ground_truth_pose()]
 
@@ -446,7 +469,8 @@ def goto(
                 if progress is not None:
                     progress(c.path_done, c.path_length, c.phase)
 
-            nav = Navigator(topomap, blind(robot, o.odometry), o.nav, on_cycle)
+            nav = Navigator(topomap, blind(robot, o.odometry, stage.after_step), o.nav,
+                            on_cycle)
             try:
                 res = nav.goto(goal)
             finally:
@@ -469,6 +493,8 @@ def goto(
         spl=spl, nodes_visited=res.visited, replans=res.replans, blocked=res.blocked,
         sim_time=res.time, wall_time=time.perf_counter() - wall0, cycles=res.cycles,
         cycle_rate=res.frames / max(res.wall_time, 1e-9), trail=tuple(trail),
+        false_success=res.reached and not success, bumps=stage.bumps,
+        kidnaps=tuple(stage.kidnaps), conditions=cond.to_json(),
     )  # fmt: skip
 
 

@@ -255,6 +255,11 @@ LIGHTING_PRESETS: dict[str, dict[str, Any]] = {
     "bright": {"ambient": 0.8, "diffuse": 0.5},
     "side": {"direction": (1.0, -0.6, 0.25)},
     "warm": {"color": (1.0, 0.82, 0.6)},
+    # sun low from the side: grazing light, strong against the shade, warm
+    "low_sun": {"direction": (1.0, 0.35, 0.18), "ambient": 0.32, "diffuse": 0.85,
+                "color": (1.0, 0.8, 0.55)},
+    # after sunset: dark, little contrast, a cool tint
+    "dusk": {"ambient": 0.22, "diffuse": 0.15, "specular": 0.0, "color": (0.7, 0.75, 1.0)},
 }
 """Named lighting changes: fields of :class:`Light` replaced in the world's light."""
 

@@ -2,7 +2,8 @@
 
 A **case** teaches one map (one or more routes in one world, appended, so loop closure joins
 them) and makes its **runs** on it: each a goto with a target, a start, a seed and a condition
-(``static``, or ``people``: walking people; the next conditions plug into :data:`CONDITIONS`).
+(``static``; ``people``: walking people; ``lighting``, ``kidnap``, ``obstacle``, ``camera``: the
+conditions of :mod:`sim.conditions`, see :data:`CONDITIONS`).
 Format reference, with an example file: ``docs/sweep-cases.md``::
 
     [[case]]
@@ -41,13 +42,20 @@ from typing import Any
 from topo_nav.checks import COUNT, POSITIVE, Range
 from topo_nav.errors import InputError, TopoNavError
 
-#: Conditions of a run and how each is checked. ``static``: the world as taught; ``people``:
-#: ``people`` >= 1 walking people. The next ones (lighting, kidnapping, obstacles) add an entry
-#: here and their fields to :class:`Run`.
+#: Conditions of a run (the report's column) and what each needs. A run may combine several
+#: (people during a kidnapping, say); its ``condition`` names the one it is filed under, by
+#: default the first of kidnap, obstacle, lighting, camera, people that it has.
 CONDITIONS: dict[str, str] = {
-    "static": "the world as taught (people = 0)",
+    "static": "the world as taught (no people, lighting, kidnap, obstacles or camera)",
     "people": "walking people during the run (people >= 1)",
+    "lighting": "other light than the teach run's (lighting = a preset or field=value)",
+    "kidnap": "the robot carried away during the run (kidnap = 'T' or 'T:x,y,theta')",
+    "obstacle": "new static cylinders (obstacles = ['x,y,r', ...])",
+    "camera": "camera effects (camera = 'gain=..,noise=..,blur=..,drop=..,freeze=..')",
 }
+#: The run field each condition needs (``static`` needs none of them).
+_CONDITION_FIELD = {"people": "people", "lighting": "lighting", "kidnap": "kidnap",
+                    "obstacle": "obstacles", "camera": "camera"}  # fmt: skip
 
 SEED = Range(0, 2**32 - 1, integer=True)
 PEOPLE = Range(0, 50, integer=True)
@@ -57,7 +65,8 @@ _LABEL = re.compile(r"([SE])(\d+)")
 
 _CASE_KEYS = {"id", "world", "routes", "teach_seed", "family", "expect_fail", "time_limit", "run"}
 _RUN_KEYS = {"name", "target", "start", "start_offset", "seed", "people", "condition",
-             "expect_fail", "time_limit"}  # fmt: skip
+             "expect_fail", "time_limit", "lighting", "kidnap", "obstacles",
+             "camera"}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -90,6 +99,11 @@ class Run:
         condition: a key of :data:`CONDITIONS`.
         expect_fail: why the run is expected to fail (a known limitation), or None.
         time_limit: wall-clock limit of the run [s], or None for the sweep's.
+        lighting: the repeat run's light (:func:`sim.spec.parse_lighting` spec), or None.
+        kidnap: kidnappings, each ``"T"`` or ``"T:x,y,theta"``
+            (:func:`sim.conditions.parse_kidnap`).
+        obstacles: new cylinders, each ``"x,y,r"`` [m].
+        camera: camera effects (:func:`sim.conditions.parse_camera` spec), or None.
     """
 
     name: str
@@ -100,6 +114,16 @@ class Run:
     condition: str = "static"
     expect_fail: str | None = None
     time_limit: float | None = None
+    lighting: str | None = None
+    kidnap: tuple[str, ...] = ()
+    obstacles: tuple[str, ...] = ()
+    camera: str | None = None
+
+    def conditions(self):
+        """The run's :class:`sim.conditions.Conditions`."""
+        from sim.conditions import parse_conditions
+
+        return parse_conditions(self.lighting, self.kidnap, self.obstacles, self.camera)
 
 
 @dataclass(frozen=True)
@@ -143,9 +167,15 @@ def family_of(world: str) -> str:
     return world
 
 
-def condition_of(people: int) -> str:
-    """The condition a run has when it does not say: ``people`` with people, else ``static``."""
-    return "people" if people > 0 else "static"
+def condition_of(people: int, lighting: str | None = None, kidnap: Sequence[str] = (),
+                 obstacles: Sequence[str] = (), camera: str | None = None) -> str:  # fmt: skip
+    """The condition a run has when it does not say: the first of ``kidnap``, ``obstacle``,
+    ``lighting``, ``camera``, ``people`` it has, else ``static``."""
+    for name, given in (("kidnap", kidnap), ("obstacle", obstacles), ("lighting", lighting),
+                        ("camera", camera), ("people", people > 0)):  # fmt: skip
+        if given:
+            return name
+    return "static"
 
 
 # --------------------------------------------------------------------------- keys
@@ -447,15 +477,67 @@ def _parse_run(raw: Any, source: str, case: str, index: int, n_routes: int,
                                          "'lateral,turn' or [lateral, turn] numbers [m, rad]"))
     seed = _number(raw.get("seed", 0), w("seed"), SEED)
     people = _number(raw.get("people", 0), w("people"), PEOPLE)
-    condition = raw.get("condition", condition_of(people))
+    given = _run_conditions(raw, w, floor)
+    condition = raw.get("condition", condition_of(people, **given))
     if condition not in CONDITIONS:
         raise InputError(f"{w('condition')}: expected one of {sorted(CONDITIONS)}, got "
                          f"{condition!r}")  # fmt: skip
-    if (condition == "people") != (people > 0):
-        raise InputError(f"{w('condition')}: {condition!r} with people = {people}; expected "
+    has = {"people": people > 0, **{k: bool(v) for k, v in given.items()}}
+    needs = _CONDITION_FIELD.get(condition)
+    if (needs is None and any(has.values())) or (needs is not None and not has[needs]):
+        what = {k: raw[k] for k in has if k in raw} or "none of them"
+        raise InputError(f"{w('condition')}: {condition!r} with {what}; expected "
                          f"{CONDITIONS[condition]}")  # fmt: skip
     expect = raw.get("expect_fail")
     if expect is not None:
         expect = _text(expect, w("expect_fail"), "a reason (a string)")
     limit = _limit(raw.get("time_limit"), w("time_limit"))
-    return Run(name, target, start, seed, people, condition, expect, limit)
+    return Run(name, target, start, seed, people, condition, expect, limit, **given)
+
+
+def _strings(value: Any, where: str, what: str) -> list[str]:
+    items = [value] if isinstance(value, str) else value
+    if not isinstance(items, list) or not all(isinstance(v, str) for v in items):
+        raise InputError(f"{where}: expected {what} or a list of them, got {value!r}")
+    return items
+
+
+def _run_conditions(raw: Mapping[str, Any], w, floor: Bounds | None) -> dict[str, Any]:
+    """The run's ``lighting``, ``kidnap``, ``obstacles`` and ``camera``, checked
+    (:mod:`sim.conditions`) and in a canonical form (what the run key hashes)."""
+    from sim.conditions import (
+        camera_text,
+        parse_camera,
+        parse_conditions,
+        parse_kidnap,
+        parse_lighting_spec,
+        parse_obstacle,
+    )
+
+    out: dict[str, Any] = {"lighting": None, "kidnap": (), "obstacles": (), "camera": None}
+    if "lighting" in raw:
+        if not isinstance(raw["lighting"], str):
+            raise InputError(f"{w('lighting')}: expected a lighting spec (a string), got "
+                             f"{raw['lighting']!r}")  # fmt: skip
+        out["lighting"] = parse_lighting_spec(raw["lighting"], w("lighting"))
+    if "kidnap" in raw:
+        items = _strings(raw["kidnap"], w("kidnap"), "'T' or 'T:x,y,theta' [s; m, m, rad]")
+        out["kidnap"] = tuple(parse_kidnap(k, w("kidnap")).text() for k in items)
+        parse_conditions(kidnap=out["kidnap"], where=w(""))  # times in increasing order
+    if "obstacles" in raw:
+        obs = [parse_obstacle(o, w("obstacles"))
+               for o in _strings(raw["obstacles"], w("obstacles"), "'x,y,r' [m]")]  # fmt: skip
+        off = next((o for o in obs if not _inside(o.x, o.y, floor)), None)
+        if off is not None:
+            raise InputError(f"{w('obstacles')}: expected centres with {_floor_text(floor)}, "
+                             f"got {off.text()}")  # fmt: skip
+        out["obstacles"] = tuple(o.text() for o in obs)
+    if "camera" in raw:
+        if not isinstance(raw["camera"], str):
+            raise InputError(f"{w('camera')}: expected camera effects 'field=value,...' (a "
+                             f"string), got {raw['camera']!r}")  # fmt: skip
+        out["camera"] = camera_text(parse_camera(raw["camera"], w("camera")))
+        if not out["camera"]:
+            raise InputError(f"{w('camera')}: expected at least one effect other than its "
+                             f"default, got {raw['camera']!r}")  # fmt: skip
+    return out

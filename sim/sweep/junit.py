@@ -28,7 +28,7 @@ def _clean(text: Any) -> str:
 
 def _details(record: dict[str, Any]) -> str:
     keys = ("position_error", "heading_error_deg", "spl", "lateral_rmse", "replans", "worker",
-            "seed", "key")
+            "seed", "key", "false_success", "bumps", "kidnaps", "lighting", "obstacles", "camera")
     return "\n".join(f"{k}: {record.get(k)}" for k in keys)
 
 
@@ -39,7 +39,8 @@ def testcase(record: dict[str, Any]) -> ET.Element:
                       name=_clean(record["id"]), time=f"{record.get('wall_time') or 0.0:.3f}")
     v, reason = verdict(record), _clean(record.get("reason") or "")
     if v == FAILED:
-        ET.SubElement(case, "failure", message=reason, type="not reached").text = \
+        kind = "false success" if record.get("false_success") else "not reached"
+        ET.SubElement(case, "failure", message=reason, type=kind).text = \
             _clean(_details(record))
     elif v == ERROR:
         ET.SubElement(case, "error", message=reason, type="error").text = \

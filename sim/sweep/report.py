@@ -99,6 +99,20 @@ def _counts(entries: Sequence[Record]) -> dict[str, Any]:
         "median_lateral_rmse": _median(e.get("lateral_rmse") for e in counted),
         "expected_failures": sum(1 for e in entries if verdict(e) == EXPECTED),
         "unexpectedly_passed": sum(1 for e in entries if verdict(e) == UNEXPECTED_PASS),
+        **_condition_counts(counted),
+    }
+
+
+def _condition_counts(counted: Sequence[Record]) -> dict[str, Any]:
+    """``false_successes`` (the navigator said reached, ground truth disagrees), ``kidnapped``
+    (runs in which a kidnapping happened), ``kidnaps_recovered`` (of those, the successes) and
+    ``bumps`` (their sum), over the runs that count."""
+    kidnapped = [e for e in counted if e.get("kidnaps")]
+    return {
+        "false_successes": sum(1 for e in counted if e.get("false_success")),
+        "kidnapped": len(kidnapped),
+        "kidnaps_recovered": sum(1 for e in kidnapped if e.get("success")),
+        "bumps": sum(e.get("bumps") or 0 for e in counted),
     }
 
 
@@ -218,6 +232,8 @@ COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("median lateral RMSE [m]", "median_lateral_rmse", ".3f"), ("errors", "errors", "d"),
     ("expected failures", "expected_failures", "d"),
     ("unexpectedly passed", "unexpectedly_passed", "d"),
+    ("false successes", "false_successes", "d"), ("kidnapped", "kidnapped", "d"),
+    ("kidnaps recovered", "kidnaps_recovered", "d"), ("bumps", "bumps", "d"),
 )
 
 
@@ -247,6 +263,12 @@ def _run_line(e: Record) -> str:
     if e.get("verdict") == ERROR or e.get("status") == "error":
         why += f" ({e['traceback_tail']})" if e.get("traceback_tail") else ""
     err = "" if e.get("position_error") is None else f", {e['position_error']:.3f} m from target"
+    if e.get("false_success"):
+        err += " (FALSE SUCCESS: the navigator said reached)"
+    if e.get("kidnaps"):
+        err += f", kidnapped at {', '.join(str(k['time']) for k in e['kidnaps'])} s"
+    if e.get("bumps"):
+        err += f", {e['bumps']} bump(s)"
     expected = f" (expected: {e['expect_reason']})" if e.get("expect_reason") else ""
     return f"- `{e['id']}` {e['verdict']}: {why}{err}{expected}"
 

@@ -211,6 +211,9 @@ def base_record(case: Case, run: Run, key: str, version: str) -> dict:
         "teach_wall_time": None, "overhead": None, "compute_time": None,
         "transfer_time": None, "path_note": None, "key": key, "code_version": version,
         "traceback": None, "attempts": 1, "taught_path": [], "driven_path": [],
+        "lighting": run.lighting, "kidnap": list(run.kidnap), "obstacles": list(run.obstacles),
+        "camera": run.camera, "reached": None, "false_success": None, "bumps": None,
+        "kidnaps": [], "blocked": None,
     }  # fmt: skip
 
 
@@ -232,7 +235,8 @@ def _repeat(case: Case, run: Run, taught: TaughtMap) -> dict:
         else:
             start = None
         res = goto(path, goal, case.world,
-                   GotoOptions(start=start, people=run.people, seed=run.seed))
+                   GotoOptions(start=start, people=run.people, seed=run.seed,
+                               conditions=run.conditions()))
         driven = np.array([p[:2] for p in res.trail])
         with TopoMap.open(path, readonly=True) as m:
             paths = path_metrics(m, (start or first)[:2], goal, driven)
@@ -243,6 +247,8 @@ def _repeat(case: Case, run: Run, taught: TaughtMap) -> dict:
         "replans": res.replans,
         "nodes_visited": len(res.nodes_visited), "sim_time": res.sim_time,
         "path_length": res.path_length, "shortest": res.shortest, **paths,
+        "reached": bool(res.reached), "false_success": bool(res.false_success),
+        "bumps": res.bumps, "kidnaps": list(res.kidnaps), "blocked": [list(e) for e in res.blocked],
     }  # fmt: skip
 
 
