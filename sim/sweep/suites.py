@@ -10,13 +10,17 @@
 - ``full``: 43 worlds (``random:1`` .. ``random:40`` and the three bundled ones), one map
   each, 5 runs per map (to the end, to the middle, to the end from 0.4 m off and turned 90
   deg, and with 4 people to the end and to the middle): 215 runs.
+- ``generalize``: teach under one condition, repeat under others (:mod:`sim.conditions`): 6
+  maps x 8 runs (static, people, lighting low_sun, dusk and one more preset, a kidnapping,
+  an obstacle with room round it, camera effects) and two blocked routes: 51 runs.
+- ``generalize-smoke``: its 4 conditions on the smoke suite's short route, for CI.
 """
 
 from __future__ import annotations
 
 import math
 
-from sim.sweep.cases import Case, Run, Start, check_unique, condition_of, family_of
+from sim.sweep.cases import Case, Run, Start, check_unique, condition_of, family_of, parse_cases
 from topo_nav.errors import InputError
 
 OFFICE = "1.5,1.5;4.5,1.6;8.0,1.4;8.5,4.2"
@@ -94,7 +98,72 @@ def full() -> tuple[Case, ...]:
     return tuple(out)
 
 
-SUITES = {"smoke": smoke, "standard": standard, "full": full}
+#: The corridor loop both ways round, from its south-west corner to the top of its middle
+#: corridor: east then north, and north then east.
+
+LOOP_EAST = "1.0,1.0;10.25,1.0;10.25,12.9"
+LOOP_WEST = "1.0,1.0;1.0,12.9;10.25,12.9"
+#: The camera effects of the ``generalize`` suite: brighter exposure, noise, motion blur,
+#: a frame dropped every 20 and a freeze every 50.
+CAMERA = "gain=1.4,noise=6,blur=0.05,drop=0.05,freeze=0.02"
+#: generalize's maps: (id, world, routes, a point on the taught path with room to detour round
+#: an obstacle there (x, y) [m], the third lighting preset). The random worlds' points lie on
+#: their ``random:3`` routes (taught with seed = the world's), at 45 % of the length.
+_GENERAL: list[tuple[str, str, tuple[str, ...], tuple[float, float], str]] = [
+    ("office", "office", (OFFICE,), (3.0, 1.55), "dim"),
+    ("two_rooms", "two_rooms", (TWO_ROOMS,), (3.5, 2.55), "bright"),
+    ("corridor", "corridor_loop", (CORRIDOR_TURN,), (14.5, 0.75), "side"),
+    ("random1", "random:1", ("random:3",), (7.59, 6.13), "warm"),
+    ("random3", "random:3", ("random:3",), (9.4, 1.11), "dim"),
+    ("random5", "random:5", ("random:3",), (4.31, 7.99), "side"),
+]  # fmt: skip
+
+
+def _general_runs(seed: int, detour: tuple[float, float], third: str) -> list[dict]:
+    return [
+        {"name": "static", "seed": seed},
+        {"name": "people", "seed": seed + 100, "people": 4},
+        {"name": "low_sun", "seed": seed, "lighting": "low_sun"},
+        {"name": "dusk", "seed": seed, "lighting": "dusk"},
+        {"name": third, "seed": seed, "lighting": third},
+        {"name": "kidnap", "seed": seed, "kidnap": "15"},
+        {"name": "obstacle", "seed": seed, "obstacles": f"{detour[0]},{detour[1]},0.25"},
+        {"name": "camera", "seed": seed, "camera": CAMERA},
+    ]
+
+
+def generalize() -> tuple[Case, ...]:
+    """Teach in one world, repeat under other conditions: 6 maps (3 bundled worlds, 3 random)
+    x 8 runs (static, people, 3 lighting presets, a kidnapping at 15 s, an obstacle on the
+    taught path with room round it, camera effects), an obstacle that blocks the office's only
+    route, and a corridor loop taught both ways round with its middle corridor blocked."""
+    docs = []
+    for cid, world, routes, detour, third in _GENERAL:
+        seed = int(world.split(":")[1]) if world.startswith("random:") else 0
+        docs.append({"id": cid, "world": world, "routes": list(routes), "teach_seed": seed,
+                     "run": _general_runs(seed, detour, third)})  # fmt: skip
+    docs[0]["run"].append({
+        "name": "blocked", "obstacles": "9.25,3.0,0.6",
+        "expect_fail": "the only taught route is blocked: the navigator should stop, 'blocked'"})
+    docs.append({"id": "corridor_loop", "world": "corridor_loop",
+                 "routes": [LOOP_EAST, LOOP_WEST], "run": [
+                     {"name": "static", "target": "E0"},
+                     {"name": "blocked", "target": "E0", "obstacles": "10.25,4.0,0.9"}]})
+    return parse_cases({"case": docs}, source="suite generalize")
+
+
+
+def generalize_smoke() -> tuple[Case, ...]:
+    """generalize in little, for CI: the smoke suite's 2.5 m office route under dusk, camera
+    effects, a kidnapping at 6 s and an obstacle beside the route."""
+    runs = [{"name": "dusk", "lighting": "dusk"}, {"name": "camera", "camera": CAMERA},
+            {"name": "kidnap", "kidnap": "6"}, {"name": "obstacle", "obstacles": "2.75,1.2,0.2"}]
+    doc = {"id": "office_short", "world": "office", "routes": ["1.5,1.5;4.0,1.6"], "run": runs}
+    return parse_cases({"case": [doc]}, source="suite generalize-smoke")
+
+
+SUITES = {"smoke": smoke, "standard": standard, "full": full, "generalize": generalize,
+          "generalize-smoke": generalize_smoke}
 
 
 def suite(name: str) -> tuple[Case, ...]:
