@@ -100,9 +100,9 @@ def full() -> tuple[Case, ...]:
 
 #: The corridor loop both ways round, from its south-west corner to the top of its middle
 #: corridor: east then north, and north then east.
-
 LOOP_EAST = "1.0,1.0;10.25,1.0;10.25,12.9"
 LOOP_WEST = "1.0,1.0;1.0,12.9;10.25,12.9"
+
 #: The camera effects of the ``generalize`` suite: brighter exposure, noise, motion blur,
 #: a frame dropped every 20 and a freeze every 50.
 CAMERA = "gain=1.4,noise=6,blur=0.05,drop=0.05,freeze=0.02"
