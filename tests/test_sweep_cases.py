@@ -124,6 +124,27 @@ BAD = [
     ('name = "r1"', 'name = "r1"\nspeed = 2', "speed"),
     ('name = "r1"', 'name = "r1"\ntime_limit = -5', "time_limit"),
     ('name = "r1"', 'name = "r1"\nexpect_fail = ""', "expect_fail"),
+    # the conditions between teach and repeat (sim/conditions.py)
+    ('name = "r1"', 'name = "r1"\nlighting = "noon"', "lighting"),
+    ('name = "r1"', 'name = "r1"\nlighting = 3', "lighting"),
+    ('name = "r1"', 'name = "r1"\nlighting = "ambient=-1"', "lighting"),
+    ('name = "r1"', 'name = "r1"\nkidnap = "soon"', "kidnap"),
+    ('name = "r1"', 'name = "r1"\nkidnap = "-3"', "kidnap"),
+    ('name = "r1"', 'name = "r1"\nkidnap = "10:1,2"', "kidnap"),
+    ('name = "r1"', 'name = "r1"\nkidnap = ["20", "10"]', "kidnap"),
+    ('name = "r1"', 'name = "r1"\nkidnap = 10', "kidnap"),
+    ('name = "r1"', 'name = "r1"\nobstacles = "3,1.5"', "obstacles"),
+    ('name = "r1"', 'name = "r1"\nobstacles = "3,1.5,0"', "obstacles"),
+    ('name = "r1"', 'name = "r1"\nobstacles = "3,1.5,3.5"', "obstacles"),
+    ('name = "r1"', 'name = "r1"\nobstacles = ["30,1.5,0.3"]', "obstacles"),
+    ('name = "r1"', 'name = "r1"\ncamera = "gain=20"', "camera"),
+    ('name = "r1"', 'name = "r1"\ncamera = "fog=1"', "camera"),
+    ('name = "r1"', 'name = "r1"\ncamera = "noise=x"', "camera"),
+    ('name = "r1"', 'name = "r1"\ncamera = "gain=1"', "camera"),
+    ('name = "r1"', 'name = "r1"\ncamera = "drop=1.5"', "camera"),
+    ('name = "r1"', 'name = "r1"\ncondition = "kidnap"', "condition"),
+    ('name = "r1"', 'name = "r1"\nlighting = "dusk"\ncondition = "static"', "condition"),
+    ('name = "r1"', 'name = "r1"\nlighting = "dusk"\ncondition = "camera"', "condition"),
     # values that parse but would fail (exit 1) only when the task runs
     ('routes = "1.5,1.5;3,1.5"', 'routes = "1.5,1.5;nan,1.5"', "routes[0]"),
     ('routes = "1.5,1.5;3,1.5"', 'routes = "1.5,1.5;3,inf"', "routes[0]"),
@@ -364,3 +385,54 @@ def test_suite_lookup():
     assert load("smoke") == smoke()
     with pytest.raises(InputError, match="suite name"):
         suite("nope")
+
+
+# ------------------------------------------------------------------------------ conditions
+
+
+def test_condition_keys_round_trip_and_name_the_condition():
+    runs = parse_cases({"case": [{"id": "a", "world": "office", "routes": "1.5,1.5;3,1.5",
+                                  "run": [
+        {"name": "l", "lighting": " dusk "},
+        {"name": "k", "kidnap": "20", "people": 2},
+        {"name": "k2", "kidnap": ["10.0", "30:4.5,1.6,1.5"]},
+        {"name": "o", "obstacles": ["3,1.5,0.30", "4.0,2,1"]},
+        {"name": "c", "camera": "noise=6, gain=1.40"},
+        {"name": "p", "people": 3, "lighting": "dim", "condition": "people"},
+    ]}]})[0].runs  # fmt: skip
+    by = {r.name: r for r in runs}
+    assert (by["l"].lighting, by["l"].condition) == ("dusk", "lighting")
+    assert (by["k"].kidnap, by["k"].condition, by["k"].people) == (("20",), "kidnap", 2)
+    assert by["k2"].kidnap == ("10", "30:4.5,1.6,1.5")
+    assert (by["o"].obstacles, by["o"].condition) == (("3,1.5,0.3", "4,2,1"), "obstacle")
+    # canonical: the fields in CameraEffects' order, defaults left out
+    assert (by["c"].camera, by["c"].condition) == ("gain=1.4,noise=6", "camera")
+    assert (by["p"].condition, by["p"].lighting) == ("people", "dim")
+    cond = by["k2"].conditions()
+    assert [k.time for k in cond.kidnaps] == [10.0, 30.0]
+    assert cond.kidnaps[1].pose == (4.5, 1.6, 1.5)
+    assert by["c"].conditions().camera.gain == 1.4
+
+
+def test_each_condition_changes_the_run_key():
+    case = _case()
+    base = run_key(case, Run("end"), "v1")
+    variants = [Run("end", lighting="dusk"), Run("end", kidnap=("20",)),
+                Run("end", obstacles=("3,1.5,0.3",)), Run("end", camera="noise=6"),
+                Run("end", lighting="dim")]  # fmt: skip
+    keys = {run_key(case, r, "v1") for r in variants}
+    assert base not in keys and len(keys) == len(variants)
+
+
+def test_generalize_suites():
+    cases = suite("generalize")
+    runs = _runs(cases)
+    assert 45 <= len(runs) <= 80
+    conditions = {r.condition for _, r in runs}
+    assert conditions == {"static", "people", "lighting", "kidnap", "obstacle", "camera"}
+    lights = {r.lighting for _, r in runs if r.lighting}
+    assert {"low_sun", "dusk"} <= lights and len(lights) >= 4
+    assert {c.family for c in cases} >= {"office", "two_rooms", "corridor_loop", "random"}
+    assert any(r.expect_fail and r.obstacles for _, r in runs)  # the blocked only route
+    small = _runs(suite("generalize-smoke"))
+    assert len(small) <= 5 and {r.condition for _, r in small} >= {"kidnap", "obstacle"}

@@ -248,3 +248,27 @@ def test_a_written_report_is_a_valid_baseline(records, tmp_path):
     write_report(records, tmp_path, suite="smoke", plots=False)
     old = load_baseline(tmp_path / "report.json")
     assert compare(records, old)["newly_failing"] == [] and len(old) == 7
+
+
+def test_false_successes_and_kidnaps_recovered_by_family_and_condition(tmp_path):
+    kid = [{"time": 15.0, "from": [1, 1, 0], "to": [4, 1, 0]}]
+    recs = [
+        record("a", "k1", condition="kidnap", kidnaps=kid),  # recovered
+        record("a", "k2", condition="kidnap", success=False, kidnaps=kid, bumps=1),
+        record("a", "k3", condition="kidnap", kidnaps=[]),  # over before 15 s: not kidnapped
+        record("a", "d", condition="lighting", success=False, reached=True, false_success=True),
+        record("a", "o", condition="obstacle", success=False, bumps=3),
+    ]
+    rows = {g["condition"]: g for g in summarize(recs)}
+    assert (rows["kidnap"]["kidnapped"], rows["kidnap"]["kidnaps_recovered"]) == (2, 1)
+    assert rows["kidnap"]["bumps"] == 1 and rows["obstacle"]["bumps"] == 3
+    assert rows["lighting"]["false_successes"] == 1 and rows["kidnap"]["false_successes"] == 0
+    total = overall(recs)
+    assert (total["false_successes"], total["kidnapped"], total["kidnaps_recovered"]) == (1, 2, 1)
+    write_report(recs, tmp_path, suite="generalize", plots=False)
+    md = (tmp_path / "report.md").read_text()
+    assert "false successes" in md and "kidnaps recovered" in md
+    assert "FALSE SUCCESS" in md and "kidnapped at 15.0 s" in md
+    case = {c.get("name"): c for c in ET.parse(tmp_path / "junit.xml").getroot().iter("testcase")}
+    assert case["a/d"].find("failure").get("type") == "false success"
+    assert case["a/o"].find("failure").get("type") == "not reached"
