@@ -9,8 +9,8 @@ applies them to the repeat world only (the map was taught without them). Formats
 - lighting: a :func:`sim.spec.parse_lighting` spec (presets ``dim``, ``bright``, ``side``,
   ``warm``, ``low_sun``, ``dusk`` and ``field=value``), e.g. ``"dusk"`` or ``"dim,warm"``;
 - kidnap: ``T`` (at robot time T [s], a pose drawn from the run's seed near a taught node,
-  >= :data:`KIDNAP_MIN_JUMP` away) or ``T:x,y,theta`` [s: m, m, rad] (that pose; it must be
-  free);
+  >= :data:`KIDNAP_MIN_JUMP` away: :func:`draw_kidnap_pose`) or ``T:x,y,theta``
+  [s: m, m, rad] (that pose; it must be free);
 - obstacle: ``x,y,r`` [m], a cylinder :data:`OBSTACLE_HEIGHT` high, r in (0, 3];
 - camera: ``field=value`` tokens joined by ``,`` of :class:`sim.effects.CameraEffects`, e.g.
   ``"gain=1.4,noise=6,blur=0.05,drop=0.05,freeze=0.02"``.
@@ -240,24 +240,28 @@ def repeat_spec(spec, conditions: Conditions, start: Sequence[float], robot_radi
 
 
 def draw_kidnap_pose(world, nodes_xy: Sequence[Sequence[float]], here: Sequence[float],
-                     rng, tries: int = 500) -> tuple[float, float, float]:  # fmt: skip
+                     rng, tries: int = 200) -> tuple[float, float, float]:  # fmt: skip
     """A pose near a random taught node (within :data:`KIDNAP_NEAR_NODE`, random heading),
     reachable in ``world`` and at least :data:`KIDNAP_MIN_JUMP` from ``here``.
 
+    When ``tries`` draws find none (a short route: every node is near ``here``), the distance
+    to the node is doubled, up to 8 times :data:`KIDNAP_NEAR_NODE`.
+
     Raises:
-        InputError: none found in ``tries`` draws.
+        InputError: none found even then.
     """
-    pts = [tuple(map(float, q[:2])) for q in nodes_xy]
-    for _ in range(tries):
-        nx, ny = pts[int(rng.integers(len(pts)))]
-        rho, phi = KIDNAP_NEAR_NODE * math.sqrt(rng.random()), rng.uniform(-math.pi, math.pi)
-        x, y = nx + rho * math.cos(phi), ny + rho * math.sin(phi)
-        th = float(rng.uniform(-math.pi, math.pi))
-        if (math.hypot(x - here[0], y - here[1]) >= KIDNAP_MIN_JUMP
-                and world.is_reachable(x, y)):  # fmt: skip
-            return (x, y, th)
-    raise InputError(f"kidnap: no reachable pose within {KIDNAP_NEAR_NODE:g} m of a taught node "
-                     f"and {KIDNAP_MIN_JUMP:g} m from ({here[0]:.2f}, {here[1]:.2f})")
+    pts = [tuple(map(float, q[:2])) for q in nodes_xy] or [tuple(map(float, here[:2]))]
+    for near in (KIDNAP_NEAR_NODE * 2**k for k in range(4)):
+        for _ in range(tries):
+            nx, ny = pts[int(rng.integers(len(pts)))]
+            rho, phi = near * math.sqrt(rng.random()), rng.uniform(-math.pi, math.pi)
+            x, y = nx + rho * math.cos(phi), ny + rho * math.sin(phi)
+            th = float(rng.uniform(-math.pi, math.pi))
+            if (math.hypot(x - here[0], y - here[1]) >= KIDNAP_MIN_JUMP
+                    and world.is_reachable(x, y)):  # fmt: skip
+                return (x, y, th)
+    raise InputError(f"kidnap: no reachable pose within {8 * KIDNAP_NEAR_NODE:g} m of a taught "
+                     f"node and {KIDNAP_MIN_JUMP:g} m from ({here[0]:.2f}, {here[1]:.2f})")
 
 
 def check_kidnap_poses(world, conditions: Conditions) -> None:

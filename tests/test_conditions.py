@@ -250,3 +250,25 @@ def test_dusk_is_darker_and_low_sun_shades_the_floor_from_the_side():
     cols = lit[:100].all(axis=0)
     gain = low[:100, cols].mean(axis=(0, 2)) / base[:100, cols].mean(axis=(0, 2))
     assert gain.max() > 1.1 and gain.max() > 1.5 * ratio_floor
+
+
+@pytest.mark.slow
+def test_a_goto_run_under_conditions_records_them(tmp_path):
+    from sim.runs import GotoOptions, goto, teach_route
+
+    m = tmp_path / "m.db"
+    teach_route("office", "1.5,1.5;4.0,1.6", m, label_start="S0", label_end="E0")
+    # carried 1 m on along the route at 4 s (robot time), so the run stays short
+    cond = parse_conditions("dim", "4:3.4,1.6,0", ["2.75,0.9,0.15"], "noise=4,drop=0.1")
+    res = goto(m, "E0", options=GotoOptions(conditions=cond, seed=2))
+    d = res.to_json()
+    assert d["conditions"] == {"lighting": "dim", "kidnaps": ["4:3.4,1.6,0"],
+                               "obstacles": ["2.75,0.9,0.15"], "camera": "noise=4,drop=0.1"}
+    assert res.false_success == (res.reached and not res.success)
+    assert res.bumps >= 0
+    # 2.5 m at <= 0.25 m/s takes > 4 s: the kidnapping happened, the trail jumps there
+    (k,) = res.kidnaps
+    assert k["time"] == pytest.approx(4.0, abs=0.21) and k["to"] == [3.4, 1.6, 0.0]
+    i = next(i for i, p in enumerate(res.trail) if abs(p[0] - 3.4) < 0.02)
+    before = res.trail[i - 1]
+    assert math.hypot(3.4 - before[0], 1.6 - before[1]) > 0.5  # no drive does 0.5 m in a step
