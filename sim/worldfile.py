@@ -18,9 +18,12 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from sim.nature import MAX_BLADES
 from sim.spec import (
     DEFAULT_WALL_HEIGHT,
     PERSON_MODES,
+    SCATTER_KINDS,
+    Blob,
     Box,
     Color,
     Cylinder,
@@ -32,6 +35,8 @@ from sim.spec import (
     Person,
     Point,
     ProceduralTexture,
+    Scatter,
+    Sky,
     Texture,
     Wall,
     WorldSpec,
@@ -43,6 +48,7 @@ from topo_nav.errors import WorldSpecError
 __all__ = [
     "MAX_COORD",
     "MAX_SIZE",
+    "Blob",
     "Box",
     "Cylinder",
     "Floor",
@@ -52,6 +58,8 @@ __all__ = [
     "Mesh",
     "Person",
     "ProceduralTexture",
+    "Scatter",
+    "Sky",
     "Texture",
     "Wall",
     "WorldSpec",
@@ -70,6 +78,10 @@ FINITE = Range()
 SPEED = Range(0.0, 10.0)  # [m/s], people walk
 SCALE = Range(0.0, 1000.0, lo_open=True)
 UNIT = Range(0.0, 1.0)
+PLANT = Range(0.0, 20.0, lo_open=True)  # [m] a tussock's or a tree's height, a tussock's spread
+ROUGHNESS = Range(0.0, 0.5)
+BLADES = Range(1, 1000, integer=True)
+TREES = Range(0, 1000, integer=True)
 
 # --------------------------------------------------------------------------- parsing helpers
 
@@ -140,6 +152,13 @@ class _Entry:
     ) -> tuple[float, ...]:
         value = self.get(name, default)
         return _vector(value, n, lambda msg: self.error(name, msg), allowed)
+
+    def pair(self, name: str, default: Any, allowed: Range) -> tuple[float, float]:
+        """A (min, max) pair of numbers in ``allowed`` with min <= max."""
+        lo, hi = self.vector(name, 2, default, allowed)
+        if lo > hi:
+            raise self.error(name, f"expected [min, max] with min <= max, got {[lo, hi]}")
+        return lo, hi
 
     def points(self, name: str, min_count: int) -> tuple[Point, ...]:
         value = self.get(name, _REQUIRED)
@@ -235,8 +254,8 @@ def _entries(data: dict, key: str, label: str, known: tuple[str, ...]) -> list[_
 # --------------------------------------------------------------------------- the parser
 
 _TOP = (
-    "name", "description", "wall_height", "start", "places", "floor", "light",
-    "wall", "box", "cylinder", "mesh", "person",
+    "name", "description", "wall_height", "start", "places", "floor", "light", "sky",
+    "wall", "box", "cylinder", "mesh", "scatter", "blob", "person",
 )  # fmt: skip
 _MAT = ("color", "texture")
 _LIGHT_NUMBERS = ("ambient", "diffuse", "specular")
@@ -316,6 +335,67 @@ def _mesh(e: _Entry, base_dir: Path) -> Mesh:
     )
 
 
+#: A scatter patch without a texture: blades take their colours from this one.
+GRASS_TEXTURE = ProceduralTexture("noise", 0, 1.0, 64, ((0.42, 0.62, 0.2), (0.18, 0.3, 0.08)))
+
+
+def _scatter(e: _Entry, base_dir: Path) -> Scatter:
+    count, blades = e.integer("count", allowed=BLADES), e.integer("blades", 10, BLADES)
+    if count * blades > MAX_BLADES:
+        raise e.error("count", f"expected count x blades <= {MAX_BLADES:,} (each blade is two "
+                               f"triangles), got {count} x {blades} = {count * blades:,}")
+    material = _material(e, base_dir, (1.0, 1.0, 1.0))
+    if material.texture is None and not e.has("color"):
+        material = Material((1.0, 1.0, 1.0), GRASS_TEXTURE)
+    return Scatter(
+        kind=e.string("kind", "grass", choices=SCATTER_KINDS),
+        seed=e.integer("seed", 0),
+        center=e.vector("center", 2),  # type: ignore[arg-type]
+        radius=e.number("radius", allowed=LENGTH),
+        count=count,
+        height=e.pair("height", list(Scatter.height), PLANT),
+        spread=e.pair("spread", list(Scatter.spread), PLANT),
+        blades=blades,
+        material=material,
+    )
+
+
+def _blob(e: _Entry, base_dir: Path) -> Blob:
+    return Blob(
+        center=e.vector("center", 2),  # type: ignore[arg-type]
+        size=e.vector("size", 3, allowed=LENGTH),  # type: ignore[arg-type]
+        seed=e.integer("seed", 0),
+        z=e.number("z", 0.0, COORD),
+        yaw=math.radians(e.number("yaw_deg", 0.0)),
+        roughness=e.number("roughness", Blob.roughness, ROUGHNESS),
+        collision=e.boolean("collision", True),
+        material=_material(e, base_dir, Blob.material.color),
+    )
+
+
+_SKY = ("seed", "radius", "hill_height", "trees", "tree_height", "hill_color", "tree_color",
+        "sky_color", "backdrop")  # fmt: skip
+
+
+def _sky(data: dict, label: str) -> Sky | None:
+    if "sky" not in data:
+        return None
+    e, d = _Entry(f"{label}: [sky]", data["sky"], _SKY), Sky()
+    backdrop = e.boolean("backdrop", True)
+    if not backdrop and e.has("sky_color"):
+        raise e.error("sky_color", "only with backdrop = true")
+    return Sky(
+        seed=e.integer("seed", 0),
+        radius=e.number("radius", d.radius, LENGTH),
+        hill_height=e.number("hill_height", d.hill_height, LENGTH),
+        trees=e.integer("trees", d.trees, TREES),
+        tree_height=e.pair("tree_height", list(d.tree_height), PLANT),
+        hill_color=_color(e, "hill_color", d.hill_color),
+        tree_color=_color(e, "tree_color", d.tree_color),
+        sky_color=_color(e, "sky_color", d.sky_color) if backdrop else None,  # type: ignore[arg-type]
+    )
+
+
 def _person(e: _Entry, base_dir: Path) -> Person:
     return Person(
         waypoints=e.points("waypoints", 2),
@@ -373,6 +453,12 @@ def parse_world(data: dict, label: str, base_dir: Path) -> WorldSpec:
                         for e in entries("cylinder", "center", "radius", "height", "z")),
         meshes=tuple(_mesh(e, base_dir) for e in entries("mesh", "file", "position", "yaw_deg",
                                                          "scale", "collision")),
+        scatter=tuple(_scatter(e, base_dir) for e in entries("scatter", "kind", "seed", "center",
+                                                             "radius", "count", "height",
+                                                             "spread", "blades")),
+        blobs=tuple(_blob(e, base_dir) for e in entries("blob", "center", "size", "seed", "z",
+                                                        "yaw_deg", "roughness", "collision")),
+        sky=_sky(data, label),
         people=tuple(_person(e, base_dir) for e in entries("person", "waypoints", "speed",
                                                            "radius", "height", "mode", "offset")),
         light=_light(data, label),

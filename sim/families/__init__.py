@@ -13,7 +13,13 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from sim.families.field import field_world_spec
+from sim.families.plain import plain_world_spec
+from sim.families.warehouse import warehouse_world_spec
 from sim.spec import WorldSpec
 
 #: ``NAME:SEED`` world specs of the families: NAME -> generator(seed).
-FAMILIES: dict[str, Callable[[int], WorldSpec]] = {"field": field_world_spec}
+FAMILIES: dict[str, Callable[[int], WorldSpec]] = {
+    "field": field_world_spec,
+    "warehouse": warehouse_world_spec,
+    "plain": plain_world_spec,
+}
