@@ -83,6 +83,8 @@ def test_family_of():
     assert family_of("office") == "office"
     assert family_of("random:12") == "random"
     assert family_of("worlds/my_lab.toml") == "my_lab"
+    assert [family_of(w) for w in ("field:3", "warehouse:0", "plain:12")] == [
+        "field", "warehouse", "plain"]
 
 
 def test_world_file_relative_to_the_cases_file(tmp_path):
@@ -432,7 +434,8 @@ def test_generalize_suites():
     assert conditions == {"static", "people", "lighting", "kidnap", "obstacle", "camera"}
     lights = {r.lighting for _, r in runs if r.lighting}
     assert {"low_sun", "dusk"} <= lights and len(lights) >= 4
-    assert {c.family for c in cases} >= {"office", "two_rooms", "corridor_loop", "random"}
+    assert {c.family for c in cases} >= {"office", "two_rooms", "corridor_loop", "random", "field",
+                                         "warehouse", "plain"}
     assert any(r.expect_fail and r.obstacles for _, r in runs)  # the blocked only route
     small = _runs(suite("generalize-smoke"))
     assert len(small) <= 5 and {r.condition for _, r in small} >= {"kidnap", "obstacle"}

@@ -158,10 +158,13 @@ class Case:
 
 
 def family_of(world: str) -> str:
-    """The world family of a spec: a bundled name as it is, ``random`` for ``random:SEED``, a
+    """The world family of a spec: a bundled name as it is, the generator's name for a
+    generated world (``random`` for ``random:SEED``, ``field`` for ``field:SEED``, ...), a
     world file's stem."""
-    if world == "random" or world.startswith("random:"):
-        return "random"
+    from sim.catalog import family_of as generated  # specs only, no PyBullet
+
+    if world == "random" or generated(world) is not None:
+        return "random" if world == "random" else str(generated(world))
     if world.endswith(".toml"):
         return Path(world).stem
     return world
@@ -213,14 +216,15 @@ def _digest(obj: Any) -> str:
 
 def world_digest(world: str) -> str | None:
     """A hash of a world file's bytes, or None for a bundled world (its file is in the code
-    version) and for ``random:SEED`` (the text says it all).
+    version) and for a generated world ``NAME:SEED`` (the text says it all).
 
     Raises:
         InputError: a world file that cannot be read.
     """
+    from sim.catalog import family_of as generated
     from sim.world import bundled_worlds
 
-    if world == "random" or world.startswith("random:") or world in bundled_worlds():
+    if world == "random" or generated(world) is not None or world in bundled_worlds():
         return None
     try:
         data = Path(world).read_bytes()

@@ -12,7 +12,8 @@
   deg, and with 4 people to the end and to the middle): 215 runs.
 - ``generalize``: teach under one condition, repeat under others (:mod:`sim.conditions`): 6
   maps x 8 runs (static, people, lighting low_sun, dusk and one more preset, a kidnapping,
-  an obstacle with room round it, camera effects) and two blocked routes: 51 runs.
+  an obstacle with room round it, camera effects), 3 maps of the field, warehouse and plain
+  families x 6 and two blocked routes: 69 runs.
 - ``generalize-smoke``: its 4 conditions on the smoke suite's short route, for CI.
 """
 
@@ -117,6 +118,15 @@ _GENERAL: list[tuple[str, str, tuple[str, ...], tuple[float, float], str]] = [
     ("random3", "random:3", ("random:3",), (9.4, 1.11), "dim"),
     ("random5", "random:5", ("random:3",), (4.31, 7.99), "side"),
 ]  # fmt: skip
+#: generalize's maps in the new families (sim/families): an outdoor field, a warehouse of
+#: identical racks, plain rooms and a corridor of identical doors; ``random:2`` routes (taught
+#: with seed = the world's), the detour point at 45 % of the length, 6 runs each (no people,
+#: one lighting preset less).
+_NEW_FAMILIES: list[tuple[str, str, tuple[str, ...], tuple[float, float]]] = [
+    ("field3", "field:3", ("random:2",), (4.49, 9.15)),
+    ("warehouse2", "warehouse:2", ("random:2",), (2.21, 11.4)),
+    ("plain3", "plain:3", ("random:2",), (16.32, 5.35)),
+]  # fmt: skip
 
 
 def _general_runs(seed: int, detour: tuple[float, float], third: str) -> list[dict]:
@@ -135,13 +145,20 @@ def _general_runs(seed: int, detour: tuple[float, float], third: str) -> list[di
 def generalize() -> tuple[Case, ...]:
     """Teach in one world, repeat under other conditions: 6 maps (3 bundled worlds, 3 random)
     x 8 runs (static, people, 3 lighting presets, a kidnapping at 15 s, an obstacle on the
-    taught path with room round it, camera effects), an obstacle that blocks the office's only
-    route, and a corridor loop taught both ways round with its middle corridor blocked."""
+    taught path with room round it, camera effects), 3 maps of the new families (field,
+    warehouse, plain) x 6 runs (without people and the third preset), an obstacle that blocks
+    the office's only route, and a corridor loop taught both ways round with its middle
+    corridor blocked."""
     docs = []
     for cid, world, routes, detour, third in _GENERAL:
         seed = int(world.split(":")[1]) if world.startswith("random:") else 0
         docs.append({"id": cid, "world": world, "routes": list(routes), "teach_seed": seed,
                      "run": _general_runs(seed, detour, third)})  # fmt: skip
+    for cid, world, routes, detour in _NEW_FAMILIES:
+        seed = int(world.split(":")[1])
+        runs = [r for r in _general_runs(seed, detour, "dim") if r["name"] not in ("people", "dim")]
+        docs.append({"id": cid, "world": world, "routes": list(routes), "teach_seed": seed,
+                     "run": runs})  # fmt: skip
     docs[0]["run"].append({
         "name": "blocked", "obstacles": "9.25,3.0,0.6",
         "expect_fail": "the only taught route is blocked: the navigator should stop, 'blocked'"})
