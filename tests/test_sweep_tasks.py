@@ -52,3 +52,18 @@ def test_disconnected_map_keeps_the_run_and_says_why():
     assert out["lateral_rmse"] is None and out["ndtw"] is None and out["taught_path"] == []
     assert out["path_note"].startswith("no taught path to compare with: DegenerateInputError")
     assert out["driven_path"] == DRIVEN.tolist()
+
+
+def test_a_record_carries_the_runs_conditions_before_it_runs():
+    from sim.sweep.cases import parse_cases
+    from sim.sweep.tasks import base_record
+
+    (case,) = parse_cases({"case": [{"id": "a", "world": "office", "routes": "1.5,1.5;3,1.5",
+                                     "run": [{"name": "k", "kidnap": "12.0", "lighting": "dusk",
+                                              "obstacles": "2,1,0.2", "camera": "noise=3"}]}]})
+    rec = base_record(case, case.runs[0], "key", "v")
+    assert (rec["condition"], rec["lighting"], rec["kidnap"], rec["obstacles"], rec["camera"]) \
+        == ("kidnap", "dusk", ["12"], ["2,1,0.2"], "noise=3")
+    # not run yet: no verdict of the navigator, no kidnapping done
+    assert (rec["reached"], rec["false_success"], rec["bumps"], rec["kidnaps"]) == (
+        None, None, None, [])
