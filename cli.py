@@ -40,6 +40,7 @@ from rich.table import Table
 from rich.text import Text
 from typer.core import TyperGroup
 
+from cli_eval import eval_homing
 from cli_sweep import SWEEP_EPILOG, sweep
 from sim.people import MAX_PEOPLE
 from sim.spec import LIGHTING_PRESETS, Light, parse_lighting
@@ -305,6 +306,8 @@ def record_grid_command(
                      ">= 0, direction=x:y:z, color=r:g:b in \\[0, 1]), comma-separated."),
     ] = None,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the headings and the people.")] = 0,
+    depth: Annotated[bool, typer.Option("--depth", help="Also write distance panoramas to "
+                                        "depth/ (the oracle of eval homing).")] = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Record a grid image database (Vardy's layout: <i>_<j>.png, poses.csv, meta.json)."""
@@ -313,7 +316,7 @@ def record_grid_command(
     with _progress("record") as progress:
         db = record_grid(world, out, nx=nx, ny=ny, spacing=spacing,
                          random_headings=random_headings, people=people, lighting=lighting,
-                         seed=seed, progress=progress)
+                         seed=seed, progress=progress, depth=depth)
     meta = db.metadata
     summary = {"out": str(out), "images": len(db), "current": db.current is not None,
                "world": meta.get("world"), "grid": meta.get("grid"),
@@ -323,31 +326,7 @@ def record_grid_command(
           f"({len(summary['skipped'])} cells not free, skipped)")
 
 
-@eval_app.command("homing")
-def eval_homing_command(
-    databases: Annotated[list[Path], typer.Argument(help="Database folders.")],
-    methods: LawsOpt = list(METHODS),  # noqa: B006
-    outliers: Annotated[Outliers, typer.Option(
-        help="Rotation-vote outlier rejection (both: a table for each).")] = Outliers.on,
-    out: Annotated[Path, typer.Option(
-        help="Folder for table1.md/.json, aae.json and the figures.")] = Path("out/eval"),
-    as_json: Annotated[bool, typer.Option(
-        "--json", help="Print table1.json to stdout instead of the table.")] = False,
-) -> None:
-    """Homing vectors between every pair of cells: the paper's Table I and Fig. 9."""
-    from topo_nav.paper.evalplots import table_markdown, write_report
-    from topo_nav.paper.evaluate import evaluate_homing
-
-    with _progress("eval") as progress:
-        result = evaluate_homing(databases, methods, outliers.value, progress=progress)
-    files = write_report(result, out)
-    if as_json:
-        return _emit(True, result.table())
-    typer.echo(table_markdown(result))
-    rates = result.timing.rates()
-    typer.echo(f"{result.timing.n_vectors} homing vectors, "
-               f"{rates['vectors_per_s_with_extraction']:.0f}/s incl. feature extraction; "
-               f"wrote {len(files)} files to {out}")
+eval_app.command("homing")(eval_homing)  # cli_eval.py: Table I, catchment, oracle
 
 
 @eval_app.command("dynamic")

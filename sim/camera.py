@@ -190,9 +190,17 @@ class PanoramaCamera:
         map_x, map_y = remap_tables(params, lay)
         self._map1, self._map2 = cv2.convertMaps(map_x, map_y, cv2.CV_16SC2)
         self._atlas = np.zeros((lay.height, lay.n_views * lay.width, 3), dtype=np.uint8)
+        # depth: nearest-neighbour lookups (no blending across a depth edge) in the same
+        # tables, and the factor from a view's z-depth to the distance along the panorama ray
+        self._depth_rows = np.clip(np.rint(map_y), 0, lay.height - 1).astype(np.intp)
+        self._depth_cols = np.clip(np.rint(map_x), 0, lay.n_views * lay.width - 1).astype(np.intp)
+        self._zatlas = np.zeros((lay.height, lay.n_views * lay.width), dtype=np.float32)
+        self._ray_factor = ray_length_factor(params, lay)
 
-    def render_views(self, client: int, x: float, y: float, theta: float, light: Light):
-        """Render the pin-hole views into the atlas.
+    def render_views(
+        self, client: int, x: float, y: float, theta: float, light: Light, depth: bool = False
+    ):
+        """Render the pin-hole views into the atlas (and their z-depth with ``depth``).
 
         Returns:
             (h, n_views * w, 3) uint8 atlas (a buffer reused by the next call).
@@ -206,7 +214,7 @@ class PanoramaCamera:
                 cameraTargetPosition=(x + math.cos(phi), y + math.sin(phi), z),
                 cameraUpVector=(0.0, 0.0, 1.0),
             )
-            _, _, rgba, _, _ = p.getCameraImage(
+            _, _, rgba, zbuf, _ = p.getCameraImage(
                 lay.width,
                 lay.height,
                 viewMatrix=view,
@@ -223,6 +231,9 @@ class PanoramaCamera:
             )
             rgba = np.asarray(rgba, dtype=np.uint8).reshape(lay.height, lay.width, 4)
             self._atlas[:, k * lay.width : (k + 1) * lay.width] = rgba[:, :, :3]
+            if depth:
+                zb = np.asarray(zbuf, dtype=np.float32).reshape(lay.height, lay.width)
+                self._zatlas[:, k * lay.width : (k + 1) * lay.width] = zb
         return self._atlas
 
     def render(self, client: int, x: float, y: float, theta: float, light: Light):
@@ -236,3 +247,42 @@ class PanoramaCamera:
             atlas, self._map1, self._map2, interpolation=cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_REPLICATE,
         )  # fmt: skip
+
+    def render_with_depth(self, client: int, x: float, y: float, theta: float, light: Light):
+        """A panorama and its distance panorama from one pose (one render of each view).
+
+        The colour is :meth:`render`'s, pixel for pixel. The distance of a pixel is the length
+        of the ray from the optical centre to the surface it sees [m]: the depth buffer of each
+        view linearised with the near and far planes (``z = n f / (f - (f - n) d)``, the
+        distance along the view's optical axis), looked up in the colour's remap tables (nearest
+        pixel: no blend across a depth edge) and divided by ``cos(elevation) cos(a)``, ``a`` the
+        bearing off the view's axis. Where nothing is hit the distance is ``far``.
+
+        Returns:
+            ``(rgb, distance)``: (H, W, 3) uint8 and (H, W) float32 [m], new arrays.
+        """
+        atlas = self.render_views(client, x, y, theta, light, depth=True)
+        rgb = cv2.remap(
+            atlas, self._map1, self._map2, interpolation=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        )  # fmt: skip
+        near, far = self.params.near, self.params.far
+        z = near * far / (far - (far - near) * self._zatlas)
+        zp = z[self._depth_rows, self._depth_cols]
+        return rgb, np.minimum(zp * self._ray_factor, far).astype(np.float32)
+
+
+def ray_length_factor(params: CameraParams, layout: ViewLayout) -> NDArray[np.float32]:
+    """(H, W) ratio of a panorama ray's length to its pin-hole view's z-depth.
+
+    The ray of column ``c`` and row ``r`` has elevation ``e`` and bearing ``a`` off the axis of
+    the view that renders it; its unit direction has ``cos(e) cos(a)`` along that axis, so a
+    surface at z-depth ``z`` is ``z / (cos(e) cos(a))`` away.
+    """
+    bearing = np.asarray(bearing_of_column(np.arange(params.width, dtype=np.float64),
+                                           params.width))  # fmt: skip
+    sector = 2 * math.pi / layout.n_views
+    k = np.mod(np.round(bearing / sector), layout.n_views).astype(np.int64)
+    a = np.asarray(wrap_angle(bearing - np.asarray(layout.yaws)[k]))
+    elev = elevation_of_row(np.arange(params.height), params)
+    return (1.0 / (np.cos(elev)[:, None] * np.cos(a)[None, :])).astype(np.float32)

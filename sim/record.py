@@ -21,6 +21,12 @@ given, a second image of every cell is recorded into ``current/`` (same cells an
 
 Without people or lighting there is no current set: the snapshot images double as the current
 views, as in Vardy's databases.
+
+Distances -- ``depth=True`` also writes each set's distance panoramas to ``depth/``
+(:meth:`sim.camera.PanoramaCamera.render_with_depth`: the length of every pixel's ray to the
+surface it sees, 16-bit PNG in millimetres), the ground truth of the evaluation's oracle. They
+come from the same renders as the colour (the colour is unchanged): about 10 % more time per
+image and ~60 KB of PNG per image.
 """
 
 from __future__ import annotations
@@ -46,6 +52,8 @@ from topo_nav.checks import COUNT, Range, check_value
 from topo_nav.errors import InputError
 from topo_nav.paper.database import (
     CURRENT_DIR,
+    DEPTH_DIR,
+    DEPTH_UNIT,
     ImageDatabase,
     cell_name,
     load_database,
@@ -142,6 +150,13 @@ def _write_png(path: Path, rgb: np.ndarray) -> None:
         raise OSError(f"could not write {path}")
 
 
+def _write_depth(path: Path, distance: np.ndarray) -> None:
+    """A distance panorama [m] as a 16-bit PNG of millimetres (clipped to 65.535 m)."""
+    mm = np.clip(np.rint(distance / DEPTH_UNIT), 0, np.iinfo(np.uint16).max).astype(np.uint16)
+    if not cv2.imwrite(str(path), mm):
+        raise OSError(f"could not write {path}")
+
+
 def record_grid(
     world_spec: str | Path | WorldSpec,
     out_dir: str | Path,
@@ -158,6 +173,7 @@ def record_grid(
     camera: CameraParams | None = None,
     overwrite: bool = False,
     progress: Progress | None = None,
+    depth: bool = False,
 ) -> ImageDatabase:
     """Render a grid image database in a world and write it to ``out_dir``.
 
@@ -179,6 +195,7 @@ def record_grid(
         camera: the panoramic camera; default ``CameraParams()`` (1014 x 172).
         overwrite: allow a non-empty ``out_dir`` (its images, poses and meta are replaced).
         progress: called as ``progress(done, total, label)`` after each image.
+        depth: also write the distance panoramas of every set to ``depth/`` (the module).
 
     Returns:
         The recorded database, loaded back with :func:`topo_nav.paper.database.load_database`.
@@ -242,6 +259,8 @@ def record_grid(
         renderer = world.panorama_camera(cam)
         for name, folder, rng, light, t0 in sets:
             folder.mkdir(parents=True, exist_ok=True)
+            if depth:
+                (folder / DEPTH_DIR).mkdir(exist_ok=True)
             if random_headings:
                 headings = rng.uniform(-math.pi, math.pi, len(free))
             else:
@@ -255,7 +274,11 @@ def record_grid(
                 if spec.people:
                     t = _clear_time(spec, x, y, t)
                     world.set_time(t)
-                pano = renderer.render(world.client, x, y, th, light)
+                if depth:
+                    pano, dist = renderer.render_with_depth(world.client, x, y, th, light)
+                    _write_depth(folder / DEPTH_DIR / f"{cell_name(c)}.png", dist)
+                else:
+                    pano = renderer.render(world.client, x, y, th, light)
                 _write_png(folder / f"{cell_name(c)}.png", pano)
                 poses[c] = (x, y, th)
                 times[cell_name(c)] = round(t, 6)
@@ -293,6 +316,7 @@ def record_grid(
             "random_headings": bool(random_headings),
             "people": int(people),
             "lighting": None if lighting is None else str(lighting),
+            "depth": bool(depth),
         },
         "cells": len(free),
         "skipped": [list(c) for c in skipped],

@@ -6,6 +6,8 @@ A database is a folder (the full reference is ``docs/database-format.md``)::
       meta.json          world spec, seed, grid, spacing, origin, camera size, options, version
       poses.csv          i,j,x,y,theta   one row per image  [m, m, rad]
       0_0.png 0_1.png .. unwrapped panoramas in the project's column convention
+      depth/             optional: 16-bit PNG distance panoramas [mm] of the same cells (the
+        0_0.png ..         oracle of the homing evaluation; ``record grid --depth``)
       current/           optional: the *current views* of the same cells (other people's
         poses.csv          positions, other lighting or other random headings); without it the
         0_0.png ..         snapshot images double as current views, as in Vardy's databases
@@ -39,6 +41,8 @@ from topo_nav.errors import DatabaseError
 __all__ = [
     "BIELEFELD_SPACING",
     "CURRENT_DIR",
+    "DEPTH_DIR",
+    "DEPTH_UNIT",
     "POSE_FIELDS",
     "ImageDatabase",
     "cell_name",
@@ -52,6 +56,12 @@ BIELEFELD_SPACING = 0.3
 
 CURRENT_DIR = "current"
 """Name of the optional sub-folder holding the current views."""
+
+DEPTH_DIR = "depth"
+"""Name of the optional sub-folder (of a set) holding the distance panoramas."""
+
+DEPTH_UNIT = 0.001
+"""Metres per unit of a distance panorama's 16-bit value (millimetres; 65.535 m at most)."""
 
 POSE_FIELDS = ("i", "j", "x", "y", "theta")
 """Header of ``poses.csv``."""
@@ -177,6 +187,8 @@ class ImageDatabase:
         metadata: the contents of ``meta.json`` (``{}`` for a Bielefeld folder).
         kind: ``"topo-nav"`` or ``"bielefeld"``.
         current: the current-view set from ``current/`` (same cells, other conditions), or None.
+        depth_files: ``{(i, j): distance panorama file}`` from ``depth/`` (every cell), or None
+            when the set has no distances.
     """
 
     path: Path
@@ -187,6 +199,7 @@ class ImageDatabase:
     metadata: Mapping[str, Any] = field(default_factory=dict)
     kind: str = "topo-nav"
     current: ImageDatabase | None = None
+    depth_files: Mapping[Cell, Path] | None = None
     _cache: dict[Cell, NDArray[np.uint8]] = field(default_factory=dict, repr=False)
 
     @property
@@ -240,6 +253,34 @@ class ImageDatabase:
             img.setflags(write=False)
             self._cache[cell] = img
         return img
+
+    @property
+    def has_depth(self) -> bool:
+        """Whether the set has a distance panorama of every cell (``depth/``)."""
+        return self.depth_files is not None
+
+    def distance(self, i: int, j: int) -> NDArray[np.float32]:
+        """The distance panorama of cell (i, j): (H, W) float32 [m], the length of each pixel's
+        ray from the optical centre to the surface it sees (not cached).
+
+        Raises:
+            DatabaseError: no such cell, no ``depth/`` folder, or a file that is not a 16-bit
+                grey PNG of the panoramas' size.
+        """
+        cell = self._check_cell(i, j)
+        if self.depth_files is None:
+            raise DatabaseError(
+                f"{self.path}: expected distance panoramas in {DEPTH_DIR}/ (record the grid "
+                "with --depth), got none"
+            )
+        path = self.depth_files[cell]
+        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if img is None or img.dtype != np.uint16 or img.shape != self.shape[:2]:
+            got = "unreadable" if img is None else f"{img.dtype} {img.shape}"
+            raise DatabaseError(
+                f"{path}: expected a 16-bit grey PNG of {self.shape[:2]}, got {got}"
+            )
+        return img.astype(np.float32) * np.float32(DEPTH_UNIT)
 
     def current_views(self) -> ImageDatabase:
         """The set to take current views from: ``current`` when recorded, else this set."""
@@ -321,7 +362,31 @@ def _load_set(folder: Path, meta: Mapping[str, Any], bielefeld_ok: bool) -> Imag
     spacing = float(meta.get("grid", {}).get("spacing", BIELEFELD_SPACING))
     if not (math.isfinite(spacing) and spacing > 0):
         raise DatabaseError(f"{folder}: expected a positive grid spacing [m], got {spacing}")
-    return ImageDatabase(folder, files, poses, spacing, shape, dict(meta), kind)
+    depth = _load_depth(folder, files, shape)
+    return ImageDatabase(folder, files, poses, spacing, shape, dict(meta), kind, depth_files=depth)
+
+
+def _load_depth(
+    folder: Path, files: Mapping[Cell, Path], shape: tuple[int, ...]
+) -> dict[Cell, Path] | None:
+    """The ``depth/`` files of a set (one per image, of its size), or None without the folder."""
+    dfolder = folder / DEPTH_DIR
+    if not dfolder.is_dir():
+        return None
+    depth = _scan_images(dfolder)
+    missing = [c for c in files if c not in depth]
+    extra = [c for c in depth if c not in files]
+    if missing or extra:
+        pairs = (("missing", missing), ("extra", extra))
+        parts = [f"{len(v)} {k} ({_listing(v)})" for k, v in pairs if v]
+        raise DatabaseError(f"{dfolder}: expected the same cells as {folder}; {', '.join(parts)}")
+    for p in depth.values():
+        h, w, c = _image_shape(p)
+        if (h, w) != shape[:2] or c != 1:
+            raise DatabaseError(
+                f"{p}: expected a grey distance panorama of {shape[:2]}, got {h}x{w}x{c}"
+            )
+    return depth
 
 
 def load_database(path: str | Path) -> ImageDatabase:
@@ -371,5 +436,6 @@ def load_database(path: str | Path) -> ImageDatabase:
             f"{cur_folder}: expected the same cells as {folder}; {', '.join(parts)}"
         )
     return ImageDatabase(
-        db.path, db.files, db.poses, db.spacing, db.shape, db.metadata, db.kind, current=cur
+        db.path, db.files, db.poses, db.spacing, db.shape, db.metadata, db.kind, current=cur,
+        depth_files=db.depth_files,
     )

@@ -13,6 +13,11 @@ Files written by :func:`write_report` into ``out_dir``:
   frame, coloured by the number of matches used; failed cells are crosses.
 - ``fig9_aae_<db>_<setting>.png``: a panel per law, AAE(ss) [deg] as a colour map over the
   snapshot cells.
+- ``by_distance.md``: mean AE [deg] and return ratio per law, binned by the start's distance
+  from home (0-0.5, 0.5-1, 1-1.5, 1.5-2, 2-3 m); the same numbers are ``by_distance`` in
+  ``table1.json``.
+- ``catchment_<db>_<setting>.png``: return ratio and mean AE against the distance from home
+  (0.5 m bins), a line per law, a law's oracle (``<law>+oracle``) dashed in the law's colour.
 
 :func:`write_dynamic_report` writes ``fig10_histograms.png`` (AE histograms, outliers on),
 ``fig13_outliers.png`` (box plots of AE, on against off) and ``dynamic.md`` / ``dynamic.json``.
@@ -20,6 +25,7 @@ Files written by :func:`write_report` into ``out_dir``:
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from collections.abc import Sequence
@@ -33,9 +39,13 @@ from numpy.typing import NDArray
 from topo_nav.errors import InputError
 from topo_nav.paper.database import Cell, cell_name
 from topo_nav.paper.evaluate import DynamicResult, EvalResult, FieldResult
+from topo_nav.paper.evaluate.metrics import DISTANCE_BINS
+from topo_nav.paper.evaluate.vectors import ORACLE
 
 __all__ = [
     "aae_map_figure",
+    "catchment_figure",
+    "distance_markdown",
     "dynamic_figures",
     "table_markdown",
     "vector_field_figure",
@@ -83,6 +93,53 @@ def table_markdown(result: EvalResult) -> str:
             ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def distance_markdown(result: EvalResult, edges: Sequence[float] = DISTANCE_BINS) -> str:
+    """Mean AE [deg] and return ratio per law, binned by the start's distance from home."""
+    e = tuple(float(v) for v in edges)
+    bins = [f"{a:g}-{b:g} m" for a, b in itertools.pairwise(e)]
+    parts = []
+    for d in result.databases:
+        for s in result.settings:
+            lines = [
+                f"### {d}, outliers {s}: mean AE [deg] / return ratio (pairs)\n",
+                "| law | " + " | ".join(bins) + " |",
+                "|---|" + "---:|" * len(bins),
+            ]
+            for m in result.methods:
+                rows = result.field_of(d, m, s).by_distance(e).rows()
+                cells = [f"{_fmt(r['mean_AE'])} / {_fmt(r['RR'], 2)} ({r['pairs']})" for r in rows]
+                lines.append(f"| {m} | " + " | ".join(cells) + " |")
+            parts.append("\n".join(lines) + "\n")
+    return "\n".join(parts)
+
+
+def catchment_figure(result: EvalResult, database: str, outliers: str) -> Figure:
+    """Return ratio and mean AE [deg] against the start's distance from home (0.5 m bins)."""
+    fields = [result.field_of(database, m, outliers) for m in result.methods]
+    home, start = fields[0].snapshot_poses[:, :2], fields[0].poses[:, :2]
+    reach = float(np.hypot(*(start[None, :, :] - home[:, None, :]).T).max()) if len(home) else 0
+    edges = tuple(float(v) for v in np.arange(0.0, max(reach, 0.5) + 0.5, 0.5))
+    centres = 0.5 * (np.array(edges[:-1]) + np.array(edges[1:]))
+    fig = Figure(figsize=(8.0, 3.0), dpi=_DPI, layout="constrained")
+    ax_rr, ax_ae = fig.subplots(1, 2)
+    colours: dict[str, Any] = {}
+    for k, (m, f) in enumerate(zip(result.methods, fields, strict=True)):
+        base = m.removesuffix(ORACLE)
+        colour = colours.setdefault(base, f"C{len(colours) % 10}")
+        style = "--" if m.endswith(ORACLE) else "-"
+        b = f.by_distance(edges)
+        ax_rr.plot(centres, b.returned, style, color=colour, marker=".", label=m, zorder=3 - k)
+        ax_ae.plot(centres, np.degrees(b.mean_ae), style, color=colour, marker=".", label=m)
+    ax_rr.set(xlabel="distance from home [m]", ylabel="return ratio", ylim=(-0.02, 1.02),
+              title=f"{database}: catchment (outliers {outliers})")  # fmt: skip
+    ax_ae.set(xlabel="distance from home [m]", ylabel="mean AE [deg]", ylim=(0, None),
+              title="angular error of the homing direction")  # fmt: skip
+    for ax in (ax_rr, ax_ae):
+        ax.grid(True, alpha=0.3)
+    ax_ae.legend(fontsize=6, ncol=2, loc="upper left")
+    return fig
 
 
 def _timing_markdown(result: EvalResult) -> str:
@@ -289,12 +346,16 @@ def write_report(
     p = out / "aae.json"
     p.write_text(json.dumps(details) + "\n")
     written.append(p)
+    p = out / "by_distance.md"
+    p.write_text("# Homing by distance from home\n\n" + distance_markdown(result))
+    written.append(p)
     if figures:
         for d in result.databases:
             for s in result.settings:
                 figs = {
                     f"fig9_vectors_{_safe(d)}_{s}.png": vector_field_figure(result, d, s, home),
                     f"fig9_aae_{_safe(d)}_{s}.png": aae_map_figure(result, d, s),
+                    f"catchment_{_safe(d)}_{s}.png": catchment_figure(result, d, s),
                 }
                 for name, fig in figs.items():
                     fig.savefig(out / name)

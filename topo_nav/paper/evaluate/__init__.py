@@ -29,6 +29,12 @@ most ``max_steps`` steps (default ``2 (nx + ny)``); it succeeds once it is withi
 home, and fails when it meets a failed cell or leaves the grid (by more than half a spacing).
 RR(ss) is the fraction of start cells that succeed; RR(db) the mean over snapshots.
 
+Besides the laws, ``parallax`` (the navigator's bearing-parallax direction) and
+``<scale law>+oracle`` (the law with each scale ratio replaced by the true distance ratio, from
+a database recorded with distance panoramas) are evaluated the same way
+(:mod:`~topo_nav.paper.evaluate.vectors`); :func:`by_distance` bins AE and the return walks by
+the start's distance from home.
+
 The metric functions (:func:`angular_errors`, :func:`returns_home`, :func:`aae_stats`) are pure
 and work on any vector field; :func:`evaluate_homing` only orchestrates.
 
@@ -41,20 +47,30 @@ The modules: :mod:`~topo_nav.paper.evaluate.metrics` (the pure metrics),
 
 from topo_nav.paper.evaluate.dynamic import DynamicResult, dynamic_study
 from topo_nav.paper.evaluate.metrics import (
+    DISTANCE_BINS,
     AAEStats,
+    DistanceBins,
     FieldMetrics,
     aae_stats,
     angular_errors,
+    by_distance,
     field_metrics,
     home_directions,
     returns_home,
 )
 from topo_nav.paper.evaluate.results import EvalResult, EvalTiming, FieldResult
 from topo_nav.paper.evaluate.table import OUTLIER_SETTINGS, evaluate_homing
+from topo_nav.paper.evaluate.vectors import EVAL_METHODS, ORACLE, PARALLAX, SCALE_LAWS, with_oracle
 
 __all__ = [
+    "DISTANCE_BINS",
+    "EVAL_METHODS",
+    "ORACLE",
     "OUTLIER_SETTINGS",
+    "PARALLAX",
+    "SCALE_LAWS",
     "AAEStats",
+    "DistanceBins",
     "DynamicResult",
     "EvalResult",
     "EvalTiming",
@@ -62,9 +78,11 @@ __all__ = [
     "FieldResult",
     "aae_stats",
     "angular_errors",
+    "by_distance",
     "dynamic_study",
     "evaluate_homing",
     "field_metrics",
     "home_directions",
     "returns_home",
+    "with_oracle",
 ]

@@ -31,10 +31,13 @@ from topo_nav.homing.panorama import wrap_angle
 from topo_nav.paper.database import Cell
 
 __all__ = [
+    "DISTANCE_BINS",
     "AAEStats",
+    "DistanceBins",
     "FieldMetrics",
     "aae_stats",
     "angular_errors",
+    "by_distance",
     "field_metrics",
     "home_directions",
     "returns_home",
@@ -280,3 +283,100 @@ def field_metrics(
             rr[a] = returned[a].sum() / max(n - 1, 1)
     aae, stats = aae_stats(ae)
     return FieldMetrics(ae=ae, aae=aae, returned=returned, rr=rr, stats=stats)
+
+
+DISTANCE_BINS: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)
+"""Default edges [m] of the start-to-home distance bins (the off-route range is 0.5-2 m)."""
+
+
+@dataclass(frozen=True)
+class DistanceBins:
+    """Angular error and return success of one law binned by the start's distance from home.
+
+    Attributes:
+        edges: (B + 1,) bin edges [m]; bin k holds distances in ``[edges[k], edges[k+1])``.
+        pairs: (B,) snapshot/start pairs in each bin (own cells left out).
+        failed: (B,) pairs whose law gave no direction.
+        mean_ae: (B,) mean AE over the pairs with a direction [rad] (NaN for none).
+        median_ae: (B,) median AE [rad].
+        returned: (B,) fraction of the pairs whose return walk reached home (failed pairs count
+            as not returned); NaN for an empty bin.
+    """
+
+    edges: tuple[float, ...]
+    pairs: NDArray[np.int64]
+    failed: NDArray[np.int64]
+    mean_ae: NDArray[np.float64]
+    median_ae: NDArray[np.float64]
+    returned: NDArray[np.float64]
+
+    def rows(self) -> list[dict[str, float | int | None]]:
+        """One JSON-ready row per bin: range [m], pairs, failed, mean/median AE [deg], RR."""
+
+        def num(v: float, scale: float = 1.0) -> float | None:
+            return None if not math.isfinite(v) else round(scale * v, 4)
+
+        deg = 180.0 / math.pi
+        return [
+            {
+                "from_m": self.edges[k],
+                "to_m": self.edges[k + 1],
+                "pairs": int(self.pairs[k]),
+                "failed": int(self.failed[k]),
+                "mean_AE": num(float(self.mean_ae[k]), deg),
+                "median_AE": num(float(self.median_ae[k]), deg),
+                "RR": num(float(self.returned[k])),
+            }
+            for k in range(len(self.pairs))
+        ]
+
+
+def by_distance(
+    ae: NDArray[np.float64],
+    returned: NDArray[np.bool_],
+    failed: NDArray[np.bool_],
+    poses: NDArray[np.float64],
+    snapshot_poses: NDArray[np.float64],
+    edges: Sequence[float] = DISTANCE_BINS,
+) -> DistanceBins:
+    """Bin every snapshot/start pair by the start's distance from home.
+
+    Args:
+        ae: (S, N) angular errors [rad], NaN where no direction (and for the own cell).
+        returned: (S, N) bool, the return walk from start n reached snapshot s.
+        failed: (S, N) bool, the law gave no direction.
+        poses: (N, 3) start poses [m, m, rad].
+        snapshot_poses: (S, 3) home poses [m, m, rad].
+        edges: increasing bin edges [m], at least two.
+
+    Raises:
+        InputError: edges not increasing, or arrays of different shapes.
+    """
+    e = np.asarray(edges, dtype=np.float64)
+    if e.ndim != 1 or e.size < 2 or not np.all(np.diff(e) > 0) or not np.all(np.isfinite(e)):
+        raise InputError(f"expected at least two increasing finite bin edges [m], got {edges}")
+    a = np.asarray(ae, dtype=np.float64)
+    r = np.asarray(returned, dtype=bool)
+    f = np.asarray(failed, dtype=bool)
+    p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+    h = np.asarray(snapshot_poses, dtype=np.float64).reshape(-1, 3)
+    if not (a.shape == r.shape == f.shape == (h.shape[0], p.shape[0])):
+        raise InputError(
+            f"expected ae, returned, failed of shape (S, N) = {(h.shape[0], p.shape[0])}, got "
+            f"{a.shape}, {r.shape}, {f.shape}"
+        )
+    dist = np.hypot(p[None, :, 0] - h[:, None, 0], p[None, :, 1] - h[:, None, 1])
+    own = dist < 1e-9
+    nb = e.size - 1
+    pairs, nfail = np.zeros(nb, np.int64), np.zeros(nb, np.int64)
+    mean_ae, med_ae, rr = (np.full(nb, np.nan) for _ in range(3))
+    for k in range(nb):
+        sel = (dist >= e[k]) & (dist < e[k + 1]) & ~own
+        pairs[k] = int(sel.sum())
+        nfail[k] = int((sel & f).sum())
+        vals = a[sel & np.isfinite(a)]
+        if vals.size:
+            mean_ae[k], med_ae[k] = float(vals.mean()), float(np.median(vals))
+        if pairs[k]:
+            rr[k] = float(r[sel].mean())
+    return DistanceBins(tuple(float(v) for v in e), pairs, nfail, mean_ae, med_ae, rr)

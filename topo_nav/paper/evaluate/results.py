@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from topo_nav.paper.database import Cell
-from topo_nav.paper.evaluate.metrics import FieldMetrics
+from topo_nav.paper.evaluate.metrics import DISTANCE_BINS, DistanceBins, FieldMetrics, by_distance
 
 __all__ = ["EvalResult", "EvalTiming", "FieldResult"]
 
@@ -53,6 +53,11 @@ class FieldResult:
     n_matches: NDArray[np.int64]
     failed: NDArray[np.bool_]
     metrics: FieldMetrics
+
+    def by_distance(self, edges: tuple[float, ...] = DISTANCE_BINS) -> DistanceBins:
+        """AE and return success binned by the start's distance from home (edges [m])."""
+        m = self.metrics
+        return by_distance(m.ae, m.returned, self.failed, self.poses, self.snapshot_poses, edges)
 
     @property
     def n_pairs(self) -> int:
@@ -161,10 +166,20 @@ class EvalResult:
                         "databases": {d: self.field_of(d, m, s).row() for d in self.databases},
                     }
                 )
+        binned = {
+            d: {
+                f"{m} (outliers {s})": self.field_of(d, m, s).by_distance().rows()
+                for m in self.methods
+                for s in self.settings
+            }
+            for d in self.databases
+        }
         return {
-            "units": {"TAAE": "deg", "min": "deg", "max": "deg", "std": "deg", "RR": "fraction"},
+            "units": {"TAAE": "deg", "min": "deg", "max": "deg", "std": "deg", "RR": "fraction",
+                      "mean_AE": "deg", "median_AE": "deg", "from_m": "m", "to_m": "m"},
             "databases": list(self.databases),
             "rows": rows,
+            "by_distance": binned,
             "timing": {**vars(self.timing), **self.timing.rates()},
             "options": dict(self.options),
         }

@@ -24,7 +24,7 @@ from topo_nav.homing.laws import METHODS
 from topo_nav.paper.database import Cell, ImageDatabase, cell_name, load_database
 from topo_nav.paper.evaluate.metrics import field_metrics
 from topo_nav.paper.evaluate.results import EvalResult, EvalTiming, FieldResult
-from topo_nav.paper.evaluate.vectors import PairVectors, Progress, pair_vectors
+from topo_nav.paper.evaluate.vectors import EVAL_METHODS, PairVectors, Progress, pair_vectors
 
 __all__ = ["OUTLIER_SETTINGS", "evaluate_homing"]
 
@@ -118,7 +118,10 @@ def evaluate_homing(
         databases: :class:`ImageDatabase` objects or folders (loaded with
             :func:`~topo_nav.paper.database.load_database`). Labels are the folder names and
             must differ.
-        methods: homing laws, a subset of :data:`topo_nav.homing.laws.METHODS`.
+        methods: homing laws, a subset of :data:`topo_nav.homing.laws.METHODS`, and
+            ``parallax`` or ``<scale law>+oracle``
+            (:data:`~topo_nav.paper.evaluate.vectors.EVAL_METHODS`; the oracle needs databases
+            recorded with distance panoramas).
         outliers: ``"on"``, ``"off"`` or ``"both"`` (see the module docstring).
         snapshots: None for every cell as a snapshot, an int n for n cells spread evenly over
             the sorted cells (for speed), or a list of (i, j) cells.
@@ -135,12 +138,13 @@ def evaluate_homing(
     Raises:
         InputError: an unknown method, setting or heading source; snapshot cells not in a
             database; two databases with one label.
-        DatabaseError: a folder that is not a database.
+        DatabaseError: a folder that is not a database; an oracle method on a database
+            without ``depth/``.
     """
     methods = tuple(methods)
-    unknown = [m for m in methods if m not in METHODS]
+    unknown = [m for m in methods if m not in EVAL_METHODS]
     if unknown or not methods:
-        raise InputError(f"expected methods from {', '.join(METHODS)}, got {list(methods)}")
+        raise InputError(f"expected methods from {', '.join(EVAL_METHODS)}, got {list(methods)}")
     settings = _settings(outliers)
     if heading not in ("vote", "truth"):
         raise InputError(f"expected heading 'vote' or 'truth', got {heading!r}")
