@@ -74,8 +74,9 @@ def eval_homing(
     from topo_nav.paper.evaluate import evaluate_homing, with_oracle
 
     chosen = with_oracle(methods) if oracle else tuple(dict.fromkeys(methods))
+    extra = {} if snapshots is None else {"snapshots": snapshots}
     with _progress("eval") as progress:
-        result = evaluate_homing(databases, chosen, outliers.value, snapshots, progress=progress)
+        result = evaluate_homing(databases, chosen, outliers.value, progress=progress, **extra)
     files = write_report(result, out)
     if as_json:
         typer.echo(json.dumps(result.table(), indent=2))
