@@ -268,3 +268,46 @@ def test_people_move_between_the_sets(tmp_path):
     c = differ[0]
     changed = np.any(db.image(*c) != db.current.image(*c), axis=2).mean()
     assert 0.0 < changed < 0.6
+
+
+# --------------------------------------------------------------------------- distance panoramas
+
+
+def _depth_db(tmp_path, cells=((0, 0), (0, 1)), depth_cells=None, depth_shape=(20, 60)):
+    """A two-cell PNG database; depth/ holds 16-bit PNGs whose pixel (r, c) is 1000 r + c mm."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    poses = {}
+    for k, c in enumerate(cells):
+        _png(tmp_path / f"{c[0]}_{c[1]}.png", seed=k)
+        poses[c] = (0.3 * c[0], 0.3 * c[1], 0.0)
+    write_poses(tmp_path / "poses.csv", poses)
+    (tmp_path / "depth").mkdir()
+    h, w = depth_shape
+    mm = (1000 * np.arange(h)[:, None] + np.arange(w)[None, :]).astype(np.uint16)
+    for c in cells if depth_cells is None else depth_cells:
+        assert cv2.imwrite(str(tmp_path / "depth" / f"{c[0]}_{c[1]}.png"), mm)
+    return tmp_path
+
+
+def test_distance_panoramas_read_in_metres(tmp_path):
+    db = load_database(_depth_db(tmp_path))
+    assert db.has_depth
+    d = db.distance(0, 1)
+    assert d.shape == (20, 60) and d.dtype == np.float32
+    assert d[3, 7] == pytest.approx(3.007) and d[19, 59] == pytest.approx(19.059)
+
+
+def test_a_database_without_depth_still_loads_and_says_so(tmp_path):
+    _png(tmp_path / "0_0.png")
+    write_poses(tmp_path / "poses.csv", {(0, 0): (0.0, 0.0, 0.0)})
+    db = load_database(tmp_path)
+    assert not db.has_depth
+    with pytest.raises(DatabaseError, match="--depth"):
+        db.distance(0, 0)
+
+
+def test_depth_folder_must_match_the_images(tmp_path):
+    with pytest.raises(DatabaseError, match=r"depth: expected the same cells .* 1 missing \(0_1\)"):
+        load_database(_depth_db(tmp_path / "a", depth_cells=[(0, 0)]))
+    with pytest.raises(DatabaseError, match=r"expected a grey distance panorama of \(20, 60\)"):
+        load_database(_depth_db(tmp_path / "b", depth_shape=(20, 61)))

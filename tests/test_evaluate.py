@@ -246,3 +246,155 @@ def test_ssvs_with_outlier_rejection_beats_hsvs_in_office(tmp_path):
     assert ssvs.n_failed == hsvs.n_failed == 0
     assert ssvs.metrics.stats.taae < hsvs.metrics.stats.taae
     assert ssvs.return_ratio >= 0.95
+
+
+# --------------------------------------------------------------------------- oracle, parallax, bins
+
+PW, PH = 720, 120  # panorama of the oracle tests [px], rows equal angle from +30 to -30 deg
+E_MAX = math.radians(30.0)
+MOUNT = 0.5  # [m] optical centre above the floor
+WALL = 3.0  # [m] a flat wall x = 3, facing both cameras
+
+
+def _ray(col, row):
+    """Bearing and elevation [rad] of panorama pixel coordinates (the project's convention)."""
+    return math.pi - 2 * math.pi * col / PW, E_MAX - (row + 0.5) * 2 * E_MAX / PH
+
+
+def _pixel(bearing, elevation):
+    col = ((math.pi - bearing) * PW / (2 * math.pi)) % PW
+    return col, (E_MAX - elevation) * PH / (2 * E_MAX) - 0.5
+
+
+def _wall_distance_panorama(x, y, theta):
+    """(PH, PW) distance [m] from a camera at (x, y, MOUNT) heading theta to the wall x = WALL
+    along every pixel's ray (60 m where the ray runs away from it)."""
+    b, e = _ray(np.arange(PW)[None, :], np.arange(PH)[:, None])
+    along_x = np.cos(e) * np.cos(b + theta)
+    with np.errstate(divide="ignore"):
+        d = np.where(along_x > 1e-6, (WALL - x) / along_x, 60.0)
+    return d.astype(np.float32)
+
+
+def _features(cols, rows):
+    from topo_nav.homing.features import Features
+
+    n = len(cols)
+    bearings = np.array([_ray(c, 0)[0] for c in cols])
+    return Features(
+        bearings=(bearings + math.pi) % (2 * math.pi) - math.pi, scales=np.full(n, 4.0),
+        descriptors=np.zeros((n, 128), np.uint8), columns=np.asarray(cols, float),
+        rows=np.asarray(rows, float), responses=np.ones(n, np.float32), width=PW, height=PH,
+    )  # fmt: skip
+
+
+def test_oracle_ratios_equal_the_true_distance_ratios_on_a_wall():
+    # Points on the wall x = 3, seen from home (0, 0) heading 0 and from (0.8, 0.5) heading 0.3:
+    # their 3-D distances from both optical centres give the true ratio d*/d; the oracle reads
+    # the distances from the two distance panoramas at the points' pixels.
+    from topo_nav.homing.laws import Matches
+    from topo_nav.paper.evaluate.vectors import keypoint_distances, oracle_matches
+
+    home, cur = (0.0, 0.0, 0.0), (0.8, 0.5, 0.3)
+    pts = [(WALL, y, z) for y in (-1.5, -0.4, 0.3, 1.2) for z in (0.25, 0.7, 1.1)]
+    views = []
+    for x, y, th in (home, cur):
+        pix = [_pixel(math.atan2(py - y, px - x) - th,
+                      math.atan2(pz - MOUNT, math.hypot(px - x, py - y))) for px, py, pz in pts]
+        feats = _features([c for c, _ in pix], [r for _, r in pix])
+        views.append((feats, keypoint_distances(feats, _wall_distance_panorama(x, y, th))))
+    (f_home, d_home), (f_cur, d_cur) = views
+    truth = [math.dist(p, (*home[:2], MOUNT)) / math.dist(p, (*cur[:2], MOUNT)) for p in pts]
+    assert d_home == pytest.approx([math.dist(p, (0.0, 0.0, MOUNT)) for p in pts], rel=0.01)
+    m = Matches(f_cur.bearings, f_cur.scales, f_home.bearings, f_home.scales * 1.5)
+    o = oracle_matches(m, d_cur, d_home)
+    assert o.scales / o.ref_scales == pytest.approx(truth, rel=0.01)
+    assert np.array_equal(o.ref_scales, m.ref_scales) and np.array_equal(o.bearings, m.bearings)
+
+
+def _twin_db(tmp_path, depth=True):
+    """Two cells 1 m apart with the same panorama; distances 2 m everywhere at (0, 0), 4 m at
+    (1, 0)."""
+    import cv2
+
+    from topo_nav.homing.synthetic import synthetic_panorama
+    from topo_nav.paper.database import load_database, write_poses
+
+    pano = synthetic_panorama(PW, PH, seed=4)
+    img = np.clip(255 * pano, 0, 255).astype(np.uint8) if pano.dtype != np.uint8 else pano
+    (tmp_path / "depth").mkdir(parents=True)
+    for i, mm in ((0, 2000), (1, 4000)):
+        assert cv2.imwrite(str(tmp_path / f"{i}_0.png"), img)
+        if depth:
+            assert cv2.imwrite(str(tmp_path / "depth" / f"{i}_0.png"),
+                               np.full((PH, PW), mm, np.uint16))  # fmt: skip
+    if not depth:
+        (tmp_path / "depth").rmdir()
+    write_poses(tmp_path / "poses.csv", {(0, 0): (0.0, 0.0, 0.0), (1, 0): (1.0, 0.0, 0.0)})
+    return load_database(tmp_path)
+
+
+def test_oracle_reaches_the_laws_through_evaluate_homing(tmp_path):
+    # Identical images: SIFT sees no scale change, so ssvs gives a zero vector (failed). The
+    # oracle's ratios are 2/4 from (1, 0) to home (0, 0) and 4/2 the other way, so
+    # u = sum (s* - s) c_i is 0.5 sum s* c_i one way and -sum s* c_i the other: u_10 = -2 u_01.
+    from topo_nav.errors import DatabaseError
+    from topo_nav.paper.evaluate import evaluate_homing
+
+    db = _twin_db(tmp_path / "twin")
+    res = evaluate_homing([db], ("ssvs", "ssvs+oracle"), "off")
+    sift, oracle = (res.field_of(db.name, m, "off") for m in ("ssvs", "ssvs+oracle"))
+    assert sift.failed.sum() == 2 and oracle.failed.sum() == 0
+    u = oracle.vectors  # (snapshot, current, 2)
+    assert u[0, 1] == pytest.approx(-0.5 * u[1, 0], rel=1e-9)
+    assert np.hypot(*u[0, 1]) > 0
+    with pytest.raises(DatabaseError, match="--depth"):
+        evaluate_homing([_twin_db(tmp_path / "plain", depth=False)], ("hsvs+oracle",))
+    with pytest.raises(InputError, match="expected methods"):
+        evaluate_homing([db], ("bovs+oracle",))  # bovs uses no scale: no oracle variant
+
+
+def test_with_oracle_adds_a_variant_after_each_scale_law():
+    from topo_nav.paper.evaluate import with_oracle
+
+    assert with_oracle(["ssvs", "bovs", "parallax", "sovs", "ssvs"]) == (
+        "ssvs", "ssvs+oracle", "bovs", "parallax", "sovs", "sovs+oracle")  # fmt: skip
+
+
+def test_parallax_points_home_from_near_a_home_among_far_landmarks():
+    # Landmarks on a circle of 8 m round home; the robot 0.4 m off home, turned by 0.7 rad.
+    # First order in 0.4 / 8 the parallax fit recovers the offset: the direction home is the
+    # geometry's to a degree or two.
+    from topo_nav.homing.laws import Matches
+    from topo_nav.paper.evaluate.vectors import law_vector
+
+    ang = np.linspace(-math.pi, math.pi, 40, endpoint=False)
+    lx, ly = 8.0 * np.cos(ang), 8.0 * np.sin(ang)
+    x, y, th = 0.3, -0.25, 0.7
+    b = np.arctan2(ly - y, lx - x) - th
+    m = Matches(b, np.ones(40), np.arctan2(ly, lx), np.ones(40))
+    u = law_vector("parallax", m, None)
+    want = math.atan2(-y, -x) - th
+    err = (math.atan2(u[1], u[0]) - want + math.pi) % (2 * math.pi) - math.pi
+    assert abs(err) < math.radians(2.0)
+    assert law_vector("parallax", Matches(b[:2], np.ones(2), ang[:2], np.ones(2)), None) is None
+
+
+def test_by_distance_bins_by_hand():
+    from topo_nav.paper.evaluate import by_distance
+
+    home = np.array([[0.0, 0.0, 0.0]])
+    starts = np.array([[0.0, 0.0, 0], [0.3, 0.0, 0], [0.0, 0.4, 0], [0.6, 0.8, 0], [1.2, 0, 0],
+                       [2.5, 0.0, 0]])  # fmt: skip  # distances 0, 0.3, 0.4, 1.0, 1.2, 2.5 m
+    ae = np.radians([[np.nan, 10.0, 20.0, 30.0, np.nan, 50.0]])
+    failed = np.array([[False, False, False, False, True, False]])
+    returned = np.array([[False, True, False, True, False, True]])
+    b = by_distance(ae, returned, failed, starts, home, (0.0, 0.5, 1.5, 3.0))
+    assert b.pairs.tolist() == [2, 2, 1]  # the own cell left out
+    assert b.failed.tolist() == [0, 1, 0]
+    assert np.degrees(b.mean_ae) == pytest.approx([15.0, 30.0, 50.0])
+    assert b.returned.tolist() == [0.5, 0.5, 1.0]
+    assert b.rows()[1] == {"from_m": 0.5, "to_m": 1.5, "pairs": 2, "failed": 1, "mean_AE": 30.0,
+                           "median_AE": 30.0, "RR": 0.5}  # fmt: skip
+    with pytest.raises(InputError, match="increasing"):
+        by_distance(ae, returned, failed, starts, home, (0.0, 0.0))

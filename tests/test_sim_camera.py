@@ -204,3 +204,62 @@ def test_camera_params_out_of_range_name_the_field(kwargs, field):
     # a 100,000-px-high panorama would be allocated by the first render: refused up front
     with pytest.raises(InputError, match=rf"CameraParams\.{field}\b"):
         CameraParams(**kwargs)
+
+
+# --------------------------------------------------------------------------- distance panoramas
+
+WALL_X = 7.0  # [m] the near face of the wall (a 0.2 m thick box centred at x = 7.1)
+
+
+@pytest.fixture(scope="module")
+def wall_world():
+    """A floor and one long wall facing the camera, 2 m ahead at x = 7 (camera at x = 5)."""
+    spec = WorldSpec(
+        name="wall",
+        source="test",
+        floor=Floor(size=(10.0, 10.0), material=Material(color=(0.3, 0.3, 0.3))),
+        boxes=(Box(center=(WALL_X + 0.1, 5.0), size=(0.2, 9.0, 3.0),
+                   material=Material(color=(0.8, 0.2, 0.2))),),
+    )  # fmt: skip
+    with World(spec, camera=CAM) as world:
+        yield world
+
+
+def test_distance_panorama_gives_the_wall_and_floor_distances(wall_world):
+    # The camera at (5, 5), heading 0, 2 m from the wall plane x = 7. The ray at bearing b and
+    # elevation e meets the wall after 2 / (cos b cos e) m, the floor (0.5 m below the optical
+    # centre) after 0.5 / sin(-e) m, whichever is nearer; behind the camera nothing is hit.
+    cam = wall_world.panorama_camera(CAM)
+    rgb, dist = cam.render_with_depth(wall_world.client, 5.0, 5.0, 0.0, wall_world.spec.light)
+    assert dist.shape == (H, W) and dist.dtype == np.float32
+    assert np.array_equal(rgb, cam.render(wall_world.client, 5.0, 5.0, 0.0, wall_world.spec.light))
+    d_wall = WALL_X - 5.0
+    for b in (0.0, 0.35, -0.6, 0.9, math.pi / 8):  # pi/8: the seam between two pin-hole views
+        c = round(expected_column(b))
+        bc = math.pi - 2 * math.pi * c / W  # the bearing of that column's centre
+        for r in (H // 2 - 10, H // 2, H // 2 + 6):
+            e = math.radians(CAM.elevation_max_deg) - (r + 0.5) * math.radians(80.0) / H
+            want = d_wall / (math.cos(bc) * math.cos(e))
+            if e < 0:
+                want = min(want, CAM.mount_height / math.sin(-e))
+            assert dist[r, c] == pytest.approx(want, abs=0.03), (b, r)
+    # the bottom row looks 39.4 deg down: the floor 0.5 / sin(39.4 deg) = 0.79 m away
+    e_bottom = math.radians(CAM.elevation_min_deg) + 0.5 * math.radians(80.0) / H
+    assert dist[H - 1, W // 2] == pytest.approx(CAM.mount_height / math.sin(-e_bottom), abs=0.02)
+    # straight back, above the horizon: nothing within the 10 m floor's far plane
+    assert dist[H // 4, 0] == pytest.approx(CAM.far)
+
+
+def test_record_grid_depth_round_trips_in_millimetres(wall_world, tmp_path):
+    from sim.record import record_grid
+    from topo_nav.paper.database import load_database
+
+    db = record_grid(wall_world.spec, tmp_path / "db", nx=2, ny=1, spacing=1.0,
+                     origin=(4.0, 5.0), camera=CAM, depth=True)  # fmt: skip
+    assert db.has_depth and load_database(tmp_path / "db").has_depth
+    assert db.metadata["options"]["depth"] is True
+    ahead = [db.distance(i, 0)[H // 2, W // 2] for i in (0, 1)]
+    assert ahead == [pytest.approx(3.0, abs=0.01), pytest.approx(2.0, abs=0.01)]  # x = 4 and 5
+    plain = record_grid(wall_world.spec, tmp_path / "plain", nx=1, ny=1, origin=(4.0, 5.0),
+                        camera=CAM)  # fmt: skip
+    assert not plain.has_depth and not (tmp_path / "plain" / "depth").exists()
