@@ -20,7 +20,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from topo_nav.homing.laws import METHODS
-from topo_nav.paper.evaluate.vectors import EVAL_METHODS, SCALE_LAWS
+from topo_nav.paper.evaluate.oracle import EVAL_METHODS, SCALE_LAWS
 
 Outliers = StrEnum("Outliers", [(m, m) for m in ("on", "off", "both")])
 
@@ -53,12 +53,16 @@ def eval_homing(
     methods: Annotated[list[str], typer.Option(
         "--methods", callback=_methods, metavar="METHOD[,METHOD...]",
         help=f"Homing laws ({', '.join(METHODS)}), parallax (the navigator's bearing-parallax "
-        "direction) or LAW+oracle for a scale law (true distance ratios for the scale ratios; "
-        "needs databases recorded with --depth); repeat the option or separate by commas.",
+        "direction), LAW+oracle for a scale law (true distance ratios for the scale ratios), "
+        "METHOD+verified (only truly correct matches), LAW+oracle+verified (the last three need "
+        "databases recorded with --depth); repeat the option or separate by commas.",
     )] = list(METHODS),  # noqa: B006
     oracle: Annotated[bool, typer.Option(
         "--oracle", help=f"Add LAW+oracle after each scale law ({', '.join(SCALE_LAWS)}) of "
         "--methods (databases recorded with --depth).")] = False,
+    verified: Annotated[bool, typer.Option(
+        "--verified", help="Add METHOD+verified after each method of --methods (and "
+        "LAW+oracle+verified with --oracle; databases recorded with --depth).")] = False,
     outliers: Annotated[Outliers, typer.Option(
         help="Rotation-vote outlier rejection (both: a table for each).")] = Outliers.on,
     snapshots: Annotated[int | None, typer.Option(
@@ -71,9 +75,9 @@ def eval_homing(
 ) -> None:
     """Homing vectors between every pair of cells: the paper's Table I, Fig. 9, the catchment."""
     from topo_nav.paper.evalplots import distance_markdown, table_markdown, write_report
-    from topo_nav.paper.evaluate import evaluate_homing, with_oracle
+    from topo_nav.paper.evaluate import evaluate_homing, with_variants
 
-    chosen = with_oracle(methods) if oracle else tuple(dict.fromkeys(methods))
+    chosen = with_variants(methods, oracle=oracle, verified=verified)
     extra = {} if snapshots is None else {"snapshots": snapshots}
     with _progress("eval") as progress:
         result = evaluate_homing(databases, chosen, outliers.value, progress=progress, **extra)

@@ -293,7 +293,7 @@ def test_oracle_ratios_equal_the_true_distance_ratios_on_a_wall():
     # their 3-D distances from both optical centres give the true ratio d*/d; the oracle reads
     # the distances from the two distance panoramas at the points' pixels.
     from topo_nav.homing.laws import Matches
-    from topo_nav.paper.evaluate.vectors import keypoint_distances, oracle_matches
+    from topo_nav.paper.evaluate.oracle import keypoint_distances, oracle_matches
 
     home, cur = (0.0, 0.0, 0.0), (0.8, 0.5, 0.3)
     pts = [(WALL, y, z) for y in (-1.5, -0.4, 0.3, 1.2) for z in (0.25, 0.7, 1.1)]
@@ -354,11 +354,15 @@ def test_oracle_reaches_the_laws_through_evaluate_homing(tmp_path):
         evaluate_homing([db], ("bovs+oracle",))  # bovs uses no scale: no oracle variant
 
 
-def test_with_oracle_adds_a_variant_after_each_scale_law():
-    from topo_nav.paper.evaluate import with_oracle
+def test_variants_follow_each_method():
+    from topo_nav.paper.evaluate import with_variants
 
-    assert with_oracle(["ssvs", "bovs", "parallax", "sovs", "ssvs"]) == (
+    assert with_variants(["ssvs", "bovs", "parallax", "sovs", "ssvs"], oracle=True) == (
         "ssvs", "ssvs+oracle", "bovs", "parallax", "sovs", "sovs+oracle")  # fmt: skip
+    assert with_variants(["hsvs", "parallax"], oracle=True, verified=True) == (
+        "hsvs", "hsvs+oracle", "hsvs+verified", "hsvs+oracle+verified", "parallax",
+        "parallax+verified")  # fmt: skip
+    assert with_variants(["alv", "alv"]) == ("alv",)
 
 
 def test_parallax_points_home_from_near_a_home_among_far_landmarks():

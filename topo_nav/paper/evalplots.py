@@ -17,7 +17,8 @@ Files written by :func:`write_report` into ``out_dir``:
   from home (0-0.5, 0.5-1, 1-1.5, 1.5-2, 2-3 m); the same numbers are ``by_distance`` in
   ``table1.json``.
 - ``catchment_<db>_<setting>.png``: return ratio and mean AE against the distance from home
-  (0.5 m bins), a line per law, a law's oracle (``<law>+oracle``) dashed in the law's colour.
+  (0.5 m bins), a line per law in the law's colour: solid, ``+oracle`` dashed, ``+verified``
+  dotted, ``+oracle+verified`` dash-dotted.
 
 :func:`write_dynamic_report` writes ``fig10_histograms.png`` (AE histograms, outliers on),
 ``fig13_outliers.png`` (box plots of AE, on against off) and ``dynamic.md`` / ``dynamic.json``.
@@ -40,7 +41,7 @@ from topo_nav.errors import InputError
 from topo_nav.paper.database import Cell, cell_name
 from topo_nav.paper.evaluate import DynamicResult, EvalResult, FieldResult
 from topo_nav.paper.evaluate.metrics import DISTANCE_BINS
-from topo_nav.paper.evaluate.vectors import ORACLE
+from topo_nav.paper.evaluate.oracle import split_method
 
 __all__ = [
     "aae_map_figure",
@@ -125,10 +126,11 @@ def catchment_figure(result: EvalResult, database: str, outliers: str) -> Figure
     fig = Figure(figsize=(8.0, 3.0), dpi=_DPI, layout="constrained")
     ax_rr, ax_ae = fig.subplots(1, 2)
     colours: dict[str, Any] = {}
+    styles = {(False, False): "-", (True, False): "--", (False, True): ":", (True, True): "-."}
     for k, (m, f) in enumerate(zip(result.methods, fields, strict=True)):
-        base = m.removesuffix(ORACLE)
+        base, by_oracle, ver = split_method(m)
         colour = colours.setdefault(base, f"C{len(colours) % 10}")
-        style = "--" if m.endswith(ORACLE) else "-"
+        style = styles[(by_oracle, ver)]
         b = f.by_distance(edges)
         ax_rr.plot(centres, b.returned, style, color=colour, marker=".", label=m, zorder=3 - k)
         ax_ae.plot(centres, np.degrees(b.mean_ae), style, color=colour, marker=".", label=m)

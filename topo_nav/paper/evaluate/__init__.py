@@ -29,11 +29,11 @@ most ``max_steps`` steps (default ``2 (nx + ny)``); it succeeds once it is withi
 home, and fails when it meets a failed cell or leaves the grid (by more than half a spacing).
 RR(ss) is the fraction of start cells that succeed; RR(db) the mean over snapshots.
 
-Besides the laws, ``parallax`` (the navigator's bearing-parallax direction) and
-``<scale law>+oracle`` (the law with each scale ratio replaced by the true distance ratio, from
-a database recorded with distance panoramas) are evaluated the same way
-(:mod:`~topo_nav.paper.evaluate.vectors`); :func:`by_distance` bins AE and the return walks by
-the start's distance from home.
+Besides the laws, ``parallax`` (the navigator's bearing-parallax direction),
+``<scale law>+oracle`` (the law with each scale ratio replaced by the true distance ratio) and
+``<method>+verified`` (only the truly correct matches), the last two from a database recorded
+with distance panoramas (:mod:`~topo_nav.paper.evaluate.oracle`), are evaluated the same way;
+:func:`by_distance` bins AE and the return walks by the start's distance from home.
 
 The metric functions (:func:`angular_errors`, :func:`returns_home`, :func:`aae_stats`) are pure
 and work on any vector field; :func:`evaluate_homing` only orchestrates.
@@ -58,9 +58,16 @@ from topo_nav.paper.evaluate.metrics import (
     home_directions,
     returns_home,
 )
+from topo_nav.paper.evaluate.oracle import (
+    EVAL_METHODS,
+    ORACLE,
+    PARALLAX,
+    SCALE_LAWS,
+    VERIFIED,
+    with_variants,
+)
 from topo_nav.paper.evaluate.results import EvalResult, EvalTiming, FieldResult
 from topo_nav.paper.evaluate.table import OUTLIER_SETTINGS, evaluate_homing
-from topo_nav.paper.evaluate.vectors import EVAL_METHODS, ORACLE, PARALLAX, SCALE_LAWS, with_oracle
 
 __all__ = [
     "DISTANCE_BINS",
@@ -69,6 +76,7 @@ __all__ = [
     "OUTLIER_SETTINGS",
     "PARALLAX",
     "SCALE_LAWS",
+    "VERIFIED",
     "AAEStats",
     "DistanceBins",
     "DynamicResult",
@@ -84,5 +92,5 @@ __all__ = [
     "field_metrics",
     "home_directions",
     "returns_home",
-    "with_oracle",
+    "with_variants",
 ]

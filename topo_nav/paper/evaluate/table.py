@@ -23,8 +23,9 @@ from topo_nav.homing.features import FeatureParams
 from topo_nav.homing.laws import METHODS
 from topo_nav.paper.database import Cell, ImageDatabase, cell_name, load_database
 from topo_nav.paper.evaluate.metrics import field_metrics
+from topo_nav.paper.evaluate.oracle import EVAL_METHODS
 from topo_nav.paper.evaluate.results import EvalResult, EvalTiming, FieldResult
-from topo_nav.paper.evaluate.vectors import EVAL_METHODS, PairVectors, Progress, pair_vectors
+from topo_nav.paper.evaluate.vectors import PairVectors, Progress, pair_vectors
 
 __all__ = ["OUTLIER_SETTINGS", "evaluate_homing"]
 
@@ -119,8 +120,8 @@ def evaluate_homing(
             :func:`~topo_nav.paper.database.load_database`). Labels are the folder names and
             must differ.
         methods: homing laws, a subset of :data:`topo_nav.homing.laws.METHODS`, and
-            ``parallax`` or ``<scale law>+oracle``
-            (:data:`~topo_nav.paper.evaluate.vectors.EVAL_METHODS`; the oracle needs databases
+            ``parallax``, ``<scale law>+oracle``, ``<method>+verified``
+            (:data:`~topo_nav.paper.evaluate.oracle.EVAL_METHODS`; the last two need databases
             recorded with distance panoramas).
         outliers: ``"on"``, ``"off"`` or ``"both"`` (see the module docstring).
         snapshots: None for every cell as a snapshot, an int n for n cells spread evenly over
@@ -138,8 +139,8 @@ def evaluate_homing(
     Raises:
         InputError: an unknown method, setting or heading source; snapshot cells not in a
             database; two databases with one label.
-        DatabaseError: a folder that is not a database; an oracle method on a database
-            without ``depth/``.
+        DatabaseError: a folder that is not a database; an oracle or verified method on a
+            database without ``depth/``.
     """
     methods = tuple(methods)
     unknown = [m for m in methods if m not in EVAL_METHODS]

@@ -16,13 +16,9 @@ Besides the laws of :data:`topo_nav.homing.laws.METHODS` two kinds of method are
   (:func:`topo_nav.nav.keyframe.bearing_offset` on the same matches, turned into the robot
   frame by its own fitted rotation, :func:`~topo_nav.nav.keyframe.toward_keyframe`), what
   ``CompareParams(steer_method="bearings")`` steers by. It uses no scale and no voted heading.
-- ``<law>+oracle`` (a scale law: ``ssvs``, ``ssvs_norm``, ``hsvs``, ``sovs``, ``sbvs``): the law
-  on the same matches with each current scale replaced so that ``s / s* = d* / d``, the true
-  ratio of the distances from the camera to the surface seen at the key point at home (``d*``)
-  and now (``d``), read from the database's distance panoramas (``depth/``) at the key points'
-  pixels. The home scales stay SIFT's, so each feature keeps its weight; only the ratio SIFT
-  measures is replaced. The gap between a law and its oracle is what SIFT's scale measurement
-  costs; the oracle's own error is what the law (and the matching, the vote) costs.
+- ``<law>+oracle``, ``<method>+verified``, ``<law>+oracle+verified``: true distance ratios for
+  the scale ratios, only the truly correct matches (:mod:`topo_nav.paper.evaluate.oracle`),
+  from a database recorded with distance panoramas (``depth/``).
 
 A pair *fails* for a law when the law cannot give a direction: fewer matches than it needs, a
 rank-deficient geometry (:class:`~topo_nav.errors.DegenerateInputError`), or a zero vector.
@@ -37,95 +33,24 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from topo_nav.errors import DatabaseError, DegenerateInputError, InputError
+from topo_nav.errors import DatabaseError, DegenerateInputError
 from topo_nav.homing.features import FeatureParams, Features, extract_features, match_features
-from topo_nav.homing.laws import METHODS, Matches, homing_vector_of
+from topo_nav.homing.laws import Matches, homing_vector_of
 from topo_nav.homing.outliers import reject_outliers
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav.keyframe import bearing_offset, toward_keyframe
 from topo_nav.paper.database import Cell, ImageDatabase, cell_name
+from topo_nav.paper.evaluate.oracle import (
+    PARALLAX,
+    keypoint_distances,
+    keypoint_elevations,
+    oracle_matches,
+    split_method,
+    verified,
+)
 from topo_nav.paper.evaluate.results import EvalTiming
 
-__all__ = [
-    "EVAL_METHODS",
-    "ORACLE",
-    "PARALLAX",
-    "SCALE_LAWS",
-    "PairVectors",
-    "keypoint_distances",
-    "law_vector",
-    "oracle_matches",
-    "pair_vectors",
-    "split_method",
-    "with_oracle",
-]
-
-PARALLAX = "parallax"
-"""The navigator's bearing-parallax direction as an evaluated method."""
-
-ORACLE = "+oracle"
-"""Suffix of a scale law whose scale ratios are the true distance ratios."""
-
-SCALE_LAWS: tuple[str, ...] = ("ssvs", "ssvs_norm", "hsvs", "sovs", "sbvs")
-"""The laws that use scales (the others are the same with the oracle)."""
-
-EVAL_METHODS: tuple[str, ...] = (*METHODS, PARALLAX, *(m + ORACLE for m in SCALE_LAWS))
-"""Every method name the evaluation accepts."""
-
-_MIN_DISTANCE = 1e-3  # [m] a distance panorama's 0 (nothing nearer than a millimetre)
-
-
-def split_method(method: str) -> tuple[str, bool]:
-    """``(law, oracle)`` of an evaluated method name (``"ssvs+oracle"`` -> ``("ssvs", True)``).
-
-    Raises:
-        InputError: a name not in :data:`EVAL_METHODS`.
-    """
-    if method not in EVAL_METHODS:
-        raise InputError(f"expected methods from {', '.join(EVAL_METHODS)}, got {method!r}")
-    if method.endswith(ORACLE):
-        return method.removesuffix(ORACLE), True
-    return method, False
-
-
-def with_oracle(methods: Sequence[str]) -> tuple[str, ...]:
-    """``methods`` with the oracle variant of each scale law added right after it."""
-    out: list[str] = []
-    for m in methods:
-        for name in (m, m + ORACLE) if m in SCALE_LAWS else (m,):
-            if name not in out:
-                out.append(name)
-    return tuple(out)
-
-
-def keypoint_distances(features: Features, distance: NDArray[np.float32]) -> NDArray[np.float64]:
-    """The distance panorama's value at each key point's pixel (nearest; columns wrap) [m].
-
-    Args:
-        features: N key points with ``rows`` and ``columns`` [px] of the panorama.
-        distance: (H, W) distances [m] of the same panorama.
-
-    Returns:
-        (N,) distances [m], at least 1 mm.
-    """
-    h, w = distance.shape
-    r = np.clip(np.rint(features.rows).astype(np.int64), 0, h - 1)
-    c = np.rint(features.columns).astype(np.int64) % w
-    return np.maximum(distance[r, c].astype(np.float64), _MIN_DISTANCE)
-
-
-def oracle_matches(
-    matches: Matches, distances: NDArray[np.float64], ref_distances: NDArray[np.float64]
-) -> Matches:
-    """``matches`` with the current scales set to ``s* d* / d`` (the true distance ratio).
-
-    Args:
-        matches: n matches (SIFT bearings and scales).
-        distances: (n,) true distances now [m], > 0.
-        ref_distances: (n,) true distances at home [m], > 0.
-    """
-    scales = matches.ref_scales * (np.asarray(ref_distances) / np.asarray(distances))
-    return Matches(matches.bearings, scales, matches.ref_bearings, matches.ref_scales)
+__all__ = ["PairVectors", "law_vector", "pair_vectors"]
 
 Progress = Callable[[int, int, str], None]
 Key = tuple[str, str]
@@ -216,12 +141,13 @@ def pair_vectors(
     n, s_count = len(cells), len(snapshots)
 
     parsed = {m: split_method(m) for m in methods}
-    oracle = any(o for _, o in parsed.values())
+    need_depth = any(o or v for _, o, v in parsed.values())
+    verify = any(v for _, _, v in parsed.values())
     for d in {db.path: db, cur_db.path: cur_db}.values():
-        if oracle and not d.has_depth:
+        if need_depth and not d.has_depth:
             raise DatabaseError(
-                f"{d.path}: the oracle needs distance panoramas in depth/ (record the grid "
-                "with --depth), got none"
+                f"{d.path}: +oracle and +verified need distance panoramas in depth/ (record the "
+                "grid with --depth), got none"
             )
 
     t0 = time.perf_counter()
@@ -235,9 +161,14 @@ def pair_vectors(
         n_images = len(snap_feat) + len(cur_feat)
     snap_dist: dict[Cell, NDArray[np.float64]] = {}
     cur_dist: dict[Cell, NDArray[np.float64]] = {}
-    if oracle:
+    if need_depth:
         snap_dist = {c: keypoint_distances(snap_feat[c], db.distance(*c)) for c in snapshots}
         cur_dist = {c: keypoint_distances(cur_feat[c], cur_db.distance(*c)) for c in cells}
+    snap_elev = (
+        {c: keypoint_elevations(snap_feat[c], db.metadata.get("camera", {})) for c in snapshots}
+        if verify
+        else {}
+    )
     extract_s = time.perf_counter() - t0
 
     poses = np.array([cur_db.poses[c] for c in cells], dtype=np.float64).reshape(-1, 3)
@@ -268,22 +199,32 @@ def pair_vectors(
                     picked["on"] = (np.flatnonzero(inl), vote if heading == "vote" else truth)
                 else:
                     picked["on"] = (np.arange(0), None)
-            used: dict[str, tuple[Matches, Matches | None, float | None]] = {}
+            used: dict[tuple[str, bool, bool], Matches] = {}
+            rots: dict[str, float | None] = {}
             for s in settings:
-                k, rot = picked[s]
-                i, j = ic[k], ir[k]
-                m_s = Matches(cur.bearings[i], cur.scales[i], ref.bearings[j], ref.scales[j])
-                m_o = oracle_matches(m_s, cur_dist[cv][i], snap_dist[ss][j]) if oracle else None
-                used[s] = (m_s, m_o, rot)
+                k, rots[s] = picked[s]
+                if verify and len(k):
+                    ok = verified(
+                        snap_poses[a], ref.bearings[ir[k]], snap_elev[ss][ir[k]],
+                        snap_dist[ss][ir[k]], poses[b], cur.bearings[ic[k]], cur_dist[cv][ic[k]],
+                    )  # fmt: skip
+                for ver in (False, True) if verify else (False,):
+                    kk = k[ok] if ver and len(k) else k
+                    i, j = ic[kk], ir[kk]
+                    m_s = Matches(cur.bearings[i], cur.scales[i], ref.bearings[j], ref.scales[j])
+                    used[(s, False, ver)] = m_s
+                    if need_depth:
+                        o = oracle_matches(m_s, cur_dist[cv][i], snap_dist[ss][j])
+                        used[(s, True, ver)] = o
             t2 = time.perf_counter()
             match_s += t2 - t1
             n_pairs += 1
             for s in settings:
-                m_sift, m_oracle, rot = used[s]
+                rot = rots[s]
                 for method in methods:
                     key = (method, s)
-                    law, by_oracle = parsed[method]
-                    m_used = m_oracle if by_oracle and m_oracle is not None else m_sift
+                    law, by_oracle, ver = parsed[method]
+                    m_used = used[(s, by_oracle, ver)]
                     nmatch[key][a, b] = len(m_used)
                     u = law_vector(law, m_used, rot)
                     if u is None:
