@@ -26,7 +26,8 @@ Distances -- ``depth=True`` also writes each set's distance panoramas to ``depth
 (:meth:`sim.camera.PanoramaCamera.render_with_depth`: the length of every pixel's ray to the
 surface it sees, 16-bit PNG in millimetres), the ground truth of the evaluation's oracle. They
 come from the same renders as the colour (the colour is unchanged): about 10 % more time per
-image and ~60 KB of PNG per image.
+image and ~140 KB of PNG per image at 1014 x 172 (the colour is ~220 KB). Overwriting a
+database without ``depth`` removes the old ``depth/`` images, so none is left stale.
 """
 
 from __future__ import annotations
@@ -261,6 +262,11 @@ def record_grid(
             folder.mkdir(parents=True, exist_ok=True)
             if depth:
                 (folder / DEPTH_DIR).mkdir(exist_ok=True)
+            elif (folder / DEPTH_DIR).is_dir():  # overwrite: no stale distances of old images
+                for old in (folder / DEPTH_DIR).glob("*_*.png"):
+                    old.unlink()
+                if not any((folder / DEPTH_DIR).iterdir()):
+                    (folder / DEPTH_DIR).rmdir()
             if random_headings:
                 headings = rng.uniform(-math.pi, math.pi, len(free))
             else:

@@ -263,3 +263,6 @@ def test_record_grid_depth_round_trips_in_millimetres(wall_world, tmp_path):
     plain = record_grid(wall_world.spec, tmp_path / "plain", nx=1, ny=1, origin=(4.0, 5.0),
                         camera=CAM)  # fmt: skip
     assert not plain.has_depth and not (tmp_path / "plain" / "depth").exists()
+    again = record_grid(wall_world.spec, tmp_path / "db", nx=2, ny=1, spacing=1.0,
+                        origin=(4.0, 5.0), camera=CAM, overwrite=True)  # fmt: skip
+    assert not again.has_depth and not (tmp_path / "db" / "depth").exists()  # none left stale
