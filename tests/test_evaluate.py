@@ -348,6 +348,15 @@ def test_oracle_reaches_the_laws_through_evaluate_homing(tmp_path):
     u = oracle.vectors  # (snapshot, current, 2)
     assert u[0, 1] == pytest.approx(-0.5 * u[1, 0], rel=1e-9)
     assert np.hypot(*u[0, 1]) > 0
+    from topo_nav.paper.evalplots import write_report
+
+    files = {p.name for p in write_report(res, tmp_path / "report")}
+    assert {"by_distance.md", "catchment_twin_off.png"} <= files
+    text = (tmp_path / "report" / "by_distance.md").read_text()
+    row = next(ln for ln in text.splitlines() if ln.startswith("| ssvs+oracle |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    # the two cells are 1 m apart: both pairs in the 1-1.5 m bin and in 0.5-2 m, no other
+    assert [c.endswith("(2)") for c in cells[1:]] == [False, False, True, False, False, True]
     with pytest.raises(DatabaseError, match="--depth"):
         evaluate_homing([_twin_db(tmp_path / "plain", depth=False)], ("hsvs+oracle",))
     with pytest.raises(InputError, match="expected methods"):

@@ -17,8 +17,9 @@ Files written by :func:`write_report` into ``out_dir``:
   from home (0-0.5, 0.5-1, 1-1.5, 1.5-2, 2-3 m); the same numbers are ``by_distance`` in
   ``table1.json``.
 - ``catchment_<db>_<setting>.png``: return ratio and mean AE against the distance from home
-  (0.5 m bins), a line per law in the law's colour: solid, ``+oracle`` dashed, ``+verified``
-  dotted, ``+oracle+verified`` dash-dotted.
+  (0.5 m bins), a line per law in the law's colour, ``+oracle`` dashed; ``+verified`` methods
+  are left out (a pair without a correct match fails and stops the walks through it, so their
+  return ratio is not comparable; their AE is in the tables).
 
 :func:`write_dynamic_report` writes ``fig10_histograms.png`` (AE histograms, outliers on),
 ``fig13_outliers.png`` (box plots of AE, on against off) and ``dynamic.md`` / ``dynamic.json``.
@@ -96,10 +97,16 @@ def table_markdown(result: EvalResult) -> str:
     return "\n".join(lines) + "\n"
 
 
+OFF_ROUTE = (0.5, 2.0)
+"""The distance range [m] a robot is off its route after a kidnapping or a detour."""
+
+
 def distance_markdown(result: EvalResult, edges: Sequence[float] = DISTANCE_BINS) -> str:
-    """Mean AE [deg] and return ratio per law, binned by the start's distance from home."""
+    """Mean AE [deg] and return ratio per law, binned by the start's distance from home, and
+    over the whole off-route range :data:`OFF_ROUTE` (0.5-2 m) in the last column."""
     e = tuple(float(v) for v in edges)
     bins = [f"{a:g}-{b:g} m" for a, b in itertools.pairwise(e)]
+    bins.append(f"{OFF_ROUTE[0]:g}-{OFF_ROUTE[1]:g} m (all)")
     parts = []
     for d in result.databases:
         for s in result.settings:
@@ -109,7 +116,8 @@ def distance_markdown(result: EvalResult, edges: Sequence[float] = DISTANCE_BINS
                 "|---|" + "---:|" * len(bins),
             ]
             for m in result.methods:
-                rows = result.field_of(d, m, s).by_distance(e).rows()
+                f = result.field_of(d, m, s)
+                rows = f.by_distance(e).rows() + f.by_distance(OFF_ROUTE).rows()
                 cells = [f"{_fmt(r['mean_AE'])} / {_fmt(r['RR'], 2)} ({r['pairs']})" for r in rows]
                 lines.append(f"| {m} | " + " | ".join(cells) + " |")
             parts.append("\n".join(lines) + "\n")
@@ -118,7 +126,10 @@ def distance_markdown(result: EvalResult, edges: Sequence[float] = DISTANCE_BINS
 
 def catchment_figure(result: EvalResult, database: str, outliers: str) -> Figure:
     """Return ratio and mean AE [deg] against the start's distance from home (0.5 m bins)."""
-    fields = [result.field_of(database, m, outliers) for m in result.methods]
+    # +verified fails every pair without a correct match, which stops the walks through it:
+    # its return ratio is not comparable, so it is left out here (its AE is in the tables)
+    methods = [m for m in result.methods if not split_method(m)[2]] or list(result.methods)
+    fields = [result.field_of(database, m, outliers) for m in methods]
     home, start = fields[0].snapshot_poses[:, :2], fields[0].poses[:, :2]
     reach = float(np.hypot(*(start[None, :, :] - home[:, None, :]).T).max()) if len(home) else 0
     edges = tuple(float(v) for v in np.arange(0.0, max(reach, 0.5) + 0.5, 0.5))
@@ -126,11 +137,11 @@ def catchment_figure(result: EvalResult, database: str, outliers: str) -> Figure
     fig = Figure(figsize=(8.0, 3.0), dpi=_DPI, layout="constrained")
     ax_rr, ax_ae = fig.subplots(1, 2)
     colours: dict[str, Any] = {}
-    styles = {(False, False): "-", (True, False): "--", (False, True): ":", (True, True): "-."}
-    for k, (m, f) in enumerate(zip(result.methods, fields, strict=True)):
-        base, by_oracle, ver = split_method(m)
+    styles = {False: "-", True: "--"}
+    for k, (m, f) in enumerate(zip(methods, fields, strict=True)):
+        base, by_oracle, _ = split_method(m)
         colour = colours.setdefault(base, f"C{len(colours) % 10}")
-        style = styles[(by_oracle, ver)]
+        style = styles[by_oracle]
         b = f.by_distance(edges)
         ax_rr.plot(centres, b.returned, style, color=colour, marker=".", label=m, zorder=3 - k)
         ax_ae.plot(centres, np.degrees(b.mean_ae), style, color=colour, marker=".", label=m)
