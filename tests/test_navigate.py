@@ -238,3 +238,21 @@ def test_cycles_carry_the_progress_along_the_path(cell_map):
     done = [c.path_done for c in planned]
     assert done == sorted(done) and done[0] == 0 and done[-1] == 3
     assert {c.phase for c in cycles if c.path_done == 3} <= {"dock", "align"}
+
+
+def test_sector_change_counts_only_the_sector_round_the_bearing():
+    from topo_nav.homing.panorama import column_of_bearing
+    from topo_nav.nav.navigate import sector_change
+
+    w, h = 360, 40
+    before = np.full((h, w), 100, np.uint8)
+    after = before.copy()
+    # 20 columns round bearing +pi/2 (the left) change by 50 grey levels; 1 level of noise
+    # everywhere else does not count (below 12)
+    c = round(float(column_of_bearing(math.pi / 2, w)))
+    after[:, c - 10 : c + 10] = 150
+    after[:, : c - 10] += 1
+    # the sector is +-45 deg = 90 of the 360 columns, 20 of them changed
+    assert sector_change(before, after, math.pi / 2) == pytest.approx(20 / 91, abs=0.02)
+    assert sector_change(before, after, -math.pi / 2) == 0.0
+    assert sector_change(before, after, None) == pytest.approx(20 / 360)

@@ -425,3 +425,76 @@ def test_a_failure_homing_on_node_0_relocalizes_near_it():
     lost = _view(3, usable=False)
     s, _ = step(s, _obs((0, lost), (1, lost)), ctx)
     assert s.phase is Phase.RELOCALIZE and s.last_target == 0, s
+
+
+# --------------------------------------------------------------------------- a new obstacle
+
+
+def _bumped_ahead(bearing: float = 0.3) -> NavState:
+    """Homing on node 2 (edge (1, 2)), a bump ahead, slightly to the left: backed off and
+    paused, the pause's first snapshot taken."""
+    ctx = _ctx()
+    s, _ = step(_following(k=1), _obs((2, _view()), (3, _view(10, usable=False)),
+                                      collided=True, bearing=bearing), ctx)  # fmt: skip
+    assert s.phase is Phase.BACK_OFF and s.bump_edge == (1, 2) and (1, 2) in s.blocked
+    # back off 0.3 m at 0.15 m/s: 10 cycles, no longer touching; then the pause
+    s, _ = _run(s, _obs(), ctx, 11)
+    assert s.phase is Phase.PAUSE and s.bumps == 1
+    assert needs(s, ctx) == Look(snapshot=True, sector=bearing)
+    s, _ = step(s, Observation(change=None), ctx)  # the first snapshot: nothing to compare
+    # the pause: 1 bump x 4 s = 20 cycles; between the snapshots nothing is looked at
+    assert needs(s, ctx) is None
+    s, _ = _run(s, _obs(), ctx, 19)
+    assert needs(s, ctx) == Look(snapshot=True, sector=bearing)
+    return s
+
+
+def test_a_static_obstacle_is_held_and_a_detour_goes_round_it():
+    ctx = _ctx()
+    s = _bumped_ahead(bearing=0.3)
+    # nothing changed round the bump in 4 s: static. Held, and one detour, on the right
+    # (the bump was on the left)
+    s, _ = step(s, Observation(change=0.0), ctx)
+    assert s.phase is Phase.DETOUR and s.sign == -1.0 and (1, 2) in s.held
+    # the legs, by hand: turn 70 deg at 0.8 rad/s = 7.6 -> 8 cycles; 0.6 m at 0.15 m/s = 20
+    # cycles; turn back 8; 1.0 m at 0.15 m/s = 33.3 -> 33
+    cmds = []
+    while s.phase is Phase.DETOUR:
+        s, cmd = step(s, _obs(), ctx)
+        if cmd is not None:
+            cmds.append((cmd.v, cmd.omega))
+    legs = [(0.0, -0.8)] * 8 + [(0.15, 0.0)] * 20 + [(0.0, 0.8)] * 8 + [(0.15, 0.0)] * 33
+    assert cmds == legs
+    # then homing on node 2 again, the edge no longer blocked (the robot is past it)
+    assert s.phase is Phase.FOLLOW and s.path[s.k] == 2
+    assert (1, 2) not in s.blocked and (1, 2) not in s.held and (1, 2) in s.detoured
+
+
+def test_a_person_in_the_way_is_not_held():
+    ctx = _ctx()
+    s = _bumped_ahead()
+    s, _ = step(s, Observation(change=0.3), ctx)  # 30 % of the sector changed: it moved
+    assert s.phase is Phase.RELOCALIZE and not s.held
+
+
+def test_no_route_left_round_a_held_edge_stops_blocked():
+    ctx = _ctx()
+    # route 1-2-3-4 is the only way from 1 to 4: (2, 3) held (and blocked) -> no path, and a
+    # held edge is never unblocked: the run ends, "blocked"
+    s = NavState(phase=Phase.RELOCALIZE, last_target=1, blocked=frozenset({(2, 3)}),
+                 held=frozenset({(2, 3)}))  # fmt: skip
+    s2, _ = step(s, _obs((1, _view(80))), ctx)
+    assert s2.phase is Phase.FAILED and s2.reason.startswith("blocked"), s2.reason
+    # blocked by a person only: unblocked again, as every way is blocked (it may have moved)
+    s3, _ = step(replace(s, held=frozenset()), _obs((1, _view(80))), ctx)
+    assert s3.phase is Phase.FOLLOW and s3.path == (1, 2, 3, 4) and not s3.blocked
+
+
+def test_a_detour_that_bumps_ends_and_keeps_the_edge_held():
+    ctx = _ctx()
+    s = _bumped_ahead()
+    s, _ = step(s, Observation(change=0.0), ctx)
+    s, _ = _run(s, _obs(), ctx, 5)  # turning away
+    s, _ = step(s, _obs(collided=True, bearing=0.0), ctx)
+    assert s.phase is Phase.BACK_OFF and s.bump_edge == (1, 2) and (1, 2) in s.held
+    assert "detour" in s.reason

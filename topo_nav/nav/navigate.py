@@ -27,6 +27,7 @@ recovery from lost views and bumps, are listed with their transitions in
 
 from __future__ import annotations
 
+import math
 import time
 import zlib
 from collections.abc import Callable
@@ -35,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from topo_nav.homing.features import Features, extract_features
+from topo_nav.homing.panorama import bearing_of_column, wrap_angle
 from topo_nav.nav import phases
 from topo_nav.nav.keyframe import ViewComparison, compare_views
 from topo_nav.nav.localize import Localizer, global_descriptor
@@ -119,6 +121,25 @@ class NavResult:
     frames: int = 0
 
 
+#: Half width of the sector a snapshot compares round a bump [rad], and the grey-level
+#: difference that counts a pixel as changed (sensor noise stays below it).
+SECTOR_HALF_WIDTH = math.pi / 4
+CHANGED_LEVEL = 12
+
+
+def sector_change(before: np.ndarray, after: np.ndarray, bearing: float | None) -> float:
+    """Fraction of the pixels within :data:`SECTOR_HALF_WIDTH` of ``bearing`` (robot frame;
+    None: all round) whose grey level changed by more than :data:`CHANGED_LEVEL` between two
+    grey panoramas of one pose."""
+    diff = np.abs(before.astype(np.int16) - after.astype(np.int16)) > CHANGED_LEVEL
+    if bearing is None:
+        return float(diff.mean())
+    w = diff.shape[1]
+    cols = np.arange(w)
+    off = np.abs(wrap_angle(bearing_of_column(cols, w) - bearing))
+    return float(diff[:, off <= SECTOR_HALF_WIDTH].mean())
+
+
 class Navigator:
     """Goes to map nodes with a robot that gives panoramas and takes velocities.
 
@@ -150,6 +171,7 @@ class Navigator:
         self._latency = robot if isinstance(robot, FrameLatency) else None
         self.frames = 0  # panoramas processed
         self._last_crc: int | None = None  # of the last panorama: a stale frame repeats it
+        self._snapshot: np.ndarray | None = None  # grey panorama of the last snapshot look
         # what carries over from one goto to the next: time, cycles, bumps in a row, last turn
         self.state = NavState()
 
@@ -181,6 +203,14 @@ class Navigator:
             return Observation(collided=collided, bump_bearing=bearing)
         self.frames += 1
         pano = self.robot.panorama()
+        change = None
+        if look.snapshot:
+            grey = pano if pano.ndim == 2 else pano.mean(axis=2).astype(np.uint8)
+            if self._snapshot is not None and self._snapshot.shape == grey.shape:
+                change = sector_change(self._snapshot, grey, look.sector)
+            self._snapshot = grey
+            if not look.nodes and not look.localize:
+                return Observation(collided=collided, bump_bearing=bearing, change=change)
         # a dropped or frozen frame: the very same image again (zlib.crc32 of 300 KB: ~0.1 ms)
         crc = zlib.crc32(np.ascontiguousarray(pano).data)
         stale, self._last_crc = crc == self._last_crc, crc
@@ -192,7 +222,7 @@ class Navigator:
         if look.localize:
             loc = self.localizer.localize(features=feats, descriptor=global_descriptor(pano))
             localized = loc.node if loc.localized else None
-        return Observation(views, localized, collided, bearing, latency, stale)
+        return Observation(views, localized, collided, bearing, latency, stale, change)
 
     def arrival_rival(self, goal: int) -> int | None:
         """The arrival check at ``goal`` from the current view: a node that matches clearly

@@ -167,6 +167,13 @@ class RecoveryParams:
         collapse_cycles: ... for this many views in a row (a person in front of the camera
             hides a sector, not most of the scene). Either way the robot stops and localizes
             globally (not near the node it homed on: it is elsewhere).
+        static_change: after a bump ahead, less than this fraction of the pixels around the
+            bump changed during the pause: a static obstacle, not a person.
+        detour: try one detour round a static obstacle on an edge (else only re-plan).
+        detour_angle: the detour turns this far away from the bump [rad] ...
+        detour_side: ... drives this far [m], turns back, ...
+        detour_pass: ... and drives this far past the obstacle [m] ...
+        detour_speed: ... at this speed [m/s].
     """
 
     coast_cycles: Annotated[int, COUNT] = 3
@@ -185,6 +192,12 @@ class RecoveryParams:
     jump_inliers: Annotated[float, POSITIVE_FRACTION] = 0.7
     collapse_fraction: Annotated[float, FRACTION] = 0.3
     collapse_cycles: Annotated[int, POSITIVE_COUNT] = 5
+    static_change: Annotated[float, FRACTION] = 0.01
+    detour: bool = True
+    detour_angle: Annotated[float, POSITIVE_ANGLE, "rad"] = math.radians(70.0)
+    detour_side: Annotated[float, NON_NEGATIVE, "m"] = 0.6
+    detour_pass: Annotated[float, NON_NEGATIVE, "m"] = 1.0
+    detour_speed: Annotated[float, POSITIVE, "m/s"] = 0.15
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,14 @@ Phases (:class:`Phase`) and their transitions:
 - ``YIELD``: stand still ``yield_wait`` -> ``FOLLOW``.
 - ``BACK_OFF``: (after any failure whose last step bumped) reverse ``back_off`` away from the
   bump, the other way once if still touching -> ``PAUSE``.
-- ``PAUSE``: stand still ``bump_wait`` x bumps in a row (up to 3x) -> re-plan.
+- ``PAUSE``: stand still ``bump_wait`` x bumps in a row (up to 3x) -> re-plan. After a bump
+  ahead on an edge, two snapshots of the sector of the bump, at the start and at the end of the
+  pause, tell a static obstacle (nothing changed) from a person (who moved): a static one holds
+  the edge blocked for the rest of the run, and the robot tries one ``DETOUR`` round it; a
+  person's edge may be unblocked again when no other way is left.
+- ``DETOUR``: turn ``detour_angle`` away from the bump, drive ``detour_side``, turn back, drive
+  ``detour_pass``, then home on the same node again; a bump on the way ends the detour (and,
+  with the edge held and no other route, the run: "blocked").
 - ``DOCK``: close the last centimetres by the bearing-parallax offset -> ``ALIGN``.
 - ``ALIGN``: turn on the spot by the compass -> ``CHECK``; lost -> fails.
 - ``CHECK``: the arrival check: a rival node matching clearly better fails ("not at the goal"),
@@ -87,6 +94,7 @@ class Phase(enum.Enum):
     YIELD = "yield"
     BACK_OFF = "back_off"
     PAUSE = "pause"
+    DETOUR = "detour"
     DOCK = "dock"
     ALIGN = "align"
     CHECK = "check"
@@ -191,6 +199,11 @@ class NavState:
         bumps: bumps in a row without reaching a new node.
         count: cycles spent in a timed phase (wait, yield, back-off leg, pause, dock, align).
         view: the view a yield shows in its cycle records.
+        held: edges blocked by a static obstacle (the snapshots of a pause saw no change):
+            never unblocked again in this run.
+        detoured: edges a detour was tried on.
+        bump_edge: the edge of the last bump ahead (None after any other failure) ...
+        bump_at: ... and the bump's bearing in the robot frame [rad] (None: unknown).
         sign: direction of backing off (-1 backward, +1 forward); leg: 0, or 1 once reversed.
         dock_mean: running mean of the docking offset (keyframe frame), None before the first.
         dock_best, dock_since: its smallest size and cycles of creeping since it improved.
@@ -223,6 +236,10 @@ class NavState:
     bumps: int = 0
     count: int = 0
     view: ViewComparison | None = None
+    held: frozenset[tuple[int, int]] = frozenset()
+    detoured: frozenset[tuple[int, int]] = frozenset()
+    bump_edge: tuple[int, int] | None = None
+    bump_at: float | None = None
     sign: float = -1.0
     leg: int = 0
     dock_mean: tuple[float, float] | None = None
@@ -248,10 +265,15 @@ class Look:
     Attributes:
         nodes: keyframes to compare the view with, in order.
         localize: also localize the view globally.
+        snapshot: keep this panorama and say how much of the sector around ``sector`` changed
+            since the last snapshot (:attr:`Observation.change`).
+        sector: bearing of the sector's centre in the robot frame [rad] (None: all round).
     """
 
     nodes: tuple[int, ...] = ()
     localize: bool = False
+    snapshot: bool = False
+    sector: float | None = None
 
 
 @dataclass(frozen=True)
@@ -267,6 +289,8 @@ class Observation:
         latency: age of the frame the views come from [s].
         stale: the panorama is the same image as the last one (a dropped or frozen frame: a
             real sensor's noise makes two frames differ); its views say nothing new.
+        change: with a snapshot, the fraction of the sector's pixels that changed since the
+            last snapshot (None: no snapshot asked, or none before).
     """
 
     views: Mapping[int, ViewComparison] = field(default_factory=dict)
@@ -275,6 +299,7 @@ class Observation:
     bump_bearing: float | None = None
     latency: float = 0.0
     stale: bool = False
+    change: float | None = None
 
 
 @dataclass(frozen=True)

@@ -64,6 +64,10 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
     if s.phase is Phase.CHECK:
         nodes = check_nodes(s, ctx)
         return Look((ctx.goal, *nodes)) if nodes else None
+    if s.phase is Phase.PAUSE and s.bump_edge is not None and (
+        s.count == 0 or s.count >= _pause_cycles(s, ctx)
+    ):
+        return Look(snapshot=True, sector=s.bump_at)
     return None
 
 
@@ -144,8 +148,15 @@ def _planned(s: NavState, node: int, ctx: NavContext) -> NavState:
     except DegenerateInputError as exc:
         if not blocked:
             return replace(s, phase=Phase.FAILED, reason=f"no path: {exc}")
-        blocked = frozenset()
-        path = plan_path(ctx.graph, node, ctx.goal)
+        # every way is blocked: unblock what people blocked (they move on), never what a
+        # static obstacle holds
+        blocked = s.held
+        try:
+            path = plan_path(ctx.graph, node, ctx.goal, blocked=blocked)
+        except DegenerateInputError:
+            edges = ", ".join(str(e) for e in sorted(s.held))
+            return replace(s, phase=Phase.FAILED,
+                           reason=f"blocked: no route left round the obstacle on edge {edges}")
     path = tuple(path)
     return replace(
         s, phase=Phase.FOLLOW, blocked=blocked, path=path, k=0, track=ph.Track(), lost=0,
@@ -346,6 +357,8 @@ def _edge_failed(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         edge = (path[0], path[1])
     if edge is not None:
         s = replace(s, blocked=s.blocked | {edge})
+    if obs.collided:
+        s = replace(s, bump_edge=edge, bump_at=obs.bump_bearing)
     why = "collided" if obs.collided else "over its time budget"
     return fail(s, obs, ctx, f"edge {edge} {why}")
 
@@ -374,13 +387,59 @@ def _back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     return replace(s, phase=Phase.PAUSE, bumps=s.bumps + 1, count=0), None
 
 
+def _pause_cycles(s: NavState, ctx: NavContext) -> int:
+    p = ctx.params
+    return round(min(max(s.bumps, 1), 3) * p.recovery.bump_wait / p.dt)
+
+
 def _pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Wait ``bump_wait`` per bump in a row (up to 3): a person walking into the robot or
-    standing in the way moves on. Then re-plan."""
-    p = ctx.params
-    if s.count >= round(min(s.bumps, 3) * p.recovery.bump_wait / p.dt):
-        return _replan(replace(s, count=0), ctx), None
+    standing in the way moves on. Then re-plan; after a bump ahead on an edge, by the
+    snapshots at the start and the end of the pause: a static obstacle holds the edge, and
+    one detour round it is tried first."""
+    r = ctx.params.recovery
+    if s.count >= _pause_cycles(s, ctx):
+        edge = s.bump_edge
+        s = replace(s, count=0, bump_edge=None)
+        if edge is None or obs.change is None or obs.change >= r.static_change:
+            return _replan(s, ctx), None
+        s = replace(s, held=s.held | {edge})
+        if not r.detour or edge in s.detoured or not s.path:
+            return _replan(s, ctx), None
+        # away from the bump: an obstacle on the left (bearing > 0) is passed on the right
+        side = -1.0 if s.bump_at is not None and s.bump_at > 0 else 1.0
+        return replace(s, phase=Phase.DETOUR, leg=0, sign=side, detoured=s.detoured | {edge},
+                       bump_edge=edge), None  # fmt: skip
     return _act(s, ctx, "back_off", None, None, 0.0, 0.0, count=s.count + 1)
+
+
+#: Turn rate of a detour's turns [rad/s].
+DETOUR_TURN = 0.8
+
+
+def _detour(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """Round a static obstacle: turn away from it, drive aside, turn back, drive past; then
+    home on the same node again (the edge is no longer blocked: the robot is past it). A bump
+    on the way ends the detour (the edge stays held)."""
+    p, r = ctx.params, ctx.params.recovery
+    edge = s.bump_edge
+    if obs.collided:
+        s = replace(s, bump_edge=edge, bump_at=obs.bump_bearing)
+        return fail(s, obs, ctx, f"the detour round the obstacle on edge {edge} bumped")
+    turn = max(1, round(r.detour_angle / (DETOUR_TURN * p.dt)))
+    legs = (turn, max(1, round(r.detour_side / (r.detour_speed * p.dt))), turn,
+            max(1, round(r.detour_pass / (r.detour_speed * p.dt))))  # fmt: skip
+    if s.count >= legs[s.leg]:
+        if s.leg + 1 < len(legs):
+            return replace(s, leg=s.leg + 1, count=0), None
+        done = frozenset({edge}) if edge is not None else frozenset()
+        s = replace(s, blocked=s.blocked - done, held=s.held - done, bump_edge=None, count=0,
+                    leg=0)  # fmt: skip
+        return replace(s, phase=Phase.FOLLOW, track=ph.Track(), lost=0, edge_start=s.t,
+                       edge_budget=_budget(ctx, s.path, s.k), follow_v=0.0), None  # fmt: skip
+    v, omega = {0: (0.0, s.sign * DETOUR_TURN), 1: (r.detour_speed, 0.0),
+                2: (0.0, -s.sign * DETOUR_TURN), 3: (r.detour_speed, 0.0)}[s.leg]  # fmt: skip
+    return _act(s, ctx, "detour", None, None, v, omega, count=s.count + 1)
 
 
 # --------------------------------------------------------------------------- at the goal
@@ -492,6 +551,7 @@ _STEPS: dict[Phase, Callable[[NavState, Observation, NavContext], Step]] = {
     Phase.YIELD: _yield,
     Phase.BACK_OFF: _back_off,
     Phase.PAUSE: _pause,
+    Phase.DETOUR: _detour,
     Phase.DOCK: _dock,
     Phase.ALIGN: _align,
     Phase.CHECK: _check,
