@@ -498,3 +498,23 @@ def test_a_detour_that_bumps_ends_and_keeps_the_edge_held():
     s, _ = step(s, _obs(collided=True, bearing=0.0), ctx)
     assert s.phase is Phase.BACK_OFF and s.bump_edge == (1, 2) and (1, 2) in s.held
     assert "detour" in s.reason
+
+
+def test_a_failed_localization_homes_on_its_best_candidate_by_ssvs():
+    ctx = _ctx()
+    # SSVS says node 3 lies ahead and a little left, at atan2(0.2, 1.0) = 0.197 rad: drive at
+    # 0.15 m/s x cos(0.197) = 0.147 and turn at 1.5 x 0.197 = 0.296 rad/s (turn_and_drive)
+    u = np.array([1.0, 0.2])
+    cand = ViewComparison(30, 20, 0.3, 0.0, u, float(np.hypot(*u)), True)
+    s = NavState(phase=Phase.LOCALIZE)
+    s2, cmd = step(s, Observation({3: cand}, candidate=3), ctx)
+    assert s2.phase is Phase.LOCALIZE and s2.attempt == 1
+    assert cmd.v == pytest.approx(0.15 * math.cos(math.atan2(0.2, 1.0)), abs=1e-6)
+    assert cmd.omega == pytest.approx(1.5 * math.atan2(0.2, 1.0), abs=1e-6)
+    # an unusable candidate: only the little turn of old
+    weak = ViewComparison(8, 5, 0.1, 0.0, np.zeros(2), 0.0, False)
+    _, cmd = step(s, Observation({3: weak}, candidate=3), ctx)
+    assert cmd.v == 0.0 and cmd.omega == pytest.approx(0.5)
+    # a bump while approaching: back off, and localize globally after
+    s3, _ = step(s, Observation({3: cand}, candidate=3, collided=True, bump_bearing=0.0), ctx)
+    assert s3.phase is Phase.BACK_OFF and s3.last_target is None

@@ -41,7 +41,7 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
-from topo_nav.checks import COUNT, FRACTION, POSITIVE_ANGLE, POSITIVE_COUNT, checked
+from topo_nav.checks import COUNT, FRACTION, NON_NEGATIVE, POSITIVE_ANGLE, POSITIVE_COUNT, checked
 from topo_nav.errors import DegenerateInputError, InputError, RobotLost
 from topo_nav.homing.features import FeatureParams, Features, extract_features, match_features
 from topo_nav.homing.outliers import reject_outliers
@@ -130,7 +130,10 @@ class LocalizeParams:
             unrelated place vote at random: a 1 rad threshold admits about 1/pi of them.
         min_confidence: least ``(n1 - n2) / n1`` (see the module docstring).
         exclude_hops: candidates within this many graph hops of the winner do not count as
-            rivals (needs a graph; without one every other node is a rival).
+            rivals (needs a graph; without one every other node is a rival) ...
+        exclude_distance: ... nor those within this distance of it along the graph's edges
+            (their odometry cost; a loop closure counts 0) [m]: with keyframes 0.15-2 m apart a
+            count of hops is no measure of nearness.
         feature_params: extraction (for a panorama query) and matching parameters.
         descriptor_params: global descriptor shape; must match the map's descriptors.
         cache_size: keyframe features kept in memory after loading (least recently used out).
@@ -142,6 +145,7 @@ class LocalizeParams:
     min_inlier_ratio: Annotated[float, FRACTION] = 0.5
     min_confidence: Annotated[float, FRACTION] = 0.3
     exclude_hops: Annotated[int, COUNT] = 2
+    exclude_distance: Annotated[float, NON_NEGATIVE, "m"] = 1.0
     feature_params: FeatureParams = field(default_factory=FeatureParams)
     descriptor_params: DescriptorParams = field(default_factory=DescriptorParams)
     cache_size: Annotated[int, COUNT] = 512
@@ -438,7 +442,15 @@ class Localizer:
         )
 
     def _near(self, nid: int) -> set[int]:
-        g = self._graph
-        if g is None or nid not in g or self.params.exclude_hops == 0:
+        g, p = self._graph, self.params
+        if g is None or nid not in g:
             return {nid}
-        return set(nx.single_source_shortest_path_length(g, nid, cutoff=self.params.exclude_hops))
+        near = {nid}
+        if p.exclude_hops:
+            near |= set(nx.single_source_shortest_path_length(g, nid, cutoff=p.exclude_hops))
+        if p.exclude_distance:
+            near |= set(nx.single_source_dijkstra_path_length(
+                g, nid, cutoff=p.exclude_distance,
+                weight=lambda _a, _b, e: 0.0 if e.get("kind") == "loop_closure"
+                else float(e.get("cost", 1.0))))  # fmt: skip
+        return near

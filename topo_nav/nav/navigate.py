@@ -218,11 +218,16 @@ class Navigator:
         feats = extract_features(pano, self.params.compare.features)
         views = {n: compare_views(feats, self.keyframe(n), self.params.compare)
                  for n in look.nodes}  # fmt: skip
-        localized = None
+        localized = candidate = None
         if look.localize:
             loc = self.localizer.localize(features=feats, descriptor=global_descriptor(pano))
             localized = loc.node if loc.localized else None
-        return Observation(views, localized, collided, bearing, latency, stale, change)
+            if not loc.localized and loc.node is not None:
+                candidate = loc.node
+                views[candidate] = compare_views(feats, self.keyframe(candidate),
+                                                 self.params.compare)  # fmt: skip
+        return Observation(views, localized, collided, bearing, latency, stale, change,
+                           candidate)  # fmt: skip
 
     def arrival_rival(self, goal: int) -> int | None:
         """The arrival check at ``goal`` from the current view: a node that matches clearly

@@ -5,9 +5,11 @@ Values only (frozen dataclasses and an enum); the pure step functions over them 
 
 Phases (:class:`Phase`) and their transitions:
 
-- ``LOCALIZE``: global appearance-only localization, up to :data:`LOCALIZE_ATTEMPTS` looks,
-  turning a little between them. Localized -> plan -> ``FOLLOW``; not -> ``WAIT`` while
-  ``relocalize_attempts`` remain (and time), else ``FAILED`` ("not localized").
+- ``LOCALIZE``: global appearance-only localization, up to :data:`LOCALIZE_ATTEMPTS` looks;
+  between them the robot homes slowly by SSVS on the best candidate when its view is usable
+  (off the route, after a kidnapping, inliers grow as it nears a node; SSVS needs no compass
+  and converges from afar), else turns a little. Localized -> plan -> ``FOLLOW``; not ->
+  ``WAIT`` while ``relocalize_attempts`` remain (and time), else ``FAILED`` ("not localized").
 - ``WAIT``: stand still ``relocalize_wait`` (a person in front of the camera moves on) ->
   ``LOCALIZE``.
 - ``RELOCALIZE``: after a failure, the node near the last one homed on (within 3 hops) whose
@@ -78,6 +80,8 @@ __all__ = [
 LOCALIZE_ATTEMPTS = 12
 #: Turn rate between failed localization looks [rad/s] (another part of the scene).
 LOCALIZE_TURN = 0.5
+#: Speed of homing on the best candidate between failed localization looks [m/s].
+APPROACH_SPEED = 0.15
 #: Hops from the last node homed on within which re-localization looks first.
 RELOCALIZE_HOPS = 3
 #: Backing-off speed after a bump [m/s].
@@ -291,6 +295,8 @@ class Observation:
             real sensor's noise makes two frames differ); its views say nothing new.
         change: with a snapshot, the fraction of the sector's pixels that changed since the
             last snapshot (None: no snapshot asked, or none before).
+        candidate: a global localization that failed: its best node (its view is in
+            ``views``), or None.
     """
 
     views: Mapping[int, ViewComparison] = field(default_factory=dict)
@@ -300,6 +306,7 @@ class Observation:
     latency: float = 0.0
     stale: bool = False
     change: float | None = None
+    candidate: int | None = None
 
 
 @dataclass(frozen=True)

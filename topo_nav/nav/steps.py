@@ -23,6 +23,7 @@ import networkx as nx
 import numpy as np
 
 from topo_nav.errors import DegenerateInputError
+from topo_nav.homing.drive import turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav import phases as ph
 from topo_nav.nav.keyframe import BEARINGS, ViewComparison, toward_keyframe
@@ -228,9 +229,20 @@ def _localize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         if s.retries < r.relocalize_attempts and not _out_of_time(s, ctx):
             return replace(s, phase=Phase.WAIT, count=0, retries=s.retries + 1), ph.STOP
         return replace(s, phase=Phase.FAILED, reason="not localized"), ph.STOP
+    if obs.collided:
+        return fail(s, obs, ctx, "bumped while localizing", near=False)
     if obs.localized is not None:
         s, cmd = _act(s, ctx, "localize", obs.localized, None, 0.0, 0.0)
         return _planned(s, obs.localized, ctx), cmd
+    cand = obs.views.get(obs.candidate) if obs.candidate is not None else None
+    if cand is not None and cand.usable and cand.error > 0:
+        # home slowly on the best candidate by SSVS (no compass needed, converges from afar):
+        # nearer a node the view matches it better, and the next look may localize
+        f = ctx.params.follow
+        angle = math.atan2(float(cand.u[1]), float(cand.u[0]))
+        v, omega = turn_and_drive(angle, ph.APPROACH_SPEED, f.k_heading, f.turn_in_place,
+                                  ctx.params.drive.omega_max)  # fmt: skip
+        return _act(s, ctx, "localize", obs.candidate, cand, v, omega, attempt=s.attempt + 1)
     # a little turn shows the localizer a different part of the scene... and costs time
     return _act(s, ctx, "localize", None, None, 0.0, ph.LOCALIZE_TURN, attempt=s.attempt + 1)
 
