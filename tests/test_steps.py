@@ -500,12 +500,13 @@ def test_a_detour_that_bumps_ends_and_keeps_the_edge_held():
     assert "detour" in s.reason
 
 
-def test_a_failed_localization_homes_on_its_best_candidate_by_ssvs():
+def test_a_failed_localization_homes_on_its_best_candidate():
     ctx = _ctx()
-    # SSVS says node 3 lies ahead and a little left, at atan2(0.2, 1.0) = 0.197 rad: drive at
-    # 0.15 m/s x cos(0.197) = 0.147 and turn at 1.5 x 0.197 = 0.296 rad/s (turn_and_drive)
-    u = np.array([1.0, 0.2])
-    cand = ViewComparison(30, 20, 0.3, 0.0, u, float(np.hypot(*u)), True)
+    # the steering direction says node 3 lies ahead and a little left, at atan2(0.2, 1.0) =
+    # 0.197 rad: drive at 0.15 m/s x cos(0.197) = 0.147 and turn at 1.5 x 0.197 = 0.296 rad/s
+    # (turn_and_drive)
+    d = np.array([1.0, 0.2]) / math.hypot(1.0, 0.2)
+    cand = ViewComparison(30, 20, 0.3, 0.0, np.zeros(2), 0.1, True, direction=d)
     s = NavState(phase=Phase.LOCALIZE)
     s2, cmd = step(s, Observation({3: cand}, candidate=3), ctx)
     assert s2.phase is Phase.LOCALIZE and s2.attempt == 1

@@ -6,10 +6,10 @@ Values only (frozen dataclasses and an enum); the pure step functions over them 
 Phases (:class:`Phase`) and their transitions:
 
 - ``LOCALIZE``: global appearance-only localization, up to :data:`LOCALIZE_ATTEMPTS` looks;
-  between them the robot homes slowly by SSVS on the best candidate when its view is usable
-  (off the route, after a kidnapping, inliers grow as it nears a node; SSVS needs no compass
-  and converges from afar), else turns a little. Localized -> plan -> ``FOLLOW``; not ->
-  ``WAIT`` while ``relocalize_attempts`` remain (and time), else ``FAILED`` ("not localized").
+  between them the robot homes slowly on the best candidate when its view is usable (off the
+  route, after a kidnapping, inliers grow as it nears a node), else turns a little.
+  Localized -> plan -> ``FOLLOW``; not -> ``WAIT`` while ``relocalize_attempts`` remain (and
+  time), else ``FAILED`` ("not localized").
 - ``WAIT``: stand still ``relocalize_wait`` (a person in front of the camera moves on) ->
   ``LOCALIZE``.
 - ``RELOCALIZE``: after a failure, the node near the last one homed on (within 3 hops) whose

@@ -235,11 +235,13 @@ def _localize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         s, cmd = _act(s, ctx, "localize", obs.localized, None, 0.0, 0.0)
         return _planned(s, obs.localized, ctx), cmd
     cand = obs.views.get(obs.candidate) if obs.candidate is not None else None
-    if cand is not None and cand.usable and cand.error > 0:
-        # home slowly on the best candidate by SSVS (no compass needed, converges from afar):
-        # nearer a node the view matches it better, and the next look may localize
+    if cand is not None and cand.usable and cand.direction.any():
+        # home slowly on the best candidate by the steering direction: nearer a node the view
+        # matches it better, and the next look may localize. 0.5-2 m from a keyframe the
+        # bearing parallax (the default) returns home more often than SSVS in 4 of 5 world
+        # families (docs/homing-families.md, "Off the route")
         f = ctx.params.follow
-        angle = math.atan2(float(cand.u[1]), float(cand.u[0]))
+        angle = math.atan2(float(cand.direction[1]), float(cand.direction[0]))
         v, omega = turn_and_drive(angle, ph.APPROACH_SPEED, f.k_heading, f.turn_in_place,
                                   ctx.params.drive.omega_max)  # fmt: skip
         return _act(s, ctx, "localize", obs.candidate, cand, v, omega, attempt=s.attempt + 1)
