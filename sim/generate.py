@@ -237,7 +237,7 @@ def _structure(rng: np.random.Generator, params: RandomWorldParams, label: str) 
 
     pool = [
         ProceduralTexture(
-            kind=str(rng.choice(KINDS, p=[0.4, 0.15, 0.15, 0.3])),
+            kind=str(rng.choice(KINDS[:4], p=[0.4, 0.15, 0.15, 0.3])),  # not mottle
             seed=int(rng.integers(1 << 30)),
             scale=float(rng.uniform(1.0, 2.5)),
         )

@@ -11,6 +11,8 @@ Kinds:
     checker: an 8 x 8 checkerboard whose squares vary slightly in colour, over faint noise.
     stripes: vertical stripes of random widths and colours (periodic: widths sum to the tile).
     bricks: a running-bond brick wall with mortar lines; each brick has its own shade.
+    mottle: multi-scale noise between the two colours and nothing else (no hue variation):
+        concrete, soil, carpet.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from numpy.typing import NDArray
 from topo_nav.checks import COUNT, Range, check_value
 from topo_nav.errors import InputError
 
-KINDS = ("noise", "checker", "stripes", "bricks")
+KINDS = ("noise", "checker", "stripes", "bricks", "mottle")
 
 #: Largest side of a generated tile [px] (48 MB of RGB floats while it is made).
 MAX_PIXELS = 4096
@@ -118,7 +120,14 @@ def _bricks(pixels: int, rng: np.random.Generator, pal: NDArray[np.float64]) -> 
     return img + 0.18 * (periodic_noise(pixels, rng, slope=1.2) - 0.5)[..., None]
 
 
-_GENERATORS = {"noise": _noise, "checker": _checker, "stripes": _stripes, "bricks": _bricks}
+def _mottle(pixels: int, rng: np.random.Generator, pal: NDArray[np.float64]) -> NDArray:
+    coarse = periodic_noise(pixels, rng, slope=1.4)
+    fine = periodic_noise(pixels, rng, slope=0.6, min_wavelength=3.0)
+    return _mix(pal, 0.75 * coarse + 0.25 * fine)
+
+
+_GENERATORS = {"noise": _noise, "checker": _checker, "stripes": _stripes, "bricks": _bricks,
+               "mottle": _mottle}  # fmt: skip
 
 
 def procedural_texture(

@@ -302,7 +302,8 @@ class World:
                     material = spec.floor.material
                 elif part == "hills":  # textured: features on the horizon
                     dark = tuple(0.6 * v for v in sky.hill_color)
-                    texture = ProceduralTexture("noise", sky.seed, 1.0, 256, (sky.hill_color, dark))
+                    texture = ProceduralTexture("mottle", sky.seed, 1.0, 256,
+                                                (sky.hill_color, dark))
                     material = Material((1.0, 1.0, 1.0), texture)  # type: ignore[arg-type]
                 else:
                     material = Material(colors[part])  # type: ignore[arg-type]

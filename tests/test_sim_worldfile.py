@@ -224,3 +224,74 @@ def test_meshes_refuse_faces_cut_into_too_many_squares_before_building_them():
         floor_mesh((200.0, 200.0), cell=0.01)
     with pytest.raises(InputError, match="finite sides > 0"):
         box_mesh((1.0, math.nan, 1.0))
+
+
+# --------------------------------------------------------------------------- outdoor tables
+
+_GRASS = '[[scatter]]\ncenter = [2, 1.5]\nradius = 1\ncount = 10\n'
+_ROCK = '[[blob]]\ncenter = [2, 1.5]\nsize = [0.5, 0.5, 0.4]\n'
+
+
+@pytest.mark.parametrize(
+    ("body", "entry", "field", "words"),
+    [
+        (_GRASS.replace("count = 10", "count = 0"), "[[scatter]] #1", "count",
+         "expected an integer in [1, 1000], got 0"),
+        (_GRASS.replace("count = 10", "count = 500") + "blades = 50\n", "[[scatter]] #1", "count",
+         "expected count x blades <= 20,000"),
+        (_GRASS + 'kind = "tree"\n', "[[scatter]] #1", "kind",
+         "expected one of grass, bush, got 'tree'"),
+        (_GRASS + "height = [0.6, 0.2]\n", "[[scatter]] #1", "height",
+         "expected [min, max] with min <= max, got [0.6, 0.2]"),
+        (_GRASS + "spread = [0, 0.2]\n", "[[scatter]] #1", "spread", "(0, 20]"),
+        (_GRASS + "seed = -1\n", "[[scatter]] #1", "seed", "an integer >= 0, got -1"),
+        (_GRASS.replace("radius = 1", "radius = nan"), "[[scatter]] #1", "radius", "(0, 200]"),
+        (_GRASS + "collision = true\n", "[[scatter]] #1", "collision", "unknown field"),
+        (_ROCK + "roughness = 0.8\n", "[[blob]] #1", "roughness", "expected a number in [0, 0.5]"),
+        (_ROCK.replace("[0.5, 0.5, 0.4]", "[0.5, 0.5]"), "[[blob]] #1", "size",
+         "expected 3 numbers, got 2"),
+        (_ROCK + "collision = 1\n", "[[blob]] #1", "collision", "expected true or false, got 1"),
+        ("[sky]\nradius = -5\n", "[sky]", "radius", "expected a number in (0, 200], got -5"),
+        ("[sky]\ntrees = 2.5\n", "[sky]", "trees", "an integer in [0, 1000], got 2.5"),
+        ("[sky]\ntree_height = [8, 3]\n", "[sky]", "tree_height", "min <= max"),
+        ("[sky]\nsky_color = [1, 2, 0]\n", "[sky]", "sky_color", "expected numbers in [0, 1]"),
+        ("[sky]\nbackdrop = false\nsky_color = [0.5, 0.5, 0.5]\n", "[sky]", "sky_color",
+         "only with backdrop = true"),
+        ("[sky]\nclouds = 3\n", "[sky]", "clouds", "unknown field"),
+    ],
+)  # fmt: skip
+def test_bad_outdoor_entries_name_file_table_and_field(tmp_path, body, entry, field, words):
+    path = _write(tmp_path, body)
+    with pytest.raises(WorldSpecError) as err:
+        load_world_file(path)
+    msg = str(err.value)
+    assert msg.startswith(f"{path}: {entry}: field '{field}': "), msg
+    assert words in msg, msg
+
+
+def test_outdoor_tables_parse_into_the_values_written(tmp_path):
+    body = (_GRASS + 'kind = "bush"\nseed = 4\nheight = [0.5, 0.9]\nspread = [0.3, 0.5]\n'
+            'blades = 120\n' + _ROCK + "z = -0.1\nyaw_deg = 90\nroughness = 0.2\nseed = 7\n"
+            "[[blob]]\ncenter = [1, 1]\nsize = [2, 2, 1.5]\nz = 2\ncollision = false\n"
+            "color = [0.2, 0.5, 0.2]\n[sky]\nseed = 3\nradius = 25\nhill_height = 6\n"
+            "trees = 10\nbackdrop = false\n")  # fmt: skip
+    spec = load_world_file(_write(tmp_path, body))
+    (bush,) = spec.scatter
+    assert (bush.kind, bush.seed, bush.count, bush.blades) == ("bush", 4, 10, 120)
+    assert bush.height == (0.5, 0.9) and bush.spread == (0.3, 0.5) and bush.radius == 1.0
+    assert bush.material.texture is not None  # no colour given: the default grass texture
+    rock, canopy = spec.blobs
+    assert rock.collision and rock.z == -0.1 and rock.yaw == pytest.approx(math.pi / 2)
+    assert (rock.seed, rock.roughness, rock.size) == (7, 0.2, (0.5, 0.5, 0.4))
+    assert not canopy.collision and canopy.material.color == (0.2, 0.5, 0.2)
+    sky = spec.sky
+    assert (sky.seed, sky.radius, sky.hill_height, sky.trees, sky.sky_color) == (3, 25.0, 6.0,
+                                                                                  10, None)
+
+
+def test_every_documented_toml_block_parses(tmp_path):
+    blocks = re.findall(r"```toml\n(.*?)```", DOC.read_text(encoding="utf-8"), flags=re.S)
+    assert len(blocks) >= 2
+    for block in blocks:
+        spec = parse_world(tomllib.loads(block), "doc.toml", ROOT / "docs")
+        assert spec.floor.size[0] > 0

@@ -54,7 +54,7 @@ class FieldParams:
     size: tuple[float, float] = (16.0, 26.0)
     grass_patches: tuple[int, int] = (8, 14)
     patch_radius: tuple[float, float] = (0.8, 2.6)
-    density: tuple[float, float] = (3.0, 6.0)
+    density: tuple[float, float] = (4.0, 8.0)
     bushes: tuple[int, int] = (3, 7)
     rocks: tuple[int, int] = (4, 10)
     trees: tuple[int, int] = (3, 7)
@@ -96,7 +96,7 @@ def field_world_spec(seed: int, params: FieldParams = FieldParams()) -> WorldSpe
     count = lambda lo_hi: int(rng.integers(lo_hi[0], lo_hi[1] + 1))  # noqa: E731
 
     soil = np.array([0.36, 0.42, 0.22]) + rng.uniform(-0.05, 0.05, 3)
-    ground_tex = ProceduralTexture("noise", int(rng.integers(1 << 30)), uni((2.0, 3.0)), 256,
+    ground_tex = ProceduralTexture("mottle", int(rng.integers(1 << 30)), uni((2.0, 3.0)), 256,
                                    (tuple(soil), tuple(soil * 0.55)))  # type: ignore[arg-type]
     floor = Floor(size=(sx, sy), material=Material((1.0, 1.0, 1.0), ground_tex))
 

@@ -168,7 +168,7 @@ def plain_world_spec(seed: int, params: PlainParams = PlainParams()) -> WorldSpe
                          z=uni((1.1, 1.4)), material=Material((1.0, 1.0, 1.0), tex)))
 
     grey = rng.uniform(0.5, 0.62)
-    floor_tex = ProceduralTexture("noise", int(rng.integers(1 << 30)), 2.0, 128,
+    floor_tex = ProceduralTexture("mottle", int(rng.integers(1 << 30)), 2.0, 128,
                                   ((grey, grey, grey * 0.96), (grey - 0.06,) * 3))
     light = Light(direction=(float(rng.uniform(-0.4, 0.4)), float(rng.uniform(-0.4, 0.4)), 1.0),
                   ambient=uni((0.55, 0.65)), diffuse=uni((0.3, 0.4)))  # fmt: skip

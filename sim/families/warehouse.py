@@ -90,7 +90,10 @@ def warehouse_world_spec(seed: int, params: WarehouseParams = WarehouseParams())
     # sections along x: blocks of `block` sections separated by cross aisles
     width = sx - 2 * main
     per_block = block * section
-    blocks = max(1, math.floor((width + cross) / (per_block + cross)))
+    blocks = math.floor((width + cross) / (per_block + cross))
+    if blocks < 2:  # shorter blocks, so that there is a cross aisle
+        block = max(1, math.floor((width - cross) / 2 / section))
+        per_block, blocks = block * section, 2
     main_x = (sx - blocks * per_block - (blocks - 1) * cross) / 2
     if main_x < 1.5:
         raise InputError(f"{label}: a hall {sx:.1f} m long has no room for a rack block")
@@ -122,7 +125,7 @@ def warehouse_world_spec(seed: int, params: WarehouseParams = WarehouseParams())
             w = uni((3.0, 4.5))
             x = uni((w / 2 + 1.0, sx - w / 2 - 1.0))
             boxes.append(Box((x, y + sign * 0.03), (w, 0.06, uni((3.5, 4.5))), material=door_mat))
-    floor_tex = ProceduralTexture("noise", int(rng.integers(1 << 30)), uni((1.5, 2.5)), 256,
+    floor_tex = ProceduralTexture("mottle", int(rng.integers(1 << 30)), uni((1.5, 2.5)), 256,
                                   ((0.6, 0.6, 0.58), (0.42, 0.42, 0.4)))
     light = Light(direction=(float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-0.3, 0.3)), 1.0),
                   ambient=uni((0.55, 0.65)), diffuse=uni((0.3, 0.4)))  # fmt: skip

@@ -134,10 +134,13 @@ class Case:
 
 
 def family_of(world: str) -> str:
-    """The world family of a spec: a bundled name as it is, ``random`` for ``random:SEED``, a
-    world file's stem."""
-    if world == "random" or world.startswith("random:"):
-        return "random"
+    """The world family of a spec: a bundled name as it is, ``random`` for ``random:SEED`` (and
+    ``field``, ``warehouse``, ``plain`` for theirs: :data:`sim.catalog.GENERATORS`), a world
+    file's stem."""
+    from sim.catalog import family_of as generated  # specs only, no PyBullet
+
+    if world == "random" or generated(world) is not None:
+        return world.split(":", 1)[0]
     if world.endswith(".toml"):
         return Path(world).stem
     return world
@@ -183,14 +186,14 @@ def _digest(obj: Any) -> str:
 
 def world_digest(world: str) -> str | None:
     """A hash of a world file's bytes, or None for a bundled world (its file is in the code
-    version) and for ``random:SEED`` (the text says it all).
+    version) and for ``random:SEED``, ``field:SEED``, ... (the text says it all).
 
     Raises:
         InputError: a world file that cannot be read.
     """
-    from sim.world import bundled_worlds
+    from sim.catalog import bundled_worlds, family_of
 
-    if world == "random" or world.startswith("random:") or world in bundled_worlds():
+    if world == "random" or family_of(world) is not None or world in bundled_worlds():
         return None
     try:
         data = Path(world).read_bytes()
