@@ -1,9 +1,11 @@
 """A PyBullet world built from a :class:`~sim.worldfile.WorldSpec`; it owns its client.
 
 ``World.from_spec(spec)`` takes a bundled world's name (``office``, ``corridor_loop``,
-``two_rooms``), a path to a TOML world file, or ``random:SEED``. Each World connects its own
-``pybullet.DIRECT`` client (several can live in one process), passes ``physicsClientId`` on every
-call, and disconnects in :meth:`World.close` (or at the end of a ``with`` block).
+``two_rooms``, ``field``, ``warehouse``, ``plain``), a path to a TOML world file, or a generated
+family's ``NAME:SEED`` (``random``, ``field``, ``warehouse``, ``plain``: :mod:`sim.catalog`).
+Vegetation patches, blobs and the skyline are built from :mod:`sim.nature`. Each World connects
+its own ``pybullet.DIRECT`` client (several can live in one process), passes ``physicsClientId``
+on every call, and disconnects in :meth:`World.close` (or at the end of a ``with`` block).
 
 Time: the world advances in fixed physics steps of ``time_step`` (default 1/240 s). People are
 placed kinematically at every step from the pure function :func:`sim.people.person_pose`, so a

@@ -70,6 +70,16 @@ def test_same_seed_same_spec_and_the_spec_string_names_it(family):
     assert a != GENERATORS[family](4)
 
 
+def test_same_seed_bit_identical_panoramas_of_generated_meshes():
+    renders = []
+    for _ in range(2):
+        with World.from_spec("field:2", camera=SMALL) as world:
+            x, y = world.spec.scatter[0].center  # in the grass
+            renders.append(world.render_panorama(x, y, 0.4))
+    assert np.array_equal(*renders)
+    assert renders[0].std() > 10  # not a blank image
+
+
 @pytest.mark.parametrize("family", GENERATORS)
 def test_layouts_vary_with_the_seed(family):
     specs = [GENERATORS[family](s) for s in range(6)]
