@@ -176,8 +176,8 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="Print the result as JSON 
 PeopleOpt = Annotated[int, typer.Option(min=0, max=MAX_PEOPLE, help="Moving people added to "
                                         "the world.")]  # fmt: skip
 WorldOpt = Annotated[
-    str, typer.Option(help="World: a bundled name (office, corridor_loop, two_rooms), a .toml "
-                      "world file, or random:SEED (SEED >= 0).")
+    str, typer.Option(help="World: a bundled name (office, corridor_loop, field, ...), a .toml "
+                      "world file, or random:SEED, field:SEED, warehouse:SEED, plain:SEED.")
 ]
 MapOpt = Annotated[Path, typer.Option("--map", help="The map file (SQLite).")]
 
@@ -456,7 +456,7 @@ def map_label(
 def teach(
     map_path: MapOpt,
     world: Annotated[str | None, typer.Option(
-        help="World to drive in (bundled name, .toml, random:SEED).")] = None,
+        help="World to drive in (bundled name, .toml, random:SEED, field:SEED...).")] = None,
     route: Annotated[str | None, typer.Option(
         help="Waypoints 'x,y;x,y;...' \\[m], or random:N for N random waypoints (2 to 1000).")
                      ] = None,

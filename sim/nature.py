@@ -70,7 +70,7 @@ def scatter_mesh(s: Scatter) -> TriMesh:
         base = base + out * (spread[t] * 0.35 * np.sqrt(rng.random(nb)))[:, None]
         h = height[t] * rng.uniform(0.55, 1.0, nb)
         lean = spread[t] * rng.uniform(0.3, 1.3, nb)
-        width = rng.uniform(0.02, 0.045, nb) * (0.6 + height[t] / max(s.height[1], 1e-9))
+        width = rng.uniform(0.025, 0.05, nb) * (0.6 + height[t] / max(s.height[1], 1e-9))
         tip = base + out * lean[:, None] + _UP * h[:, None]
         tri = np.stack([base - side * (width / 2)[:, None], base + side * (width / 2)[:, None],
                         tip], axis=1)  # fmt: skip

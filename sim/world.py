@@ -145,7 +145,8 @@ class World:
 
     @classmethod
     def from_spec(cls, spec: str | Path | WorldSpec, *, seed: int | None = None, **kwargs) -> World:
-        """Build a world from a bundled name, a world-file path or ``random:SEED``.
+        """Build a world from a bundled name, a world-file path or ``NAME:SEED`` (``random``,
+        ``field``, ``warehouse``, ``plain``).
 
         Args:
             spec: see :func:`resolve_spec`.

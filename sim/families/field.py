@@ -123,7 +123,7 @@ def field_world_spec(seed: int, params: FieldParams = FieldParams()) -> WorldSpe
         c = (uni((0.0, sx)), uni((0.0, sy)))
         if not off_tracks(c, r + 0.6):
             continue
-        blades = int(rng.integers(8, 13))
+        blades = int(rng.integers(6, 11))
         n = min(int(math.pi * r * r * uni(params.density)), MAX_BLADES // blades)
         if n < 1:
             continue
