@@ -9,6 +9,11 @@ extraction counted; then Table I.
     python benchmarks/bench_eval.py                              # office, 10 x 17, 0.3 m
     python benchmarks/bench_eval.py --world two_rooms --nx 6 --ny 8 --snapshots 12
     python benchmarks/bench_eval.py --db out/db_office --outliers both --out out/eval_office
+    python benchmarks/bench_eval.py --nx 5 --ny 5 --oracle --verified   # records with --depth
+
+With ``--oracle`` / ``--verified`` the database is recorded with distance panoramas and the
+methods get their ``+oracle`` / ``+verified`` variants (``docs/homing-families.md``); the
+distance look-ups at the key points count as extraction, the verification as matching.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from topo_nav.homing.laws import METHODS
 from topo_nav.paper.database import load_database
 from topo_nav.paper.evalplots import table_markdown, write_report
-from topo_nav.paper.evaluate import evaluate_homing
+from topo_nav.paper.evaluate import evaluate_homing, with_variants
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -47,6 +52,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--outliers", default="both", choices=("on", "off", "both"))
     ap.add_argument("--snapshots", type=int, default=None, help="evenly spread snapshot count")
     ap.add_argument("--out", type=Path, help="also write the report (table1.md, figures) here")
+    ap.add_argument("--oracle", action="store_true", help="add LAW+oracle (true distance ratios)")
+    ap.add_argument("--verified", action="store_true", help="add METHOD+verified (true matches)")
     args = ap.parse_args(argv)
 
     if args.db is not None:
@@ -61,6 +68,7 @@ def main(argv: list[str] | None = None) -> None:
         db = record_grid(
             args.world, folder, nx=args.nx, ny=args.ny, spacing=args.spacing, seed=args.seed,
             camera=CameraParams(width=args.width, height=args.height), overwrite=True,
+            depth=args.oracle or args.verified,
         )  # fmt: skip
         dt = time.perf_counter() - t
         print(
@@ -70,9 +78,8 @@ def main(argv: list[str] | None = None) -> None:
         )
 
     t = time.perf_counter()
-    res = evaluate_homing(
-        [db], args.methods.split(","), args.outliers, args.snapshots,
-    )  # fmt: skip
+    methods = with_variants(args.methods.split(","), oracle=args.oracle, verified=args.verified)
+    res = evaluate_homing([db], methods, args.outliers, args.snapshots)
     wall = time.perf_counter() - t
     tm = res.timing
     rates = tm.rates()
