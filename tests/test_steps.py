@@ -519,3 +519,20 @@ def test_a_failed_localization_homes_on_its_best_candidate():
     # a bump while approaching: back off, and localize globally after
     s3, _ = step(s, Observation({3: cand}, candidate=3, collided=True, bump_bearing=0.0), ctx)
     assert s3.phase is Phase.BACK_OFF and s3.last_target is None
+
+
+def test_a_taught_way_round_a_static_obstacle_beats_a_detour():
+    # two routes from 1 to 4, 1-2-4 and 1-3-4, 1 m each: held (1, 2), the way by 3 costs 1 m,
+    # no more than the planned 1 m + detour_max_extra 5 m: re-plan, no detour
+    g = nx.Graph()
+    for a, b in ((1, 2), (2, 4), (1, 3), (3, 4)):
+        g.add_edge(a, b, cost=0.5, kind="route")
+    ctx = NavContext(g, 4, P)
+    s = NavState(phase=Phase.PAUSE, path=(1, 2, 4), k=1, bumps=1, count=20, last_target=2,
+                 blocked=frozenset({(1, 2)}), bump_edge=(1, 2), bump_at=0.0)  # fmt: skip
+    s2, _ = step(s, Observation(change=0.0), ctx)
+    assert s2.phase is Phase.RELOCALIZE and (1, 2) in s2.held and not s2.detoured
+    # the way round 40 m longer: detour
+    g.edges[1, 3]["cost"] = 40.0
+    s3, _ = step(s, Observation(change=0.0), ctx)
+    assert s3.phase is Phase.DETOUR

@@ -160,6 +160,13 @@ class FeatureParams:
             of 0.09 deg at W = 1014.
         ratio: Lowe ratio test, a match is kept when best distance < ratio * second best.
         mutual: also require the reference feature's nearest current feature to be the same one.
+        equalize: CLAHE clip limit of a local contrast equalization before detection (OpenCV
+            ``createCLAHE``, 2 tiles across and 8 down, computed round the seam); 0 = none.
+            The paper's study and the evaluation use none; the navigator's maps use 2.0
+            (:data:`NAV_FEATURES`). Localized views 0.18 m and 0.5 rad off every keyframe of a
+            map, teach light / low sun / dusk (``docs/teach.md``): office 23/24/18 of 26
+            without, 26/25/24 with; field:1 19/20/18 of 22 without, 19/22/20 with (8 tiles
+            across and 2 down: office 22/26/24, field 20/19/20).
     """
 
     n_features: int = 0
@@ -171,11 +178,38 @@ class FeatureParams:
     precise_upscale: bool = True
     ratio: float = 0.8
     mutual: bool = True
+    equalize: float = 0.0
 
     def __post_init__(self) -> None:
         check_fields(self, n_features=COUNT, n_octave_layers=POSITIVE_COUNT, pad_columns=COUNT)
         check_fields(self, contrast_threshold=NON_NEGATIVE, edge_threshold=POSITIVE, sigma=POSITIVE)
-        check_fields(self, ratio=Range(0.0, 1.0, lo_open=True))
+        check_fields(self, ratio=Range(0.0, 1.0, lo_open=True), equalize=Range(0.0, 40.0))
+
+
+#: The navigator's features (teach, repeat, localization): local contrast equalized, so that
+#: another light matches (see ``FeatureParams.equalize``).
+NAV_FEATURES = FeatureParams(equalize=2.0)
+
+#: Tiles of the equalization: (across, down).
+_CLAHE_TILES = (2, 8)
+#: The panorama is padded round by this fraction of its width on each side before it.
+_CLAHE_PAD = 1 / 8
+
+
+@lru_cache(maxsize=4)
+def _clahe(clip: float) -> Any:
+    return cv2.createCLAHE(clipLimit=clip, tileGridSize=_CLAHE_TILES)
+
+
+def equalized(grey: NDArray[np.uint8], clip: float) -> NDArray[np.uint8]:
+    """Local contrast equalization (CLAHE) of a grey panorama, continuous across the seam: it
+    is computed on the panorama padded round by an eighth of its width on each side."""
+    if clip <= 0:
+        return grey
+    w = grey.shape[1]
+    pad = max(1, round(w * _CLAHE_PAD))
+    wide = np.concatenate([grey[:, w - pad :], grey, grey[:, :pad]], axis=1)
+    return np.ascontiguousarray(_clahe(float(clip)).apply(wide)[:, pad : pad + w])
 
 
 # --------------------------------------------------------------------------- extraction
@@ -283,7 +317,7 @@ def extract_features(panorama: NDArray[np.uint8], params: FeatureParams | None =
     """
     check_panorama(panorama)
     p = FeatureParams() if params is None else params
-    grey = _to_grey(panorama)
+    grey = equalized(_to_grey(panorama), p.equalize)
     h, w = grey.shape
     pad = min(p.pad_columns, w)
     if pad > 0:

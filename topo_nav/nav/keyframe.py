@@ -15,12 +15,14 @@ navigator (where is the keyframe, have I arrived?) both make:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from topo_nav.errors import InputError
-from topo_nav.homing.features import FeatureParams, Features, match_features
+from topo_nav.homing.features import NAV_FEATURES, FeatureParams, Features, match_features
 from topo_nav.homing.laws import METHODS, check_matches, homing_vector_of
 from topo_nav.homing.outliers import reject_outliers
 from topo_nav.homing.panorama import wrap_angle
@@ -58,7 +60,7 @@ class CompareParams:
     method: str = "ssvs_norm"
     outlier_threshold: float = 1.0
     min_inliers: int = 12
-    features: FeatureParams = field(default_factory=FeatureParams)
+    features: FeatureParams = NAV_FEATURES
     steer_method: str = BEARINGS
     compass: str = "vote"
 
@@ -237,3 +239,17 @@ def compare_views(
 def _unit(v: np.ndarray) -> np.ndarray:
     norm = float(np.hypot(*v))
     return v / norm if norm > 0 else np.zeros(2)
+
+
+#: Map meta key: the ``FeatureParams.equalize`` the map's keyframes were extracted with
+#: (absent in maps taught before it existed: none).
+EQUALIZE_KEY = "feature_equalize"
+
+
+def map_features(features: FeatureParams, meta: Mapping[str, Any]) -> FeatureParams:
+    """``features`` with the equalization the map's keyframes were made with (its meta
+    :data:`EQUALIZE_KEY`; 0 for a map without it): a view must be extracted as the keyframes
+    it is compared with were."""
+    eq = float(meta.get(EQUALIZE_KEY, 0.0))
+    return features if features.equalize == eq else replace(features, equalize=eq)
+

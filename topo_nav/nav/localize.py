@@ -34,7 +34,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Annotated, Any
 
 import networkx as nx
@@ -43,7 +43,13 @@ from numpy.typing import NDArray
 
 from topo_nav.checks import COUNT, FRACTION, NON_NEGATIVE, POSITIVE_ANGLE, POSITIVE_COUNT, checked
 from topo_nav.errors import DegenerateInputError, InputError, RobotLost
-from topo_nav.homing.features import FeatureParams, Features, extract_features, match_features
+from topo_nav.homing.features import (
+    NAV_FEATURES,
+    FeatureParams,
+    Features,
+    extract_features,
+    match_features,
+)
 from topo_nav.homing.outliers import reject_outliers
 from topo_nav.homing.panorama import check_panorama
 
@@ -125,7 +131,10 @@ class LocalizeParams:
     Attributes:
         shortlist: K, candidates confirmed by SIFT matching.
         outlier_threshold: inlier half-width of the rotation vote [rad] (the paper's 1.0).
-        min_inliers: fewest inliers of the best candidate to be localized.
+        min_inliers: fewest inliers of the best candidate to be localized ...
+        weak_inliers: ... or this many, when the confidence is at least ``weak_confidence``
+            (a dark or relit scene matches less, but a lone clear winner is still one).
+        weak_confidence: see ``weak_inliers``.
         min_inlier_ratio: fewest inliers / matches of the best candidate. Matches to an
             unrelated place vote at random: a 1 rad threshold admits about 1/pi of them.
         min_confidence: least ``(n1 - n2) / n1`` (see the module docstring).
@@ -142,11 +151,13 @@ class LocalizeParams:
     shortlist: Annotated[int, POSITIVE_COUNT] = 5
     outlier_threshold: Annotated[float, POSITIVE_ANGLE, "rad"] = 1.0
     min_inliers: Annotated[int, COUNT] = 20
+    weak_inliers: Annotated[int, COUNT] = 12
+    weak_confidence: Annotated[float, FRACTION] = 0.6
     min_inlier_ratio: Annotated[float, FRACTION] = 0.5
     min_confidence: Annotated[float, FRACTION] = 0.3
     exclude_hops: Annotated[int, COUNT] = 2
     exclude_distance: Annotated[float, NON_NEGATIVE, "m"] = 1.0
-    feature_params: FeatureParams = field(default_factory=FeatureParams)
+    feature_params: FeatureParams = NAV_FEATURES
     descriptor_params: DescriptorParams = field(default_factory=DescriptorParams)
     cache_size: Annotated[int, COUNT] = 512
 
@@ -271,7 +282,13 @@ class Localizer:
         Raises:
             DegenerateInputError: the map has no nodes.
         """
+        from topo_nav.nav.keyframe import map_features
+
         p = LocalizeParams() if params is None else params
+        # a query is extracted as the map's keyframes were (equalized or not)
+        features = map_features(p.feature_params, topomap.meta)
+        if features is not p.feature_params:
+            p = replace(p, feature_params=features)
         ids, desc = topomap.descriptors()
         all_ids = topomap.node_ids()
         if all_ids.size == 0:
@@ -423,7 +440,7 @@ class Localizer:
         n1, n2 = best.inliers, max(rivals, default=0)
         confidence = (n1 - n2) / n1
         reasons = []
-        if n1 < p.min_inliers:
+        if n1 < p.min_inliers and not (n1 >= p.weak_inliers and confidence >= p.weak_confidence):
             reasons.append(f"{n1} inliers < {p.min_inliers}")
         if n1 / best.matches < p.min_inlier_ratio:
             reasons.append(f"inlier ratio {n1}/{best.matches} < {p.min_inlier_ratio:g}")

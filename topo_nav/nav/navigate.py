@@ -31,14 +31,14 @@ import math
 import time
 import zlib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from topo_nav.homing.features import Features, extract_features
 from topo_nav.homing.panorama import bearing_of_column, wrap_angle
 from topo_nav.nav import phases
-from topo_nav.nav.keyframe import ViewComparison, compare_views
+from topo_nav.nav.keyframe import ViewComparison, compare_views, map_features
 from topo_nav.nav.localize import Localizer, global_descriptor
 from topo_nav.nav.map import TopoMap
 from topo_nav.nav.params import FollowParams, GoalParams, NavParams, RecoveryParams
@@ -161,7 +161,13 @@ class Navigator:
     ) -> None:
         self.map = topomap
         self.robot = robot
-        self.params = params or NavParams()
+        params = params or NavParams()
+        # views are extracted as the map's keyframes were (equalized or not)
+        features = map_features(params.compare.features, topomap.meta)
+        if features is not params.compare.features:
+            params = replace(params, compare=replace(params.compare, features=features),
+                             localize=replace(params.localize, feature_params=features))
+        self.params = params
         self.on_cycle = on_cycle
         self.localizer = Localizer.from_map(topomap, self.params.localize, preload=True)
         self.graph = topomap.graph()

@@ -169,7 +169,9 @@ class RecoveryParams:
             globally (not near the node it homed on: it is elsewhere).
         static_change: after a bump ahead, less than this fraction of the pixels around the
             bump changed during the pause: a static obstacle, not a person.
-        detour: try one detour round a static obstacle on an edge (else only re-plan).
+        detour: try one detour round a static obstacle on an edge (else only re-plan) ...
+        detour_max_extra: ... unless a taught way round it is at most this much longer than
+            the planned path [m] (taught routes are sure, a detour is blind).
         detour_angle: the detour turns this far away from the bump [rad] ...
         detour_side: ... drives this far [m], turns back, ...
         detour_pass: ... and drives this far past the obstacle [m] ...
@@ -194,6 +196,7 @@ class RecoveryParams:
     collapse_cycles: Annotated[int, POSITIVE_COUNT] = 5
     static_change: Annotated[float, FRACTION] = 0.01
     detour: bool = True
+    detour_max_extra: Annotated[float, NON_NEGATIVE, "m"] = 5.0
     detour_angle: Annotated[float, POSITIVE_ANGLE, "rad"] = math.radians(70.0)
     detour_side: Annotated[float, NON_NEGATIVE, "m"] = 0.6
     detour_pass: Annotated[float, NON_NEGATIVE, "m"] = 1.0

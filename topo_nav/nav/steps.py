@@ -14,6 +14,7 @@ one of a plain loop.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import replace
@@ -410,7 +411,7 @@ def _pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Wait ``bump_wait`` per bump in a row (up to 3): a person walking into the robot or
     standing in the way moves on. Then re-plan; after a bump ahead on an edge, by the
     snapshots at the start and the end of the pause: a static obstacle holds the edge, and
-    one detour round it is tried first."""
+    one detour round it is tried first, unless a taught way round is about as short."""
     r = ctx.params.recovery
     if s.count >= _pause_cycles(s, ctx):
         edge = s.bump_edge
@@ -418,13 +419,32 @@ def _pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         if edge is None or obs.change is None or obs.change >= r.static_change:
             return _replan(s, ctx), None
         s = replace(s, held=s.held | {edge})
-        if not r.detour or edge in s.detoured or not s.path:
+        if not r.detour or edge in s.detoured or not s.path or _round_about(s, edge, ctx):
             return _replan(s, ctx), None
         # away from the bump: an obstacle on the left (bearing > 0) is passed on the right
         side = -1.0 if s.bump_at is not None and s.bump_at > 0 else 1.0
         return replace(s, phase=Phase.DETOUR, leg=0, sign=side, detoured=s.detoured | {edge},
                        bump_edge=edge), None  # fmt: skip
     return _act(s, ctx, "back_off", None, None, 0.0, 0.0, count=s.count + 1)
+
+
+def _path_cost(ctx: NavContext, path: list[int] | tuple[int, ...]) -> float:
+    return sum(float(ctx.edge(a, b).get("cost", 1.0)) for a, b in itertools.pairwise(path))
+
+
+def _round_about(s: NavState, edge: tuple[int, int], ctx: NavContext) -> bool:
+    """Whether a taught way round the held ``edge`` costs at most ``detour_max_extra`` more
+    than the planned path from the edge's first node: then re-plan (a taught route is sure,
+    a detour blind) rather than detour."""
+    start = edge[0]
+    if start not in s.path:
+        return False
+    rest = s.path[s.path.index(start):]
+    try:
+        other = plan_path(ctx.graph, start, ctx.goal, blocked=s.blocked | s.held)
+    except DegenerateInputError:
+        return False
+    return _path_cost(ctx, other) <= _path_cost(ctx, rest) + ctx.params.recovery.detour_max_extra
 
 
 #: Turn rate of a detour's turns [rad/s].

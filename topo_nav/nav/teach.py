@@ -34,7 +34,7 @@ leaves a valid map of the nodes written so far.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Annotated
 
 import numpy as np
@@ -43,7 +43,13 @@ from topo_nav.checks import NON_NEGATIVE, POSITIVE, POSITIVE_COUNT, POSITIVE_FRA
 from topo_nav.errors import InputError
 from topo_nav.homing.drive import Pose
 from topo_nav.homing.features import Features, extract_features
-from topo_nav.nav.keyframe import CompareParams, ViewComparison, compare_views
+from topo_nav.nav.keyframe import (
+    EQUALIZE_KEY,
+    CompareParams,
+    ViewComparison,
+    compare_views,
+    map_features,
+)
 from topo_nav.nav.localize import LocalizeParams, Localizer, global_descriptor
 from topo_nav.nav.map import TopoMap, keep_strongest
 
@@ -124,7 +130,14 @@ class Teacher:
 
     def __init__(self, topomap: TopoMap, params: TeachParams | None = None) -> None:
         self.map = topomap
-        self.params = params or TeachParams()
+        params = params or TeachParams()
+        # the map's keyframes are all made alike: a new map records how, an old one decides
+        if len(topomap) == 0:
+            topomap.set_meta(EQUALIZE_KEY, params.compare.features.equalize)
+        features = map_features(params.compare.features, topomap.meta)
+        if features is not params.compare.features:
+            params = replace(params, compare=replace(params.compare, features=features))
+        self.params = params
         self._features_per_node = topomap.params.max_features
         # every node's global descriptor, kept in memory for loop-closure queries
         ids, desc = topomap.descriptors()
