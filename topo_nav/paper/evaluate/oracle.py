@@ -12,7 +12,8 @@ suffix of an evaluated method name:
   (:func:`verified`): the home key point's ray and distance put a point in the world; seen from
   the current pose it must lie within ``bearing_tol`` of the current key point's bearing and at
   the current key point's distance to within ``distance_tol`` (relative). This removes the wrong
-  matches the rotation vote keeps (13 % of its inliers on an 11 x 11 office grid at 0.4 m), so
+  matches the rotation vote keeps (with a few right ones whose key points lie on a depth edge or
+  apart: 40 % of its inliers over 60 random pairs of an 11 x 11 office grid at 0.4 m), so
   ``LAW+verified`` against ``LAW`` is what wrong matches cost.
 
 ``LAW+oracle+verified`` has both. Read together: ``LAW`` -> ``LAW+verified`` is the cost of
