@@ -278,6 +278,11 @@ def test_arrival_check_replans_from_a_rival():
     views[5] = (1, _view(50))
     s3, cmd = step(s, _obs(*views), ctx)
     assert cmd is None and s3.phase is Phase.DONE and s3.reached and s3.reason == "reached"
+    # an unlucky view of the goal (40) after an alignment that saw 60 on average: the goal's
+    # side is 60, a rival needs more than 75, and node 2's 61 is none
+    views[3] = (2, _view(61))
+    s4, _ = step(replace(s, goal_level=60.0, goal_views=7), _obs(*views), ctx)
+    assert s4.phase is Phase.DONE
     # after max_checks rivals, no more checks: done without looking
     assert needs(replace(s, checks=P.goal.max_checks), ctx) is None
 

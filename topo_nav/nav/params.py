@@ -94,6 +94,9 @@ class GoalParams:
     """Stopping at the goal, docking, the final alignment and the arrival check.
 
     Attributes:
+        goal_merge: intermediate nodes less than this before the goal along the path are
+            left out of it [m] (a route's end keyframe is often a few centimetres past the
+            last one: driven through at cruise speed, office at dim light stopped 0.32 m past).
         goal_along: the goal is reached when the along-route error is below this ...
         goal_near_error: ... and the scale-error measure is, or was earlier on this approach,
             below this (within ~0.3 m).
@@ -117,6 +120,7 @@ class GoalParams:
     """
 
     goal_along: Annotated[float, FINITE] = 0.0
+    goal_merge: Annotated[float, NON_NEGATIVE, "m"] = 0.15
     goal_near_error: Annotated[float, POSITIVE] = 0.07
     goal_error: Annotated[float, POSITIVE] = 0.012
     settle_error: Annotated[float, POSITIVE] = 0.03

@@ -35,7 +35,8 @@ Phases (:class:`Phase`) and their transitions:
   with the edge held and no other route, the run: "blocked").
 - ``DOCK``: close the last centimetres by the bearing-parallax offset -> ``ALIGN``.
 - ``ALIGN``: turn on the spot by the compass -> ``CHECK``; lost -> fails.
-- ``CHECK``: the arrival check: a rival node matching clearly better fails ("not at the goal"),
+- ``CHECK``: the arrival check: a rival node matching clearly better than the goal (in this
+  view, and on average while aligning) fails ("not at the goal"),
   and re-localization starts near it; else ``DONE``.
 - ``DONE`` (reached) and ``FAILED`` end the run.
 
@@ -203,6 +204,8 @@ class NavState:
         bumps: bumps in a row without reaching a new node.
         count: cycles spent in a timed phase (wait, yield, back-off leg, pause, dock, align).
         view: the view a yield shows in its cycle records.
+        goal_level, goal_views: the mean inliers of the goal's usable views while aligning,
+            and their number (the arrival check's reference).
         held: edges blocked by a static obstacle (the snapshots of a pause saw no change):
             never unblocked again in this run.
         detoured: edges a detour was tried on.
@@ -241,6 +244,8 @@ class NavState:
     count: int = 0
     view: ViewComparison | None = None
     held: frozenset[tuple[int, int]] = frozenset()
+    goal_level: float = 0.0
+    goal_views: int = 0
     detoured: frozenset[tuple[int, int]] = frozenset()
     bump_edge: tuple[int, int] | None = None
     bump_at: float | None = None

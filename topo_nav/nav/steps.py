@@ -167,6 +167,11 @@ def _planned(s: NavState, node: int, ctx: NavContext) -> NavState:
     )  # fmt: skip
 
 
+def _left(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
+    """Path cost from ``path[k]`` to the goal [m]."""
+    return sum(float(ctx.edge(a, b).get("cost", 1.0)) for a, b in itertools.pairwise(path[k:]))
+
+
 def _budget(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
     """Time the edge into ``path[k]`` may take [s]."""
     r = ctx.params.recovery
@@ -211,7 +216,8 @@ def _at_goal(s: NavState, ctx: NavContext) -> NavState:
     dock = ctx.params.compare.steer_method == BEARINGS
     return replace(
         s, phase=Phase.DOCK if dock else Phase.ALIGN, visited=(*s.visited, ctx.goal), count=0,
-        lost=0, dock_mean=None, dock_best=math.inf, dock_since=0, dock_v=0.0,
+        lost=0, dock_mean=None, dock_best=math.inf, dock_since=0, dock_v=0.0, goal_level=0.0,
+        goal_views=0,
     )  # fmt: skip
 
 
@@ -296,7 +302,11 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             s = replace(s, visited=(*s.visited, path[k]), bumps=0, edge_start=s.t,
                         edge_budget=_budget(ctx, path, k + 1), yields=0)  # fmt: skip
             k, cmp, track = k + 1, nxt, track.next_node()
-    target, last = path[k], k == len(path) - 1
+    # a node less than goal_merge before the goal is the goal's own place (a route's end is
+    # written as a keyframe of its own, often a few centimetres past the last one): homed on
+    # as the goal, slowing into it, not driven through at cruise speed
+    target = path[k]
+    last = k == len(path) - 1 or _left(ctx, path, k) < g.goal_merge
     s = replace(s, k=k, track=track, last_target=target)
     if not cmp.usable:
         lost = s.lost + 1
@@ -331,7 +341,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         # along furniture) fails the edge after max_yields of these.
         return replace(s, phase=Phase.YIELD, yields=s.yields + 1, count=0, view=cmp), None
     if s.t - s.edge_start > s.edge_budget or obs.collided:
-        return _edge_failed(s, obs, ctx)
+        return _edge_failed(s, obs, ctx, strong=cmp.inliers >= 0.5 * track.level)
     heading = float(wrap_angle(ph.heading_now(cmp.rotation, s.omega, obs.latency)
                                - (math.pi if back else 0.0)))  # fmt: skip
     speed = f.cruise
@@ -361,9 +371,12 @@ def _settle(s: NavState, error: float, ctx: NavContext) -> NavState:
     return replace(s, since=s.since + 1)
 
 
-def _edge_failed(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+def _edge_failed(s: NavState, obs: Observation, ctx: NavContext, strong: bool = True) -> Step:
     """Block the edge the robot is on (from ``path[k - 1]`` to ``path[k]``; before the first
-    node is passed it is already heading out along the first edge) and fail."""
+    node is passed it is already heading out along the first edge) and fail. A bump with the
+    view ``strong`` (its inliers at least half their level: the robot is where it believes)
+    may find a static obstacle on the edge (the pause's snapshots); with a weak view the robot
+    may be off its route, and the wall it met says nothing about the edge."""
     path, k = s.path, s.k
     edge = None
     if k > 0:
@@ -372,7 +385,7 @@ def _edge_failed(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         edge = (path[0], path[1])
     if edge is not None:
         s = replace(s, blocked=s.blocked | {edge})
-    if obs.collided:
+    if obs.collided and strong:
         s = replace(s, bump_edge=edge, bump_at=obs.bump_bearing)
     why = "collided" if obs.collided else "over its time budget"
     return fail(s, obs, ctx, f"edge {edge} {why}")
@@ -538,6 +551,8 @@ def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         if lost >= ctx.params.recovery.lost_cycles:
             return fail(replace(s, lost=lost), obs, ctx, why)
         return _act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=lost, count=s.count + 1)
+    n = s.goal_views + 1
+    s = replace(s, goal_views=n, goal_level=s.goal_level + (cmp.inliers - s.goal_level) / n)
     rotation = ph.heading_now(cmp.rotation, s.omega, obs.latency)
     if abs(rotation) < g.heading_tolerance:
         s, cmd = _act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=0, count=s.count + 1)
@@ -563,10 +578,18 @@ def arrival_rival(
 def _check(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """The arrival check: a node that matches the view at the goal clearly better than the goal
     does while lying more than ``check_min_distance`` from it means the robot stopped at the
-    wrong place (inliers fall with the distance to a keyframe): fail, re-localize near it."""
+    wrong place (inliers fall with the distance to a keyframe): fail, re-localize near it.
+
+    The goal's side is the larger of its inliers in this view and their mean over the views of
+    the alignment: one view's inliers against one keyframe swing 2-3x with a turn of a degree
+    or two (office, 4 cm from a goal: 34-114 over +-0.1 rad, with or without equalization),
+    and a rival must not win on the goal's unlucky heading."""
     nodes = check_nodes(s, ctx)
-    rival = arrival_rival(obs.views, ctx.goal, nodes, ctx.params.goal.check_margin) if nodes \
-        else None
+    goal = max(float(obs.views[ctx.goal].inliers), s.goal_level)
+    best, rival = ctx.params.goal.check_margin * goal, None
+    for n in nodes:
+        if obs.views[n].inliers > best:
+            rival, best = n, obs.views[n].inliers
     if rival is None:
         return replace(s, phase=Phase.DONE, reason="reached"), None
     s = replace(s, checks=s.checks + 1, visited=s.visited[:-1], last_target=rival)
