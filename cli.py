@@ -40,6 +40,7 @@ from rich.table import Table
 from rich.text import Text
 from typer.core import TyperGroup
 
+import cli_bag  # teach's body, --from-bag and --rerun options, record route, bag info/ring
 from cli_sweep import SWEEP_EPILOG, sweep
 from sim.people import MAX_PEOPLE
 from sim.spec import LIGHTING_PRESETS, Light, parse_lighting
@@ -282,6 +283,8 @@ map_app = typer.Typer(help="Inspect, draw, export and label topological maps.",
 app.add_typer(record_app, name="record")
 app.add_typer(eval_app, name="eval")
 app.add_typer(map_app, name="map")
+app.add_typer(cli_bag.bag_app, name="bag")  # cli_bag.py: bag info, bag ring
+record_app.command("route")(cli_bag.record_route)  # cli_bag.py: record a drive as a ROS 2 bag
 
 
 @record_app.command("grid")
@@ -456,48 +459,34 @@ def map_label(
 def teach(
     map_path: MapOpt,
     world: Annotated[str | None, typer.Option(
-        help="World to drive in (bundled name, .toml, random:SEED).")] = None,
+        help="World to drive in (bundled name, .toml, random:SEED); with --from-bag the world "
+             "to record in the map.")] = None,
     route: Annotated[str | None, typer.Option(
         help="Waypoints 'x,y;x,y;...' \\[m], or random:N for N random waypoints (2 to 1000).")
                      ] = None,
     from_images: Annotated[Path | None, typer.Option(
         help="Build the map from a recorded panorama sequence (PNG files in name order, "
              "optional poses.csv) instead of driving.")] = None,
+    from_bag: cli_bag.FromBagOpt = None,
+    image_topic: cli_bag.ImageTopicOpt = None,
+    odom_topic: cli_bag.OdomTopicOpt = None,
+    truth_topic: cli_bag.TruthTopicOpt = None,
+    ring: cli_bag.RingOpt = None,
+    panorama_size: cli_bag.PanoramaSizeOpt = "1014,172",
     append: Annotated[bool, typer.Option("--append", help="Add the route to an existing map.")
                       ] = False,
     label_start: Annotated[str | None, typer.Option(help="Label of the first node.")] = None,
     label_end: Annotated[str | None, typer.Option(help="Label of the last node.")] = None,
     seed: Annotated[int, typer.Option(min=0, help="Seed of random routes and odometry noise.")
                     ] = 0,
+    rerun: cli_bag.RerunOpt = None,
+    rerun_spawn: cli_bag.RerunSpawnOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
-    """Teach: drive a route (scripted driver) or replay images, building the map."""
-    if from_images is not None:
-        from topo_nav.nav.imagelog import teach_from_images
-
-        with _progress("teach", "image") as progress:
-            res = teach_from_images(from_images, map_path, append=append,
-                                    label_start=label_start, label_end=label_end,
-                                    progress=progress)
-        summary = {"map": str(map_path), "nodes": list(res.nodes),
-                   "closures": [list(c) for c in res.closures], "images": res.images}
-    else:
-        if world is None or route is None:
-            raise typer.BadParameter("expected --world and --route (or --from-images DIR), got "
-                                     f"world={world!r}, route={route!r}")
-        from sim.runs import teach_route
-
-        with _progress("teach") as progress:
-            res = teach_route(world, route, map_path, append=append, label_start=label_start,
-                              label_end=label_end, seed=seed, progress=progress)
-        summary = {"map": str(map_path), "route": res.route_id, "nodes": list(res.nodes),
-                   "closures": [list(c) for c in res.closures],
-                   "length_m": round(res.length, 3), "sim_time_s": round(res.sim_time, 2),
-                   "wall_time_s": round(res.wall_time, 2)}
-    _emit(as_json, summary, escape(
-        f"{map_path}: {len(summary['nodes'])} nodes written"
-        + (f", {len(summary['closures'])} loop closures" if summary["closures"] else "")
-        + (f", route {summary['length_m']} m" if "length_m" in summary else "")))
+    """Teach: drive a route (scripted driver), replay images or a ROS bag, building the map."""
+    cli_bag.teach_command(map_path, world, route, from_images, from_bag, image_topic, odom_topic,
+                          truth_topic, ring, panorama_size, append, label_start, label_end, seed,
+                          rerun, rerun_spawn, as_json)
 
 
 def _parse_pose(text: str) -> tuple[float, float, float]:
@@ -536,6 +525,8 @@ def goto(
     steer: Annotated[Steer, typer.Option(
         help="What steers between nodes: bearings (bearing parallax) or a homing law "
              "(docs/teach.md compares them).")] = Steer.bearings,
+    rerun: cli_bag.RerunOpt = None,
+    rerun_spawn: cli_bag.RerunSpawnOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Repeat: go to a node by visual homing (simulated robot), judged on ground truth."""
@@ -546,7 +537,8 @@ def goto(
 
     nav = NavParams(compare=CompareParams(steer_method=steer.value))
     opts = GotoOptions(start=_parse_pose(start) if start else None, people=people,
-                       seed=seed, trajectory=trajectory, pipelined=camera_thread, nav=nav)
+                       seed=seed, trajectory=trajectory, pipelined=camera_thread, nav=nav,
+                       rerun=rerun, rerun_spawn=rerun_spawn)
     target_id: int | str = int(target) if target.isdigit() else target
     with _progress("goto", "node") as progress:
         res = run_goto(map_path, target_id, world, opts, progress=progress)

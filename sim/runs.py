@@ -33,6 +33,7 @@ from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav.map import TopoMap
 from topo_nav.nav.navigate import Cycle, Navigator, NavParams
 from topo_nav.nav.teach import Teacher, TeachParams
+from topo_nav.viz.rerun_log import open_recording
 
 Progress = Callable[[int, int, str], None]
 
@@ -168,6 +169,7 @@ def teach_route(
     driver: DriverParams | None = None,
     robot_params: RobotParams | None = None,
     progress: Progress | None = None,
+    observer: Callable | None = None,
 ) -> TeachResult:
     """Drive a route in a simulated world and write its keyframes into a map.
 
@@ -183,6 +185,7 @@ def teach_route(
         driver: the scripted driver.
         robot_params: the simulated robot.
         progress: ``progress(done, total, label)`` with the route fraction in per mille.
+        observer: ``observer(panorama, event, odometry, true pose)`` after every look.
     """
     wall0 = time.perf_counter()
     map_path = Path(map_path)
@@ -220,8 +223,10 @@ def teach_route(
                 gt = robot.ground_truth_pose()
                 driven[0] += math.hypot(gt[0] - last_xy[0][0], gt[1] - last_xy[0][1])
                 last_xy[0] = gt[:2]
-                ev = teacher.observe(robot.panorama(), robot.odometry(), gt, force=force,
-                                     label=label)
+                pano, odom = robot.panorama(), robot.odometry()
+                ev = teacher.observe(pano, odom, gt, force=force, label=label)
+                if observer is not None:
+                    observer(pano, ev, odom, gt)
                 if ev.node is not None:
                     nodes.append(ev.node)
                     closures.extend((ev.node, c) for c in ev.closures)
@@ -378,6 +383,7 @@ class GotoOptions:
         seed: seed of the people and of the odometry noise.
         pos_tol: success radius [m]; heading_tol: success heading tolerance [rad].
         trajectory: CSV file with one row per control cycle.
+        rerun, rerun_spawn: a Rerun recording to this ``.rrd`` file, to a viewer.
         odometry: let the navigator have wheel odometry.
         pipelined: the camera renders the next frame while the navigator processes the last
             one (:class:`sim.robot.SimRobot`, one control period of latency, as a real
@@ -394,6 +400,8 @@ class GotoOptions:
     pipelined: bool = False
     nav: NavParams = field(default_factory=NavParams)
     robot: RobotParams | None = None
+    rerun: Path | None = None  # a Rerun recording of the run (docs/rerun.md)
+    rerun_spawn: bool = False  # stream it to a Rerun viewer started now
 
 
 def goto(
@@ -436,6 +444,9 @@ def goto(
             robot = SimRobot(world, start, o.robot, seed=o.seed, pipelined=o.pipelined)
             rows: list[tuple] = []
             trail = [robot.ground_truth_pose()]
+            log = open_recording(o.rerun, o.rerun_spawn, Path(map_path).stem, o.nav.compare)
+            if log is not None:
+                log.log_map(topomap)
 
             def on_cycle(c: Cycle) -> None:
                 gt = robot.ground_truth_pose()
@@ -445,12 +456,19 @@ def goto(
                              round(c.error, 4), round(c.rotation, 4)))
                 if progress is not None:
                     progress(c.path_done, c.path_length, c.phase)
+                if log is not None:
+                    log.cycle(c)
+                    log.truth(gt)
 
-            nav = Navigator(topomap, blind(robot, o.odometry), o.nav, on_cycle)
+            nav = Navigator(topomap, blind(robot, o.odometry), o.nav, on_cycle,
+                            on_view=None if log is None else log.view)
             try:
                 res = nav.goto(goal)
             finally:
                 robot.close()
+                if log is not None:
+                    log.finish(trail, nav.state.blocked)
+                    log.close()
             final = robot.ground_truth_pose()
             shortest = _shortest_path(world, start[:2], goal_info.gt_pose[:2])
     if o.trajectory is not None:

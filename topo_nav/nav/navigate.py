@@ -31,6 +31,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
 from topo_nav.homing.features import Features, extract_features
 from topo_nav.nav import phases
 from topo_nav.nav.keyframe import ViewComparison, compare_views
@@ -69,6 +71,7 @@ class Cycle:
         v, omega: command sent [m/s, rad/s].
         path_done: nodes of the current path reached (the goal counts once stopped at).
         path_length: nodes in the current path (0 before the first plan).
+        view: the view against the target (None without one), for recordings.
     """
 
     t: float
@@ -82,6 +85,7 @@ class Cycle:
     omega: float
     path_done: int = 0
     path_length: int = 0
+    view: ViewComparison | None = None
 
 
 @dataclass(frozen=True)
@@ -125,6 +129,7 @@ class Navigator:
             a :class:`~topo_nav.nav.robot.FrameLatency` late frame's compass is carried to now.
         params: navigation parameters.
         on_cycle: called after every control cycle with a :class:`Cycle`.
+        on_view: called with every panorama looked at and its features (a recording).
     """
 
     def __init__(
@@ -133,11 +138,13 @@ class Navigator:
         robot: Robot,
         params: NavParams | None = None,
         on_cycle: Callable[[Cycle], None] | None = None,
+        on_view: Callable[[np.ndarray, Features], None] | None = None,
     ) -> None:
         self.map = topomap
         self.robot = robot
         self.params = params or NavParams()
         self.on_cycle = on_cycle
+        self.on_view = on_view
         self.localizer = Localizer.from_map(topomap, self.params.localize, preload=True)
         self.graph = topomap.graph()
         self._keyframes: dict[int, Features] = {}
@@ -178,6 +185,8 @@ class Navigator:
         pano = self.robot.panorama()
         latency = float(self._latency.latency) if self._latency is not None else 0.0
         feats = extract_features(pano, self.params.compare.features)
+        if self.on_view is not None:
+            self.on_view(pano, feats)
         views = {n: compare_views(feats, self.keyframe(n), self.params.compare)
                  for n in look.nodes}  # fmt: skip
         localized = None
@@ -219,6 +228,7 @@ class Navigator:
                     omega=cmd.omega,
                     path_done=done,
                     path_length=length,
+                    view=view,
                 )
             )
 
