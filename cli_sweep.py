@@ -123,6 +123,9 @@ def sweep(
     time_limit: Annotated[float | None, typer.Option(
         callback=_finite_positive, metavar="S", help="Wall-clock limit of one run \\[s]; a run "
         "past it is recorded as an error (default: the case's, else the engine's).")] = None,
+    rerun_dir: Annotated[Path | None, typer.Option(
+        metavar="DIR", help="A Rerun recording of each run: DIR/<case>/<run>.rrd "
+        "(docs/rerun.md; a folder the workers can write).")] = None,
     as_json: Annotated[bool, typer.Option(
         "--json", help="Print the report summary (report.json without its runs) to stdout.")
                        ] = False,
@@ -135,7 +138,7 @@ def sweep(
     with _sweep_progress(Console(stderr=True)) as progress:
         outcome = engine.run_sweep(cases, out, workers=workers, scheduler=scheduler,
                                    rerun_failed=rerun_failed, time_limit=time_limit,
-                                   progress=progress)
+                                   progress=progress, rerun_dir=rerun_dir)
     rep = report.write_report(outcome.records, out, suite=suite_or_file,
                               wall_time=outcome.wall_time, ran=outcome.ran,
                               skipped=outcome.skipped, scheduler=outcome.scheduler,

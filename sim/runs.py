@@ -444,7 +444,8 @@ def goto(
             robot = SimRobot(world, start, o.robot, seed=o.seed, pipelined=o.pipelined)
             rows: list[tuple] = []
             trail = [robot.ground_truth_pose()]
-            log = open_recording(o.rerun, o.rerun_spawn, Path(map_path).stem, o.nav.compare)
+            log = open_recording(o.rerun, o.rerun_spawn, Path(o.rerun or map_path).stem,
+                                 o.nav.compare)
             if log is not None:
                 log.log_map(topomap)
 

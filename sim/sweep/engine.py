@@ -165,6 +165,7 @@ class _Sweep:
         self.attempts: dict[str, int] = {}  # run key -> its latest attempt
         self.stop = threading.Event()
         self.serial = itertools.count()  # Dask keys are unique per submission
+        self.rerun_dir: str | None = None  # run_sweep's: each run's Rerun recording goes there
 
     # ----------------------------------------------------------------- submit
 
@@ -216,7 +217,8 @@ class _Sweep:
         self.attempts[rkey] = attempt
         key = f"run-{case.id}-{run.name}-{rkey}-{next(self.serial)}"
         fut = self.client.submit(run_repeat, case, run, teach_future, rkey, self.version,
-                                 self.hook, key=key, pure=False, priority=1)  # fmt: skip
+                                 self.hook, key=key, pure=False, priority=1,
+                                 rerun_dir=self.rerun_dir)  # fmt: skip
         self._track(fut, _Task("run", case, run, attempt, fut, self._limit(case, run),
                                case_key(case, self.version), free))  # fmt: skip
 
@@ -477,6 +479,7 @@ def run_sweep(
     time_limit: float | None = None,
     progress: Callable[[SweepProgress], None] | None = None,
     hook: Hook | None = None,
+    rerun_dir: str | Path | None = None,
 ) -> SweepOutcome:
     """Run a sweep on Dask: teach each case's map once, make its runs, write the records.
 
@@ -491,6 +494,8 @@ def run_sweep(
             (default :func:`default_time_limit`; a teach always has the default).
         progress: called with a :class:`SweepProgress` at the start and after each record.
         hook: test-only, passed to the tasks (see :data:`sim.sweep.tasks.Hook`).
+        rerun_dir: each run writes a Rerun recording ``<case>/<run>.rrd`` here (a folder the
+            workers can write: any with a local cluster).
 
     Raises:
         InputError: no cases, repeated case ids, bad ``workers`` or ``time_limit``.
@@ -536,6 +541,7 @@ def run_sweep(
             address = client.scheduler.address
             sweep = _Sweep(client, cases, out, version, todo, records, len(order), skipped,
                            time_limit or default_time_limit(), progress, hook)  # fmt: skip
+            sweep.rerun_dir = None if rerun_dir is None else str(Path(rerun_dir).resolve())
             client.subscribe_topic(EVENT_TOPIC, sweep.on_event)
             guard = threading.Thread(target=sweep.watchdog, name="sweep-watchdog", daemon=True)
             guard.start()

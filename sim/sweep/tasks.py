@@ -166,13 +166,14 @@ def taught_path(topomap, start_xy: tuple[float, float], goal: int) -> np.ndarray
 
 
 def run_repeat(case: Case, run: Run, taught: TaughtMap, key: str = "", version: str = "",
-               hook: Hook | None = None) -> dict:  # fmt: skip
+               hook: Hook | None = None, rerun_dir: str | None = None) -> dict:  # fmt: skip
     """Run one repeat on the taught map and judge it on ground truth; never raises.
 
     Returns:
         the run's record (keys in ``docs/sweep-cases.md``): status ``"done"`` with the figures,
         or ``"error"`` with the reason and traceback. The client adds ``overhead``,
         ``transfer_time``, ``compute_time`` (from Dask's own timings) and ``attempts``.
+        With ``rerun_dir`` the run is recorded to ``rerun_dir/<case>/<run>.rrd`` (Rerun).
     """
     announce("run")
     wall0 = time.perf_counter()
@@ -181,7 +182,7 @@ def run_repeat(case: Case, run: Run, taught: TaughtMap, key: str = "", version: 
     try:
         if hook is not None:
             hook("run", case.id, run.name)
-        rec.update(_repeat(case, run, taught))
+        rec.update(_repeat(case, run, taught, rerun_dir))
         rec["status"] = "done"
     except Exception as exc:
         rec.update(status="error", success=False, reason=one_line(exc),
@@ -214,7 +215,7 @@ def base_record(case: Case, run: Run, key: str, version: str) -> dict:
     }  # fmt: skip
 
 
-def _repeat(case: Case, run: Run, taught: TaughtMap) -> dict:
+def _repeat(case: Case, run: Run, taught: TaughtMap, rerun_dir: str | None = None) -> dict:
     from sim.runs import GotoOptions, goto, offset_start
     from topo_nav.nav.map import TopoMap
 
@@ -231,8 +232,9 @@ def _repeat(case: Case, run: Run, taught: TaughtMap) -> dict:
             start = offset_start(path, case.world, *run.start.values)
         else:
             start = None
+        rrd = None if rerun_dir is None else Path(rerun_dir) / case.id / f"{run.name}.rrd"
         res = goto(path, goal, case.world,
-                   GotoOptions(start=start, people=run.people, seed=run.seed))
+                   GotoOptions(start=start, people=run.people, seed=run.seed, rerun=rrd))
         driven = np.array([p[:2] for p in res.trail])
         with TopoMap.open(path, readonly=True) as m:
             paths = path_metrics(m, (start or first)[:2], goal, driven)
