@@ -52,6 +52,16 @@ def _rerun():
     return rr
 
 
+def _jpeg(rr: Any, image: np.ndarray) -> Any:
+    """An RGB or grey uint8 image as a JPEG ``EncodedImage`` (quality 80: ~35 KB for a
+    1014 x 172 panorama instead of 523 KB raw)."""
+    import cv2
+
+    bgr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if image.ndim == 3 else image
+    _, jpg = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, 80])
+    return rr.EncodedImage(contents=jpg.tobytes(), media_type="image/jpeg")
+
+
 def open_recording(path: str | Path | None, spawn: bool = False, name: str = "run",
                    compare: CompareParams | None = None) -> RunRecording | None:
     """A :class:`RunRecording` to ``path`` and/or a spawned viewer; None when neither is asked
@@ -199,13 +209,8 @@ class RunRecording:
                 vectors=[(0.5 * d[0], 0.5 * d[1], 0.0)], colors=_ORANGE, labels=["steering"]))
 
     def _log_panorama(self, pano: np.ndarray, feats: Features) -> None:
-        import cv2
-
         rr, rec = self.rr, self.rec
-        bgr = pano[:, :, ::-1] if pano.ndim == 3 else pano
-        _, jpg = cv2.imencode(".jpg", np.ascontiguousarray(bgr), [cv2.IMWRITE_JPEG_QUALITY, 80])
-        rec.log("camera/panorama", rr.EncodedImage(contents=jpg.tobytes(),
-                                                   media_type="image/jpeg"))
+        rec.log("camera/panorama", _jpeg(rr, pano))
         rec.log("camera/panorama/keypoints", rr.Points2D(
             np.c_[feats.columns, feats.rows], radii=1.5, colors=_GREEN))
 
@@ -263,12 +268,7 @@ class RunRecording:
         rr, rec = self.rr, self.rec
         self._at(t, self.cycles)
         self.cycles += 1
-        import cv2
-
-        bgr = panorama[:, :, ::-1] if panorama.ndim == 3 else panorama
-        _, jpg = cv2.imencode(".jpg", np.ascontiguousarray(bgr), [cv2.IMWRITE_JPEG_QUALITY, 80])
-        rec.log("camera/panorama", rr.EncodedImage(contents=jpg.tobytes(),
-                                                   media_type="image/jpeg"))
+        rec.log("camera/panorama", _jpeg(rr, panorama))
         cmp = event.comparison
         rec.log("teach/inliers", rr.Scalars(float(cmp.inliers) if cmp else math.nan))
         rec.log("teach/error", rr.Scalars(float(cmp.error) if cmp else math.nan))
