@@ -82,6 +82,11 @@ def teach_command(
     from cli import _emit, _progress
     from topo_nav.viz.rerun_log import open_recording
 
+    given = [name for name, v in (("--route", route), ("--from-images", from_images),
+                                  ("--from-bag", from_bag)) if v is not None]
+    if len(given) > 1:
+        raise typer.BadParameter(f"expected one of --route, --from-images, --from-bag, got "
+                                 f"{' and '.join(given)}")
     log = open_recording(rerun, rerun_spawn, Path(map_path).stem)
     labels = {"append": append, "label_start": label_start, "label_end": label_end}
     ok = False

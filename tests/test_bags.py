@@ -242,6 +242,8 @@ def test_bad_bags_exit_2_and_list_the_topics(tmp_path):
     assert "got none" in text and "/cam (sensor_msgs/msg/Image, 0 messages)" in text
     text = _bad(tmp_path, tmp_path / "nothing.bag")
     assert "no such file" in text
+    text = _bad(tmp_path, good, "--route", "0,0;1,0")  # two sources at once
+    assert "--from-bag" in text and "--route" in text
 
 
 def test_truncated_and_foreign_files_exit_2(tmp_path):

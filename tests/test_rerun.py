@@ -64,6 +64,7 @@ def test_teach_recording_has_every_frame_and_the_map(taught):
     assert set(got) >= MAP
 
 
+@pytest.mark.slow
 def test_goto_recording_has_one_row_per_cycle(taught):
     d, _ = taught
     rrd = d / "goto.rrd"
@@ -90,6 +91,7 @@ def test_goto_recording_has_one_row_per_cycle(taught):
     assert not (d / "goto.rrd.part").exists()
 
 
+@pytest.mark.slow
 def test_sweep_run_writes_its_recording(tmp_path):
     from sim.sweep import suites
     from sim.sweep.tasks import run_repeat, teach_case
