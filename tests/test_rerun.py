@@ -50,7 +50,8 @@ def taught(tmp_path_factory):
     return d, json.loads(r.stdout)
 
 
-MAP = {"/map/graph", "/world/map/nodes", "/world/map/edges", "/world/map/taught_path"}
+MAP = {"/map/graph", "/map/blocked", "/world/map/nodes", "/world/map/edges",
+       "/world/map/blocked", "/world/map/taught_path"}
 
 
 def test_teach_recording_has_every_frame_and_the_map(taught):

@@ -6,6 +6,7 @@ without a recording costs nothing (no recording object exists). The entity paths
 archetypes and when each is logged are listed in ``docs/rerun.md``; in short:
 
 - static: ``map/graph`` (GraphNodes and GraphEdges at the nodes' recorded poses, labels),
+  ``map/blocked`` (the blocked edges, also at the end of a goto),
   ``world/map/nodes``, ``world/map/edges``, ``world/map/taught_path``;
 - every control cycle, on the timelines ``time`` (robot time [s]) and ``cycle`` (0, 1, ...):
   ``nav/*`` scalars (node, inliers, matches, error, compass, v, omega, phase index) and
@@ -78,7 +79,7 @@ class RunRecording:
         path: the ``.rrd`` file to write (written to ``PATH.part`` and renamed on
             :meth:`close`), or None.
         spawn: also stream to a Rerun viewer started now.
-        name: the recording's name and id (a sweep's run id).
+        name: the recording's name (the map's, the run's).
         compare: the navigator's comparison parameters (for the inlier matches).
     """
 
@@ -88,7 +89,7 @@ class RunRecording:
         self.rr = rr
         self.path = None if path is None else Path(path)
         self.compare = compare or CompareParams()
-        self.rec = rr.RecordingStream(APP_ID, recording_id=name)
+        self.rec = rr.RecordingStream(APP_ID)  # a fresh recording id: two runs never merge
         self.rec.set_log_time_enabled(False)  # only the run's own timelines
         self.rec.set_log_tick_enabled(False)
         sinks: list[Any] = []
@@ -153,10 +154,17 @@ class RunRecording:
                 labels=[f"route {r}" for r, v in routes.items() if len(v) > 1]), static=True)
 
     def _log_blocked(self, pairs: list[tuple[int, int]], static: bool = False) -> None:
-        strips = [[(*self._poses[a][:2], 0.01), (*self._poses[b][:2], 0.01)] for a, b in pairs
-                  if a in self._poses and b in self._poses]
-        self.rec.log("world/map/blocked", self.rr.LineStrips3D(strips, colors=_RED, radii=0.02),
-                     static=static)
+        rr, rec = self.rr, self.rec
+        pairs = [(a, b) for a, b in pairs if a in self._poses and b in self._poses]
+        strips = [[(*self._poses[a][:2], 0.01), (*self._poses[b][:2], 0.01)] for a, b in pairs]
+        rec.log("world/map/blocked", rr.LineStrips3D(strips, colors=_RED, radii=0.02),
+                static=static)
+        ends = sorted({n for e in pairs for n in e})  # the blocked edges as a graph of their own
+        rec.log("map/blocked", rr.GraphNodes(
+            [str(n) for n in ends], positions=[(self._poses[n][0], -self._poses[n][1])
+                                               for n in ends], colors=_RED), static=static)
+        rec.log("map/blocked", rr.GraphEdges([(str(a), str(b)) for a, b in pairs],
+                                             graph_type="undirected"), static=static)
 
     def _keyframe(self, node: int) -> Features | None:
         if self._map is None:
