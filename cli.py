@@ -41,6 +41,8 @@ from rich.text import Text
 from typer.core import TyperGroup
 
 import cli_bag  # teach's body, --from-bag and --rerun options, record route, bag info/ring
+from cli_conditions import CameraOpt, KidnapOpt, LightingOpt, ObstacleOpt, goto_conditions
+from cli_eval import eval_homing
 from cli_sweep import SWEEP_EPILOG, sweep
 from sim.people import MAX_PEOPLE
 from sim.spec import LIGHTING_PRESETS, Light, parse_lighting
@@ -308,6 +310,8 @@ def record_grid_command(
                      ">= 0, direction=x:y:z, color=r:g:b in \\[0, 1]), comma-separated."),
     ] = None,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the headings and the people.")] = 0,
+    depth: Annotated[bool, typer.Option("--depth", help="Also write distance panoramas to "
+                                        "depth/ (the oracle of eval homing).")] = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Record a grid image database (Vardy's layout: <i>_<j>.png, poses.csv, meta.json)."""
@@ -316,7 +320,7 @@ def record_grid_command(
     with _progress("record") as progress:
         db = record_grid(world, out, nx=nx, ny=ny, spacing=spacing,
                          random_headings=random_headings, people=people, lighting=lighting,
-                         seed=seed, progress=progress)
+                         seed=seed, progress=progress, depth=depth)
     meta = db.metadata
     summary = {"out": str(out), "images": len(db), "current": db.current is not None,
                "world": meta.get("world"), "grid": meta.get("grid"),
@@ -326,31 +330,7 @@ def record_grid_command(
           f"({len(summary['skipped'])} cells not free, skipped)")
 
 
-@eval_app.command("homing")
-def eval_homing_command(
-    databases: Annotated[list[Path], typer.Argument(help="Database folders.")],
-    methods: LawsOpt = list(METHODS),  # noqa: B006
-    outliers: Annotated[Outliers, typer.Option(
-        help="Rotation-vote outlier rejection (both: a table for each).")] = Outliers.on,
-    out: Annotated[Path, typer.Option(
-        help="Folder for table1.md/.json, aae.json and the figures.")] = Path("out/eval"),
-    as_json: Annotated[bool, typer.Option(
-        "--json", help="Print table1.json to stdout instead of the table.")] = False,
-) -> None:
-    """Homing vectors between every pair of cells: the paper's Table I and Fig. 9."""
-    from topo_nav.paper.evalplots import table_markdown, write_report
-    from topo_nav.paper.evaluate import evaluate_homing
-
-    with _progress("eval") as progress:
-        result = evaluate_homing(databases, methods, outliers.value, progress=progress)
-    files = write_report(result, out)
-    if as_json:
-        return _emit(True, result.table())
-    typer.echo(table_markdown(result))
-    rates = result.timing.rates()
-    typer.echo(f"{result.timing.n_vectors} homing vectors, "
-               f"{rates['vectors_per_s_with_extraction']:.0f}/s incl. feature extraction; "
-               f"wrote {len(files)} files to {out}")
+eval_app.command("homing")(eval_homing)  # cli_eval.py: Table I, catchment, oracle
 
 
 @eval_app.command("dynamic")
@@ -525,23 +505,25 @@ def goto(
     steer: Annotated[Steer, typer.Option(
         help="What steers between nodes: bearings (bearing parallax) or a homing law "
              "(docs/teach.md compares them).")] = Steer.bearings,
+    lighting: LightingOpt = None, kidnap: KidnapOpt = None,
+    obstacle: ObstacleOpt = None, camera: CameraOpt = None,
     rerun: cli_bag.RerunOpt = None,
     rerun_spawn: cli_bag.RerunSpawnOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Repeat: go to a node by visual homing (simulated robot), judged on ground truth."""
+    from sim.recorded import goto as run_goto  # sim.runs.goto, with --rerun
     from sim.runs import GotoOptions
-    from sim.runs import goto as run_goto
     from topo_nav.nav.keyframe import CompareParams
     from topo_nav.nav.navigate import NavParams
 
     nav = NavParams(compare=CompareParams(steer_method=steer.value))
     opts = GotoOptions(start=_parse_pose(start) if start else None, people=people,
                        seed=seed, trajectory=trajectory, pipelined=camera_thread, nav=nav,
-                       rerun=rerun, rerun_spawn=rerun_spawn)
+                       conditions=goto_conditions(lighting, kidnap, obstacle, camera))
     target_id: int | str = int(target) if target.isdigit() else target
     with _progress("goto", "node") as progress:
-        res = run_goto(map_path, target_id, world, opts, progress=progress)
+        res = run_goto(map_path, target_id, world, opts, progress, rerun=rerun, spawn=rerun_spawn)
     label = f" ({res.target_label})" if res.target_label else ""
     _emit(as_json, res.to_json(),
           f"{_verdict(res.success)} node {res.target}{escape(label)}:"

@@ -78,35 +78,36 @@ def teach_command(
     label_start: str | None, label_end: str | None, seed: int, rerun: Path | None,
     rerun_spawn: bool, as_json: bool,
 ) -> None:
-    """The body of ``topo-nav teach``: from a bag, from images or a simulated drive."""
+    """The body of ``topo-nav teach``: a simulated drive (:mod:`sim.recorded`), a bag or
+    images (recorded here)."""
     from cli import _emit, _progress
     from topo_nav.viz.rerun_log import open_recording
 
+    labels = {"append": append, "label_start": label_start, "label_end": label_end}
     given = [name for name, v in (("--route", route), ("--from-images", from_images),
                                   ("--from-bag", from_bag)) if v is not None]
     if len(given) > 1:
         raise typer.BadParameter(f"expected one of --route, --from-images, --from-bag, got "
                                  f"{' and '.join(given)}")
+    if from_bag is None and from_images is None:
+        if world is None or route is None:
+            raise typer.BadParameter("expected --world and --route (or --from-images DIR, "
+                                     f"--from-bag BAG), got world={world!r}, route={route!r}")
+        summary = _teach_sim(map_path, world, route, seed, labels, rerun, rerun_spawn, _progress)
+        return _emit(as_json, summary, _teach_text(map_path, summary))
     log = open_recording(rerun, rerun_spawn, Path(map_path).stem)
-    labels = {"append": append, "label_start": label_start, "label_end": label_end}
     ok = False
     try:
         if from_bag is not None:
             summary = _teach_bag(map_path, from_bag, image_topic, odom_topic, truth_topic, ring,
                                  panorama_size, world, labels, log, _progress)
-        elif from_images is not None:
+        else:
             from topo_nav.nav.imagelog import teach_from_images
 
             with _progress("teach", "image") as progress:
                 res = teach_from_images(from_images, map_path, progress=progress, **labels)
             summary = {"map": str(map_path), "nodes": list(res.nodes),
                        "closures": [list(c) for c in res.closures], "images": res.images}
-        else:
-            if world is None or route is None:
-                raise typer.BadParameter("expected --world and --route (or --from-images DIR, "
-                                         f"--from-bag BAG), got world={world!r}, "
-                                         f"route={route!r}")
-            summary = _teach_sim(map_path, world, route, seed, labels, log, _progress)
         if log is not None:
             from topo_nav.nav.map import TopoMap
 
@@ -116,11 +117,15 @@ def teach_command(
     finally:
         if log is not None:
             log.close(keep=ok)
-    _emit(as_json, summary, escape(
-        f"{map_path}: {len(summary['nodes'])} nodes written"
-        + (f", {len(summary['closures'])} loop closures" if summary["closures"] else "")
-        + (f", route {summary['length_m']} m" if "length_m" in summary else "")
-        + (f", {summary['images']} images" if "images" in summary else "")))
+    _emit(as_json, summary, _teach_text(map_path, summary))
+
+
+def _teach_text(map_path: Path, summary: dict[str, Any]) -> str:
+    return escape(f"{map_path}: {len(summary['nodes'])} nodes written"
+                  + (f", {len(summary['closures'])} loop closures" if summary["closures"]
+                     else "")
+                  + (f", route {summary['length_m']} m" if "length_m" in summary else "")
+                  + (f", {summary['images']} images" if "images" in summary else ""))
 
 
 def _teach_bag(map_path, bag, image_topic, odom_topic, truth_topic, ring, panorama_size, world,
@@ -149,19 +154,12 @@ def _teach_bag(map_path, bag, image_topic, odom_topic, truth_topic, ring, panora
             "read_images_per_s": round(res.images / max(res.read_time, 1e-9), 1)}
 
 
-def _teach_sim(map_path, world, route, seed, labels, log, progress_bar) -> dict[str, Any]:
-    from sim.runs import DriverParams, teach_route
+def _teach_sim(map_path, world, route, seed, labels, rerun, spawn, progress_bar) -> dict:
+    from sim.recorded import teach_route
 
-    observer = None
-    if log is not None:
-        dt, k = DriverParams().dt, [0]
-
-        def observer(pano, ev, odom, gt):
-            log.teach_frame(k[0] * dt, pano, ev, odom, gt)
-            k[0] += 1
     with progress_bar("teach") as progress:
-        res = teach_route(world, route, map_path, seed=seed, progress=progress,
-                          observer=observer, **labels)
+        res = teach_route(world, route, map_path, seed=seed, progress=progress, rerun=rerun,
+                          spawn=spawn, **labels)
     return {"map": str(map_path), "route": res.route_id, "nodes": list(res.nodes),
             "closures": [list(c) for c in res.closures], "length_m": round(res.length, 3),
             "sim_time_s": round(res.sim_time, 2), "wall_time_s": round(res.wall_time, 2)}

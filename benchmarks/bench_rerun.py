@@ -25,7 +25,8 @@ import _timing  # noqa: F401  (thread settings before numpy)
 
 
 def measure(route: str) -> dict:
-    from sim.runs import GotoOptions, goto, teach_route
+    from sim.recorded import goto
+    from sim.runs import teach_route
     from topo_nav.viz import rerun_log
 
     spent = {"t": 0.0, "calls": 0}
@@ -46,7 +47,7 @@ def measure(route: str) -> dict:
         runs = {}
         for key, rrd in (("off", None), ("on", Path(tmp) / "run.rrd")):
             spent.update(t=0.0, calls=0)
-            res = goto(m, "end", options=GotoOptions(rerun=rrd))
+            res = goto(m, "end", rerun=rrd)
             runs[key] = {"cycles": res.cycles, "frames": round(res.cycle_rate * res.wall_time),
                          "cycle_ms": 1e3 * res.wall_time / res.cycles,
                          "logging_ms": 1e3 * spent["t"] / res.cycles,

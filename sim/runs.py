@@ -19,12 +19,13 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 
+from sim.conditions import Conditions, Stage, check_kidnap_poses, repeat_spec
 from sim.people import random_people
-from sim.robot import RobotParams, SimRobot
+from sim.robot import RobotParams, SimRobot, read_geometry
 from sim.world import World, resolve_spec
 from topo_nav.checks import POSITIVE, POSITIVE_ANGLE, checked
 from topo_nav.errors import InputError
@@ -33,7 +34,6 @@ from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav.map import TopoMap
 from topo_nav.nav.navigate import Cycle, Navigator, NavParams
 from topo_nav.nav.teach import Teacher, TeachParams
-from topo_nav.viz.rerun_log import open_recording
 
 Progress = Callable[[int, int, str], None]
 
@@ -169,7 +169,7 @@ def teach_route(
     driver: DriverParams | None = None,
     robot_params: RobotParams | None = None,
     progress: Progress | None = None,
-    observer: Callable | None = None,
+    observer: Callable | None = None,  # observer(panorama, event, odometry, gt) per look
 ) -> TeachResult:
     """Drive a route in a simulated world and write its keyframes into a map.
 
@@ -185,7 +185,6 @@ def teach_route(
         driver: the scripted driver.
         robot_params: the simulated robot.
         progress: ``progress(done, total, label)`` with the route fraction in per mille.
-        observer: ``observer(panorama, event, odometry, true pose)`` after every look.
     """
     wall0 = time.perf_counter()
     map_path = Path(map_path)
@@ -225,7 +224,7 @@ def teach_route(
                 last_xy[0] = gt[:2]
                 pano, odom = robot.panorama(), robot.odometry()
                 ev = teacher.observe(pano, odom, gt, force=force, label=label)
-                if observer is not None:
+                if observer is not None:  # a recording (sim/recorded.py)
                     observer(pano, ev, odom, gt)
                 if ev.node is not None:
                     nodes.append(ev.node)
@@ -284,8 +283,9 @@ class BlindRobot:
     :func:`blind`).
     """
 
-    def __init__(self, robot: SimRobot) -> None:
+    def __init__(self, robot: SimRobot, after_step: Callable[[], None] | None = None) -> None:
         self._robot = robot
+        self._after_step = after_step  # the run's conditions (sim.conditions.Stage)
 
     def panorama(self) -> np.ndarray:
         return self._robot.panorama()
@@ -295,6 +295,8 @@ class BlindRobot:
 
     def step(self, dt: float) -> None:
         self._robot.step(dt)
+        if self._after_step is not None:
+            self._after_step()
 
     def collided(self) -> bool:
         return self._robot.collided()
@@ -315,10 +317,11 @@ class BlindOdometryRobot(BlindRobot):
         return self._robot.odometry()
 
 
-def blind(robot: SimRobot, odometry: bool = False) -> BlindRobot:
+def blind(robot: SimRobot, odometry: bool = False,
+          after_step: Callable[[], None] | None = None) -> BlindRobot:  # fmt: skip
     """``robot`` without its pose: a :class:`BlindRobot`, with odometry a
-    :class:`BlindOdometryRobot`."""
-    return BlindOdometryRobot(robot) if odometry else BlindRobot(robot)
+    :class:`BlindOdometryRobot`; ``after_step()`` runs after each of its steps."""
+    return (BlindOdometryRobot if odometry else BlindRobot)(robot, after_step)
 
 
 @dataclass(frozen=True)
@@ -341,6 +344,11 @@ class GotoResult:
         cycle_rate: panoramas the navigator processed per second of wall time, render and
             everything else of the run included [Hz] (cycles that only back off or wait are
             cheaper and not counted as frames, their time is).
+        false_success: the navigator said it reached, but ground truth is not within the
+            tolerances.
+        bumps: times the robot started touching something (rising edges of ``collided()``).
+        kidnaps: the kidnappings done: ``{"time": s, "from": [x, y, theta], "to": [...]}``.
+        conditions: the conditions of the run (:meth:`sim.conditions.Conditions.to_json`).
     """
 
     success: bool
@@ -363,6 +371,10 @@ class GotoResult:
     cycles: int
     cycle_rate: float
     trail: tuple[Pose, ...] = ()
+    false_success: bool = False
+    bumps: int = 0
+    kidnaps: tuple[dict, ...] = ()
+    conditions: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
         d = dict(vars(self))
@@ -370,6 +382,7 @@ class GotoResult:
         d["heading_error_deg"] = math.degrees(self.heading_error)
         d["nodes_visited"] = list(self.nodes_visited)
         d["blocked"] = [list(e) for e in self.blocked]
+        d["kidnaps"] = list(self.kidnaps)
         return d
 
 
@@ -383,11 +396,12 @@ class GotoOptions:
         seed: seed of the people and of the odometry noise.
         pos_tol: success radius [m]; heading_tol: success heading tolerance [rad].
         trajectory: CSV file with one row per control cycle.
-        rerun, rerun_spawn: a Rerun recording to this ``.rrd`` file, to a viewer.
         odometry: let the navigator have wheel odometry.
         pipelined: the camera renders the next frame while the navigator processes the last
             one (:class:`sim.robot.SimRobot`, one control period of latency, as a real
             camera); False (default) renders each frame on demand, at the current pose.
+        conditions: what differs from the teach run (:class:`sim.conditions.Conditions`:
+            lighting, kidnappings, obstacles, camera effects), in the repeat world only.
     """
 
     start: Pose | None = None
@@ -400,8 +414,8 @@ class GotoOptions:
     pipelined: bool = False
     nav: NavParams = field(default_factory=NavParams)
     robot: RobotParams | None = None
-    rerun: Path | None = None  # a Rerun recording of the run (docs/rerun.md)
-    rerun_spawn: bool = False  # stream it to a Rerun viewer started now
+    conditions: Conditions = field(default_factory=Conditions)
+    rerun: Any = None  # a topo_nav.viz.rerun_log.RunRecording to log to (sim/recorded.py)
 
 
 def goto(
@@ -433,7 +447,8 @@ def goto(
             raise InputError(f"{map_path}: node {goal} has no recorded pose to judge against")
         first = topomap.nodes()[0]
         start = o.start if o.start is not None else first.gt_pose
-        spec = resolve_spec(spec_name)
+        cond = o.conditions
+        spec = repeat_spec(resolve_spec(spec_name), cond, start, read_geometry().radius)
         if o.people:
             with World(spec) as plain:
                 people = random_people(plain, o.people, np.random.default_rng(o.seed))
@@ -441,13 +456,13 @@ def goto(
         with World(spec) as world:
             if not world.is_free(start[0], start[1]):
                 raise InputError(f"start {start[:2]} is not free space in {spec_name}")
-            robot = SimRobot(world, start, o.robot, seed=o.seed, pipelined=o.pipelined)
+            check_kidnap_poses(world, cond)
+            robot = SimRobot(world, start, o.robot, seed=o.seed, pipelined=o.pipelined,
+                             effects=cond.camera)
+            nodes_xy = [n.gt_pose[:2] for n in topomap.nodes() if n.gt_pose is not None]
+            stage = Stage(robot, cond, nodes_xy, o.seed)
             rows: list[tuple] = []
             trail = [robot.ground_truth_pose()]
-            log = open_recording(o.rerun, o.rerun_spawn, Path(o.rerun or map_path).stem,
-                                 o.nav.compare)
-            if log is not None:
-                log.log_map(topomap)
 
             def on_cycle(c: Cycle) -> None:
                 gt = robot.ground_truth_pose()
@@ -457,19 +472,15 @@ def goto(
                              round(c.error, 4), round(c.rotation, 4)))
                 if progress is not None:
                     progress(c.path_done, c.path_length, c.phase)
-                if log is not None:
-                    log.cycle(c)
-                    log.truth(gt)
+                if o.rerun is not None:
+                    o.rerun.cycle(c, truth=gt)
 
-            nav = Navigator(topomap, blind(robot, o.odometry), o.nav, on_cycle,
-                            on_view=None if log is None else log.view)
+            nav = Navigator(topomap, blind(robot, o.odometry, stage.after_step), o.nav,
+                            on_cycle, on_view=None if o.rerun is None else o.rerun.view)
             try:
                 res = nav.goto(goal)
             finally:
                 robot.close()
-                if log is not None:
-                    log.finish(trail, nav.state.blocked)
-                    log.close()
             final = robot.ground_truth_pose()
             shortest = _shortest_path(world, start[:2], goal_info.gt_pose[:2])
     if o.trajectory is not None:
@@ -488,6 +499,8 @@ def goto(
         spl=spl, nodes_visited=res.visited, replans=res.replans, blocked=res.blocked,
         sim_time=res.time, wall_time=time.perf_counter() - wall0, cycles=res.cycles,
         cycle_rate=res.frames / max(res.wall_time, 1e-9), trail=tuple(trail),
+        false_success=res.reached and not success, bumps=stage.bumps,
+        kidnaps=tuple(stage.kidnaps), conditions=cond.to_json(),
     )  # fmt: skip
 
 

@@ -158,6 +158,22 @@ class RecoveryParams:
         max_yields: see ``yield_bearing``.
         bump_wait: time waited after backing off [s]; it grows by this much with every bump
             in a row without reaching a new node (a person pacing across the route), up to 3x.
+        jump_angle: the view jumped (the robot was carried away: a kidnapping) when the
+            compass against the node homed on moves by more than this beyond the turn
+            commanded since the last view [rad] ...
+        jump_inliers: ... while its inliers fall below this fraction of their running level;
+        collapse_fraction: ... or when the inliers stay below this fraction of their running
+            level ...
+        collapse_cycles: ... for this many views in a row (a person in front of the camera
+            hides a sector, not most of the scene). Either way the robot stops and localizes
+            globally (not near the node it homed on: it is elsewhere).
+        static_change: after a bump ahead, less than this fraction of the pixels around the
+            bump changed during the pause: a static obstacle, not a person.
+        detour: try one detour round a static obstacle on an edge (else only re-plan).
+        detour_angle: the detour turns this far away from the bump [rad] ...
+        detour_side: ... drives this far [m], turns back, ...
+        detour_pass: ... and drives this far past the obstacle [m] ...
+        detour_speed: ... at this speed [m/s].
     """
 
     coast_cycles: Annotated[int, COUNT] = 3
@@ -172,6 +188,16 @@ class RecoveryParams:
     yield_wait: Annotated[float, NON_NEGATIVE, "s"] = 1.0
     max_yields: Annotated[int, COUNT] = 3
     bump_wait: Annotated[float, NON_NEGATIVE, "s"] = 4.0
+    jump_angle: Annotated[float, POSITIVE_ANGLE, "rad"] = 0.7
+    jump_inliers: Annotated[float, POSITIVE_FRACTION] = 0.7
+    collapse_fraction: Annotated[float, FRACTION] = 0.3
+    collapse_cycles: Annotated[int, POSITIVE_COUNT] = 5
+    static_change: Annotated[float, FRACTION] = 0.01
+    detour: bool = True
+    detour_angle: Annotated[float, POSITIVE_ANGLE, "rad"] = math.radians(70.0)
+    detour_side: Annotated[float, NON_NEGATIVE, "m"] = 0.6
+    detour_pass: Annotated[float, NON_NEGATIVE, "m"] = 1.0
+    detour_speed: Annotated[float, POSITIVE, "m/s"] = 0.15
 
 
 @dataclass(frozen=True)

@@ -17,11 +17,20 @@ Phases (:class:`Phase`) and their transitions:
   view with too few inliers coasts at half speed for ``coast_cycles`` (recorded as 'lost'),
   ``lost_cycles`` of them fail. The goal stop -> ``DOCK`` (bearing steering) or ``ALIGN``; a
   bump from the side -> ``YIELD``; a bump ahead or the edge over its budget blocks the edge and
-  fails; out of time fails.
+  fails; out of time fails. A view that jumps (the compass moves far beyond the turn commanded
+  while the inliers fall, or the inliers collapse: the robot was carried away) fails too, and
+  localization starts again globally (a stale frame, the same image again, is not judged).
 - ``YIELD``: stand still ``yield_wait`` -> ``FOLLOW``.
 - ``BACK_OFF``: (after any failure whose last step bumped) reverse ``back_off`` away from the
   bump, the other way once if still touching -> ``PAUSE``.
-- ``PAUSE``: stand still ``bump_wait`` x bumps in a row (up to 3x) -> re-plan.
+- ``PAUSE``: stand still ``bump_wait`` x bumps in a row (up to 3x) -> re-plan. After a bump
+  ahead on an edge, two snapshots of the sector of the bump, at the start and at the end of the
+  pause, tell a static obstacle (nothing changed) from a person (who moved): a static one holds
+  the edge blocked for the rest of the run, and the robot tries one ``DETOUR`` round it; a
+  person's edge may be unblocked again when no other way is left.
+- ``DETOUR``: turn ``detour_angle`` away from the bump, drive ``detour_side``, turn back, drive
+  ``detour_pass``, then home on the same node again; a bump on the way ends the detour (and,
+  with the edge held and no other route, the run: "blocked").
 - ``DOCK``: close the last centimetres by the bearing-parallax offset -> ``ALIGN``.
 - ``ALIGN``: turn on the spot by the compass -> ``CHECK``; lost -> fails.
 - ``CHECK``: the arrival check: a rival node matching clearly better fails ("not at the goal"),
@@ -30,7 +39,8 @@ Phases (:class:`Phase`) and their transitions:
 
 A failure (a value: :func:`topo_nav.nav.steps.fail`, never an exception) stops the robot,
 backs off if the last step bumped, then re-plans: ``replans + 1``, give up beyond
-``max_replans`` or out of time, else ``RELOCALIZE`` (or ``LOCALIZE`` without a last target).
+``max_replans`` or out of time, else ``RELOCALIZE`` (or ``LOCALIZE`` without a last target, or
+after a jump).
 """
 
 from __future__ import annotations
@@ -48,6 +58,7 @@ from topo_nav.homing.drive import turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
+from topo_nav.nav.scene import SceneScale
 
 __all__ = [
     "LOCALIZE_ATTEMPTS",
@@ -83,6 +94,7 @@ class Phase(enum.Enum):
     YIELD = "yield"
     BACK_OFF = "back_off"
     PAUSE = "pause"
+    DETOUR = "detour"
     DOCK = "dock"
     ALIGN = "align"
     CHECK = "check"
@@ -106,6 +118,10 @@ class Track:
         cycles: views of the node folded in.
         ahead: consecutive cycles in which the next node had more inliers.
         driven: distance commanded forward while homing on this node [m].
+        compass: the compass against this node expected now: the last view's, plus the turns
+            commanded since [rad]; None before the first view.
+        level: running mean of the inliers against this node (0 before the first view).
+        collapsed: consecutive views with inliers below ``collapse_fraction`` of ``level``.
     """
 
     along: float = math.inf
@@ -113,10 +129,39 @@ class Track:
     cycles: int = 0
     ahead: int = 0
     driven: float = 0.0
+    compass: float | None = None
+    level: float = 0.0
+    collapsed: int = 0
 
     def next_node(self) -> Track:
         """The track of the next node: the lateral error carries over (same route)."""
         return Track(lateral=self.lateral)
+
+    def turned(self, omega: float, dt: float) -> Track:
+        """The expected compass after turning at ``omega`` [rad/s] for ``dt`` [s]."""
+        if self.compass is None:
+            return self
+        return replace(self, compass=float(wrap_angle(self.compass + omega * dt)))
+
+    def jumped(self, cmp: ViewComparison, params: NavParams) -> tuple[Track, bool]:
+        """Fold a usable view into the inlier level and the expected compass; whether the
+        view jumped (see :class:`~topo_nav.nav.params.RecoveryParams` ``jump_angle``): the
+        robot was carried away."""
+        r, w = params.recovery, params.follow.smoothing
+        jump = False
+        collapsed = 0
+        if self.cycles >= 2 and self.level > 0:
+            weak = cmp.inliers < r.jump_inliers * self.level
+            turn = abs(float(wrap_angle(cmp.rotation - self.compass))) \
+                if self.compass is not None else 0.0
+            collapsed = self.collapsed + 1 if cmp.inliers < r.collapse_fraction * self.level \
+                else 0
+            jump = (weak and turn > r.jump_angle) or collapsed >= r.collapse_cycles
+        level = float(cmp.inliers) if self.level == 0 else \
+            self.level + w * (cmp.inliers - self.level)
+        if collapsed:  # a collapse is not the new level until it is a jump
+            level = self.level
+        return replace(self, compass=float(cmp.rotation), level=level, collapsed=collapsed), jump
 
     def update(self, cmp: ViewComparison, backward: bool, weight: float, clip: float) -> Track:
         """Fold in one view (its ``route_direction``, reversed when driving backward)."""
@@ -154,6 +199,11 @@ class NavState:
         bumps: bumps in a row without reaching a new node.
         count: cycles spent in a timed phase (wait, yield, back-off leg, pause, dock, align).
         view: the view a yield shows in its cycle records.
+        held: edges blocked by a static obstacle (the snapshots of a pause saw no change):
+            never unblocked again in this run.
+        detoured: edges a detour was tried on.
+        bump_edge: the edge of the last bump ahead (None after any other failure) ...
+        bump_at: ... and the bump's bearing in the robot frame [rad] (None: unknown).
         sign: direction of backing off (-1 backward, +1 forward); leg: 0, or 1 once reversed.
         dock_mean: running mean of the docking offset (keyframe frame), None before the first.
         dock_best, dock_since: its smallest size and cycles of creeping since it improved.
@@ -186,6 +236,10 @@ class NavState:
     bumps: int = 0
     count: int = 0
     view: ViewComparison | None = None
+    held: frozenset[tuple[int, int]] = frozenset()
+    detoured: frozenset[tuple[int, int]] = frozenset()
+    bump_edge: tuple[int, int] | None = None
+    bump_at: float | None = None
     sign: float = -1.0
     leg: int = 0
     dock_mean: tuple[float, float] | None = None
@@ -211,10 +265,15 @@ class Look:
     Attributes:
         nodes: keyframes to compare the view with, in order.
         localize: also localize the view globally.
+        snapshot: keep this panorama and say how much of the sector around ``sector`` changed
+            since the last snapshot (:attr:`Observation.change`).
+        sector: bearing of the sector's centre in the robot frame [rad] (None: all round).
     """
 
     nodes: tuple[int, ...] = ()
     localize: bool = False
+    snapshot: bool = False
+    sector: float | None = None
 
 
 @dataclass(frozen=True)
@@ -228,6 +287,10 @@ class Observation:
         bump_bearing: bearing of the contact in the robot frame [rad] (0 ahead, CCW), None
             without a bump or a bumper that tells.
         latency: age of the frame the views come from [s].
+        stale: the panorama is the same image as the last one (a dropped or frozen frame: a
+            real sensor's noise makes two frames differ); its views say nothing new.
+        change: with a snapshot, the fraction of the sector's pixels that changed since the
+            last snapshot (None: no snapshot asked, or none before).
     """
 
     views: Mapping[int, ViewComparison] = field(default_factory=dict)
@@ -235,6 +298,8 @@ class Observation:
     collided: bool = False
     bump_bearing: float | None = None
     latency: float = 0.0
+    stale: bool = False
+    change: float | None = None
 
 
 @dataclass(frozen=True)
@@ -270,11 +335,15 @@ class NavContext:
         graph: the map's graph (edges with ``cost`` [m] and ``kind``); read only.
         goal: goal node id.
         params: navigation parameters.
+        scale: how fast the view changes near the goal: its factors tighten the goal
+            thresholds of the scale error and the offset where the features are far
+            (:mod:`topo_nav.nav.scene`).
     """
 
     graph: nx.Graph
     goal: int
     params: NavParams = field(default_factory=NavParams)
+    scale: SceneScale = field(default_factory=SceneScale)
 
     def edge(self, a: int, b: int) -> dict[str, Any]:
         """The attributes of edge (a, b)."""

@@ -64,6 +64,10 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
     if s.phase is Phase.CHECK:
         nodes = check_nodes(s, ctx)
         return Look((ctx.goal, *nodes)) if nodes else None
+    if s.phase is Phase.PAUSE and s.bump_edge is not None and (
+        s.count == 0 or s.count >= _pause_cycles(s, ctx)
+    ):
+        return Look(snapshot=True, sector=s.bump_at)
     return None
 
 
@@ -112,9 +116,10 @@ def _act(
     return s, Command(v, omega, label=label, target=target, view=view)
 
 
-def fail(s: NavState, obs: Observation, ctx: NavContext, reason: str) -> Step:
-    """An ordinary failure: stop; back off if the last step bumped; else re-plan."""
-    s = replace(s, reason=reason)
+def fail(s: NavState, obs: Observation, ctx: NavContext, reason: str, near: bool = True) -> Step:
+    """An ordinary failure: stop; back off if the last step bumped; else re-plan (``near``:
+    re-localize near the last target first; False: the robot is elsewhere, globally)."""
+    s = replace(s, reason=reason, last_target=s.last_target if near else None)
     if obs.collided:
         bearing = obs.bump_bearing
         sign = 1.0 if bearing is not None and math.cos(bearing) < 0 else -1.0  # away from it
@@ -124,12 +129,12 @@ def fail(s: NavState, obs: Observation, ctx: NavContext, reason: str) -> Step:
 
 def _replan(s: NavState, ctx: NavContext) -> NavState:
     """Count a re-plan; give up beyond ``max_replans`` or out of time, else re-localize
-    (first near the last target; a target 0 counts as none, as it always has)."""
+    (first near the last target, if there is one)."""
     replans = s.replans + 1
     if replans > ctx.params.recovery.max_replans or _out_of_time(s, ctx):
         return replace(s, phase=Phase.FAILED, replans=replans,
                        reason=f"gave up after {replans - 1} re-plans: {s.reason}")  # fmt: skip
-    phase = Phase.RELOCALIZE if s.last_target else Phase.LOCALIZE
+    phase = Phase.RELOCALIZE if s.last_target is not None else Phase.LOCALIZE
     return replace(s, phase=phase, replans=replans, attempt=0, retries=0)
 
 
@@ -143,8 +148,15 @@ def _planned(s: NavState, node: int, ctx: NavContext) -> NavState:
     except DegenerateInputError as exc:
         if not blocked:
             return replace(s, phase=Phase.FAILED, reason=f"no path: {exc}")
-        blocked = frozenset()
-        path = plan_path(ctx.graph, node, ctx.goal)
+        # every way is blocked: unblock what people blocked (they move on), never what a
+        # static obstacle holds
+        blocked = s.held
+        try:
+            path = plan_path(ctx.graph, node, ctx.goal, blocked=blocked)
+        except DegenerateInputError:
+            edges = ", ".join(str(e) for e in sorted(s.held))
+            return replace(s, phase=Phase.FAILED,
+                           reason=f"blocked: no route left round the obstacle on edge {edges}")
     path = tuple(path)
     return replace(
         s, phase=Phase.FOLLOW, blocked=blocked, path=path, k=0, track=ph.Track(), lost=0,
@@ -255,6 +267,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     if _out_of_time(s, ctx):
         return fail(s, obs, ctx, "out of time")
     path, k, track = s.path, s.k, s.track
+    fe = ctx.scale.error_factor  # the goal thresholds, relative to how fast the view changes
     cmp = nxt = obs.views[path[k]]
     if k < len(path) - 1:
         nxt = obs.views[path[k + 1]]
@@ -278,14 +291,20 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         v = 0.5 * s.follow_v if lost <= r.coast_cycles else 0.0
         track = replace(track, driven=track.driven + max(v, 0.0) * p.dt)
         return _act(s, ctx, "lost", target, cmp, v, 0.0, lost=lost, track=track)
+    # a stale frame (the same image again: dropped, frozen) is steered by as before, but its
+    # compass is old: it says nothing about a jump
+    track, jumped = (track, False) if obs.stale else track.jumped(cmp, p)
+    if jumped:
+        return fail(replace(s, track=track), obs, ctx,
+                    f"the view jumped against node {target} (moved?)", near=False)
     back = backward(ctx, path, k)
     track = track.update(cmp, back, f.smoothing, f.lateral_clip)
     s = replace(s, lost=0, track=track)
     # the goal is abeam or behind, and the robot is or has been near it (the error grows
     # again once it has driven past: the frame it stopped on may already be beyond)
     if last and track.cycles >= f.min_node_cycles and (
-        (track.along < g.goal_along and min(cmp.error, s.best) < g.goal_near_error)
-        or cmp.error < g.goal_error
+        (track.along < g.goal_along and min(cmp.error, s.best) < g.goal_near_error * fe)
+        or cmp.error < g.goal_error * fe
     ):
         return _at_goal(s, ctx), None
     bearing = obs.bump_bearing if obs.collided else None
@@ -302,7 +321,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
                                - (math.pi if back else 0.0)))  # fmt: skip
     speed = f.cruise
     if last:
-        speed = float(np.clip(f.approach_gain * cmp.error, f.min_speed, f.cruise))
+        speed = float(np.clip(f.approach_gain * cmp.error / fe, f.min_speed, f.cruise))
     elif (nxt is not cmp and nxt.usable  # (nxt is cmp on the cycle a node is passed)
           and abs(wrap_angle(cmp.rotation - nxt.rotation)) > f.corner_angle):
         # the route turns sharply at this node (the two keyframes' headings differ by the
@@ -310,12 +329,12 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         # the corner before the next node takes over
         speed = float(np.clip(f.approach_gain * cmp.error, f.corner_speed, f.cruise))
     v, omega = ph.follow_command(heading, track.lateral, speed, p)
-    track = replace(track, driven=track.driven + v * p.dt)
+    track = replace(track.turned(omega, p.dt), driven=track.driven + v * p.dt)
     s, cmd = _act(s, ctx, "converge" if last else "follow", target, cmp, v, omega,
                   follow_v=v, track=track)  # fmt: skip
     if last:
         s = _settle(s, cmp.error, ctx)
-        if s.best < g.settle_error and s.since >= g.settle_cycles:
+        if s.best < g.settle_error * fe and s.since >= g.settle_cycles:
             s = _at_goal(s, ctx)
     return s, cmd
 
@@ -338,6 +357,8 @@ def _edge_failed(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         edge = (path[0], path[1])
     if edge is not None:
         s = replace(s, blocked=s.blocked | {edge})
+    if obs.collided:
+        s = replace(s, bump_edge=edge, bump_at=obs.bump_bearing)
     why = "collided" if obs.collided else "over its time budget"
     return fail(s, obs, ctx, f"edge {edge} {why}")
 
@@ -366,13 +387,59 @@ def _back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     return replace(s, phase=Phase.PAUSE, bumps=s.bumps + 1, count=0), None
 
 
+def _pause_cycles(s: NavState, ctx: NavContext) -> int:
+    p = ctx.params
+    return round(min(max(s.bumps, 1), 3) * p.recovery.bump_wait / p.dt)
+
+
 def _pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Wait ``bump_wait`` per bump in a row (up to 3): a person walking into the robot or
-    standing in the way moves on. Then re-plan."""
-    p = ctx.params
-    if s.count >= round(min(s.bumps, 3) * p.recovery.bump_wait / p.dt):
-        return _replan(replace(s, count=0), ctx), None
+    standing in the way moves on. Then re-plan; after a bump ahead on an edge, by the
+    snapshots at the start and the end of the pause: a static obstacle holds the edge, and
+    one detour round it is tried first."""
+    r = ctx.params.recovery
+    if s.count >= _pause_cycles(s, ctx):
+        edge = s.bump_edge
+        s = replace(s, count=0, bump_edge=None)
+        if edge is None or obs.change is None or obs.change >= r.static_change:
+            return _replan(s, ctx), None
+        s = replace(s, held=s.held | {edge})
+        if not r.detour or edge in s.detoured or not s.path:
+            return _replan(s, ctx), None
+        # away from the bump: an obstacle on the left (bearing > 0) is passed on the right
+        side = -1.0 if s.bump_at is not None and s.bump_at > 0 else 1.0
+        return replace(s, phase=Phase.DETOUR, leg=0, sign=side, detoured=s.detoured | {edge},
+                       bump_edge=edge), None  # fmt: skip
     return _act(s, ctx, "back_off", None, None, 0.0, 0.0, count=s.count + 1)
+
+
+#: Turn rate of a detour's turns [rad/s].
+DETOUR_TURN = 0.8
+
+
+def _detour(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """Round a static obstacle: turn away from it, drive aside, turn back, drive past; then
+    home on the same node again (the edge is no longer blocked: the robot is past it). A bump
+    on the way ends the detour (the edge stays held)."""
+    p, r = ctx.params, ctx.params.recovery
+    edge = s.bump_edge
+    if obs.collided:
+        s = replace(s, bump_edge=edge, bump_at=obs.bump_bearing)
+        return fail(s, obs, ctx, f"the detour round the obstacle on edge {edge} bumped")
+    turn = max(1, round(r.detour_angle / (DETOUR_TURN * p.dt)))
+    legs = (turn, max(1, round(r.detour_side / (r.detour_speed * p.dt))), turn,
+            max(1, round(r.detour_pass / (r.detour_speed * p.dt))))  # fmt: skip
+    if s.count >= legs[s.leg]:
+        if s.leg + 1 < len(legs):
+            return replace(s, leg=s.leg + 1, count=0), None
+        done = frozenset({edge}) if edge is not None else frozenset()
+        s = replace(s, blocked=s.blocked - done, held=s.held - done, bump_edge=None, count=0,
+                    leg=0)  # fmt: skip
+        return replace(s, phase=Phase.FOLLOW, track=ph.Track(), lost=0, edge_start=s.t,
+                       edge_budget=_budget(ctx, s.path, s.k), follow_v=0.0), None  # fmt: skip
+    v, omega = {0: (0.0, s.sign * DETOUR_TURN), 1: (r.detour_speed, 0.0),
+                2: (0.0, -s.sign * DETOUR_TURN), 3: (r.detour_speed, 0.0)}[s.leg]  # fmt: skip
+    return _act(s, ctx, "detour", None, None, v, omega, count=s.count + 1)
 
 
 # --------------------------------------------------------------------------- at the goal
@@ -384,8 +451,8 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     keyframe by bearing parallax (keyframe frame, so turning does not disturb its running mean)
     says which way the goal lies; the robot turns toward it, or away when backing is the
     shorter turn, and creeps at ``dock_speed`` until the smoothed offset is below
-    ``dock_offset``, stops improving over ``settle_cycles`` cycles of creeping, or
-    ``dock_time`` is spent. Then align."""
+    ``dock_offset`` (times the scene's offset factor), stops improving over ``settle_cycles``
+    cycles of creeping, or ``dock_time`` is spent. Then align."""
     p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
     align = replace(s, phase=Phase.ALIGN, count=0, lost=0)
     if s.count >= round(g.dock_time / p.dt):
@@ -405,7 +472,7 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             best, since = size, 0
         else:
             since += 1
-    if size < g.dock_offset or since >= g.settle_cycles:
+    if size < g.dock_offset * ctx.scale.offset_factor or since >= g.settle_cycles:
         return align, None
     # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
     ux, uy = toward_keyframe(mean, ph.heading_now(cmp.rotation, s.omega, obs.latency))
@@ -484,6 +551,7 @@ _STEPS: dict[Phase, Callable[[NavState, Observation, NavContext], Step]] = {
     Phase.YIELD: _yield,
     Phase.BACK_OFF: _back_off,
     Phase.PAUSE: _pause,
+    Phase.DETOUR: _detour,
     Phase.DOCK: _dock,
     Phase.ALIGN: _align,
     Phase.CHECK: _check,

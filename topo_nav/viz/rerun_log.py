@@ -40,7 +40,8 @@ __all__ = ["PHASES", "RunRecording", "open_recording"]
 APP_ID = "topo-nav"
 #: ``nav/phase_id`` value of each cycle's phase name (:class:`topo_nav.nav.navigate.Cycle`);
 #: a name not listed logs -1.
-PHASES = ("localize", "follow", "converge", "dock", "align", "lost", "back_off", "yield")
+PHASES = ("localize", "follow", "converge", "dock", "align", "lost", "back_off", "yield",
+          "detour")
 _GREY, _BLUE, _RED, _GREEN, _ORANGE = ((150, 150, 150), (60, 120, 255), (230, 40, 40),
                                        (40, 200, 80), (255, 160, 0))
 
@@ -121,7 +122,8 @@ class RunRecording:
 
     def log_map(self, topomap: Any) -> None:
         """The map, static: graph (nodes, edges, labels), nodes and edges in the world at the
-        recorded poses (ground truth when the map has it, else odometry), taught paths."""
+        recorded poses (ground truth when the map has it, else odometry), taught paths. A goto
+        reads the keyframes it follows from ``topomap`` later: keep it open."""
         rr, rec = self.rr, self.rec
         self._map = topomap
         nodes = topomap.nodes()
@@ -180,11 +182,14 @@ class RunRecording:
         logged with the cycle that follows."""
         self._view = (panorama, features)
 
-    def cycle(self, c: Any) -> None:
-        """One control cycle (a :class:`topo_nav.nav.navigate.Cycle`)."""
+    def cycle(self, c: Any, truth: tuple[float, float, float] | None = None) -> None:
+        """One control cycle (a :class:`topo_nav.nav.navigate.Cycle`), and the true pose after
+        it when a simulator knows it (:meth:`truth`)."""
         rr, rec = self.rr, self.rec
         self._at(c.t, self.cycles)
         self.cycles += 1
+        if truth is not None:
+            self.truth(truth)
         node = -1 if c.target is None else c.target
         for name, value in (("node", node), ("inliers", c.inliers), ("matches", c.matches),
                             ("error", c.error), ("compass", c.rotation), ("v", c.v),

@@ -10,6 +10,16 @@ and the heading change the laws get:
   vote's inliers get the true heading change instead (the paper's BOVS in Fig. 10).
 - ``"off"``: all matches, and the known heading change ``theta_cv - theta_ss`` from the poses.
 
+Besides the laws of :data:`topo_nav.homing.laws.METHODS` two kinds of method are evaluated:
+
+- ``parallax``: the navigator's first-order bearing-parallax direction
+  (:func:`topo_nav.nav.keyframe.bearing_offset` on the same matches, turned into the robot
+  frame by its own fitted rotation, :func:`~topo_nav.nav.keyframe.toward_keyframe`), what
+  ``CompareParams(steer_method="bearings")`` steers by. It uses no scale and no voted heading.
+- ``<law>+oracle``, ``<method>+verified``, ``<law>+oracle+verified``: true distance ratios for
+  the scale ratios, only the truly correct matches (:mod:`topo_nav.paper.evaluate.oracle`),
+  from a database recorded with distance panoramas (``depth/``).
+
 A pair *fails* for a law when the law cannot give a direction: fewer matches than it needs, a
 rank-deficient geometry (:class:`~topo_nav.errors.DegenerateInputError`), or a zero vector.
 """
@@ -23,12 +33,21 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from topo_nav.errors import DegenerateInputError
+from topo_nav.errors import DatabaseError, DegenerateInputError
 from topo_nav.homing.features import FeatureParams, Features, extract_features, match_features
 from topo_nav.homing.laws import Matches, homing_vector_of
 from topo_nav.homing.outliers import reject_outliers
 from topo_nav.homing.panorama import wrap_angle
+from topo_nav.nav.keyframe import bearing_offset, toward_keyframe
 from topo_nav.paper.database import Cell, ImageDatabase, cell_name
+from topo_nav.paper.evaluate.oracle import (
+    PARALLAX,
+    keypoint_distances,
+    keypoint_elevations,
+    oracle_matches,
+    split_method,
+    verified,
+)
 from topo_nav.paper.evaluate.results import EvalTiming
 
 __all__ = ["PairVectors", "law_vector", "pair_vectors"]
@@ -68,10 +87,16 @@ def law_vector(method: str, matches: Matches, rotation: float | None) -> NDArray
     """One law's homing vector, or None where the pair fails for it.
 
     Args:
-        method: the homing law.
+        method: the homing law, or :data:`PARALLAX` (the oracle is in ``matches``).
         matches: the matches it gets.
         rotation: the heading change [rad] (None: no matches, so no heading for bovs/alv).
     """
+    if method == PARALLAX:
+        if len(matches) < 3:
+            return None
+        offset, rot = bearing_offset(matches.bearings, matches.ref_bearings)
+        u = toward_keyframe(offset, rot)
+        return None if u[0] == 0.0 and u[1] == 0.0 else u
     try:
         if rotation is None and method in ("bovs", "alv"):
             raise DegenerateInputError("no matches, no heading")
@@ -115,6 +140,16 @@ def pair_vectors(
     cells = cur_db.cells()
     n, s_count = len(cells), len(snapshots)
 
+    parsed = {m: split_method(m) for m in methods}
+    need_depth = any(o or v for _, o, v in parsed.values())
+    verify = any(v for _, _, v in parsed.values())
+    for d in {db.path: db, cur_db.path: cur_db}.values():
+        if need_depth and not d.has_depth:
+            raise DatabaseError(
+                f"{d.path}: +oracle and +verified need distance panoramas in depth/ (record the "
+                "grid with --depth), got none"
+            )
+
     t0 = time.perf_counter()
     snap_feat = _extract_all(db, snapshots, params)
     if cur_db is db:
@@ -124,6 +159,16 @@ def pair_vectors(
     else:
         cur_feat = _extract_all(cur_db, cells, params)
         n_images = len(snap_feat) + len(cur_feat)
+    snap_dist: dict[Cell, NDArray[np.float64]] = {}
+    cur_dist: dict[Cell, NDArray[np.float64]] = {}
+    if need_depth:
+        snap_dist = {c: keypoint_distances(snap_feat[c], db.distance(*c)) for c in snapshots}
+        cur_dist = {c: keypoint_distances(cur_feat[c], cur_db.distance(*c)) for c in cells}
+    snap_elev = (
+        {c: keypoint_elevations(snap_feat[c], db.metadata.get("camera", {})) for c in snapshots}
+        if verify
+        else {}
+    )
     extract_s = time.perf_counter() - t0
 
     poses = np.array([cur_db.poses[c] for c in cells], dtype=np.float64).reshape(-1, 3)
@@ -144,30 +189,44 @@ def pair_vectors(
             t1 = time.perf_counter()
             cur = cur_feat[cv]
             ic, ir = match_features(cur, ref, params)
-            full = Matches(cur.bearings[ic], cur.scales[ic], ref.bearings[ir], ref.scales[ir])
             truth = float(wrap_angle(poses[b, 2] - snap_poses[a, 2]))
-            used: dict[str, tuple[Matches, float | None]] = {"off": (full, truth)}
+            picked: dict[str, tuple[NDArray[np.intp], float | None]] = {
+                "off": (np.arange(len(ic)), truth)
+            }
             if "on" in settings:
-                if len(full):
-                    inl, vote = reject_outliers(full.bearings, full.ref_bearings, threshold)
-                    sub = Matches(
-                        full.bearings[inl],
-                        full.scales[inl],
-                        full.ref_bearings[inl],
-                        full.ref_scales[inl],
-                    )
-                    used["on"] = (sub, vote if heading == "vote" else truth)
+                if len(ic):
+                    inl, vote = reject_outliers(cur.bearings[ic], ref.bearings[ir], threshold)
+                    picked["on"] = (np.flatnonzero(inl), vote if heading == "vote" else truth)
                 else:
-                    used["on"] = (full, None)
+                    picked["on"] = (np.arange(0), None)
+            used: dict[tuple[str, bool, bool], Matches] = {}
+            rots: dict[str, float | None] = {}
+            for s in settings:
+                k, rots[s] = picked[s]
+                if verify and len(k):
+                    ok = verified(
+                        snap_poses[a], ref.bearings[ir[k]], snap_elev[ss][ir[k]],
+                        snap_dist[ss][ir[k]], poses[b], cur.bearings[ic[k]], cur_dist[cv][ic[k]],
+                    )  # fmt: skip
+                for ver in (False, True) if verify else (False,):
+                    kk = k[ok] if ver and len(k) else k
+                    i, j = ic[kk], ir[kk]
+                    m_s = Matches(cur.bearings[i], cur.scales[i], ref.bearings[j], ref.scales[j])
+                    used[(s, False, ver)] = m_s
+                    if need_depth:
+                        o = oracle_matches(m_s, cur_dist[cv][i], snap_dist[ss][j])
+                        used[(s, True, ver)] = o
             t2 = time.perf_counter()
             match_s += t2 - t1
             n_pairs += 1
             for s in settings:
-                m_used, rot = used[s]
+                rot = rots[s]
                 for method in methods:
                     key = (method, s)
+                    law, by_oracle, ver = parsed[method]
+                    m_used = used[(s, by_oracle, ver)]
                     nmatch[key][a, b] = len(m_used)
-                    u = law_vector(method, m_used, rot)
+                    u = law_vector(law, m_used, rot)
                     if u is None:
                         failed[key][a, b] = True
                     else:
