@@ -9,10 +9,11 @@ archetypes and when each is logged are listed in ``docs/rerun.md``; in short:
   ``map/blocked`` (the blocked edges, also at the end of a goto),
   ``world/map/nodes``, ``world/map/edges``, ``world/map/taught_path``;
 - every control cycle, on the timelines ``time`` (robot time [s]) and ``cycle`` (0, 1, ...):
-  ``nav/*`` scalars (node, inliers, matches, error, compass, v, omega, phase index) and
-  ``nav/phase`` text; when the cycle looked: ``camera/panorama`` (JPEG), its key points and the
-  inlier matches to the followed keyframe, ``camera/keyframe`` (the map's thumbnail of it),
-  ``world/robot/compass`` and ``world/robot/steering`` arrows, ``world/belief/target``;
+  ``nav/*`` scalars (node, inliers, matches, error, compass, v, omega, phase index; sent as
+  columns every :data:`SCALAR_BATCH` cycles) and ``nav/phase`` text; when the cycle looked:
+  ``camera/panorama`` (JPEG), its key points and the inlier matches to the followed keyframe,
+  ``camera/keyframe`` (the map's thumbnail of it), ``world/robot/compass`` and
+  ``world/robot/steering`` arrows, ``world/belief/target``;
 - from a simulator (evaluation only, never the navigator's): ``world/robot`` (the true pose as a
   transform, so the arrows are drawn where the robot is), ``world/truth/position`` and at the end
   ``world/truth/path``; blocked edges at the end as ``world/map/blocked``.
@@ -42,6 +43,8 @@ APP_ID = "topo-nav"
 #: a name not listed logs -1.
 PHASES = ("localize", "follow", "converge", "dock", "align", "lost", "back_off", "yield",
           "detour")
+#: Cycles of scalars sent at once (a live viewer sees them up to this many cycles late).
+SCALAR_BATCH = 10
 _GREY, _BLUE, _RED, _GREEN, _ORANGE = ((150, 150, 150), (60, 120, 255), (230, 40, 40),
                                        (40, 200, 80), (255, 160, 0))
 
@@ -110,6 +113,7 @@ class RunRecording:
         self._view: tuple[np.ndarray, Features] | None = None
         self._shown_keyframe: int | None = None
         self._phase: str | None = None
+        self._buffer: list[tuple[float, int, str, dict[str, float]]] = []
 
     # ------------------------------------------------------------------ time
 
@@ -117,6 +121,25 @@ class RunRecording:
         self.rec.set_time("time", duration=float(t))
         if cycle is not None:
             self.rec.set_time("cycle", sequence=int(cycle))
+
+    def _scalar(self, t: float, values: dict[str, float], prefix: str) -> None:
+        """Buffer one cycle's scalars; sent as columns every :data:`SCALAR_BATCH` cycles (one
+        call per entity instead of one per entity and cycle: the largest share of the cost)."""
+        self._buffer.append((t, self.cycles - 1, prefix, values))
+        if len(self._buffer) >= SCALAR_BATCH:
+            self._send_scalars()
+
+    def _send_scalars(self) -> None:
+        rr, rows = self.rr, self._buffer
+        self._buffer = []
+        for prefix in dict.fromkeys(r[2] for r in rows):
+            mine = [r for r in rows if r[2] == prefix]
+            index = [rr.TimeColumn("time", duration=np.array([r[0] for r in mine])),
+                     rr.TimeColumn("cycle", sequence=np.array([r[1] for r in mine]))]
+            for name in mine[0][3]:
+                values = np.array([float(r[3][name]) for r in mine], np.float64)
+                self.rec.send_columns(f"{prefix}/{name}", indexes=index,
+                                      columns=rr.Scalars.columns(scalars=values))
 
     # ------------------------------------------------------------------ the map
 
@@ -191,11 +214,10 @@ class RunRecording:
         if truth is not None:
             self.truth(truth)
         node = -1 if c.target is None else c.target
-        for name, value in (("node", node), ("inliers", c.inliers), ("matches", c.matches),
-                            ("error", c.error), ("compass", c.rotation), ("v", c.v),
-                            ("omega", c.omega),
-                            ("phase_id", PHASES.index(c.phase) if c.phase in PHASES else -1)):
-            rec.log(f"nav/{name}", rr.Scalars(float(value)))
+        self._scalar(c.t, {"node": node, "inliers": c.inliers, "matches": c.matches,
+                           "error": c.error, "compass": c.rotation, "v": c.v, "omega": c.omega,
+                           "phase_id": PHASES.index(c.phase) if c.phase in PHASES else -1},
+                     "nav")
         if c.phase != self._phase:
             rec.log("nav/phase", rr.TextLog(f"{c.phase} (node {c.target})"))
             self._phase = c.phase
@@ -283,8 +305,8 @@ class RunRecording:
         self.cycles += 1
         rec.log("camera/panorama", _jpeg(rr, panorama))
         cmp = event.comparison
-        rec.log("teach/inliers", rr.Scalars(float(cmp.inliers) if cmp else math.nan))
-        rec.log("teach/error", rr.Scalars(float(cmp.error) if cmp else math.nan))
+        self._scalar(t, {"inliers": cmp.inliers if cmp else math.nan,
+                         "error": cmp.error if cmp else math.nan}, "teach")
         if event.node is not None:
             rec.log("teach/node", rr.TextLog(f"node {event.node}"))
         for name, pose, color in (("odometry", odom, _BLUE), ("truth", truth, _RED)):
@@ -295,6 +317,7 @@ class RunRecording:
     def close(self, keep: bool = True) -> None:
         """Flush, close the sinks and move the file into place (``keep=False``: a run that
         failed with an error leaves no file and an existing one untouched)."""
+        self._send_scalars()
         self.rec.flush()
         self.rec.disconnect()
         if self.path is not None:
