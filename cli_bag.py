@@ -14,6 +14,8 @@ from typing import Annotated, Any
 import typer
 from rich.markup import escape
 
+from sim.people import MAX_PEOPLE
+
 # --------------------------------------------------------------------------- options
 
 
@@ -183,8 +185,8 @@ def record_route(
                              "/camera/image_raw/compressed.")] = False,
     mcap: Annotated[bool, typer.Option("--mcap", help="MCAP storage instead of sqlite3.")
                     ] = False,
-    people: Annotated[int, typer.Option(min=0, max=50, help="Moving people added to the world.")
-                      ] = 0,
+    people: Annotated[int, typer.Option(min=0, max=MAX_PEOPLE, help="Moving people added to "
+                                        "the world.")] = 0,
     seed: Annotated[int, typer.Option(min=0, help="Seed of random routes, people and odometry "
                                       "noise.")] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
