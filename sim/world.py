@@ -1,9 +1,11 @@
 """A PyBullet world built from a :class:`~sim.worldfile.WorldSpec`; it owns its client.
 
 ``World.from_spec(spec)`` takes a bundled world's name (``office``, ``corridor_loop``,
-``two_rooms``), a path to a TOML world file, or ``random:SEED``. Each World connects its own
-``pybullet.DIRECT`` client (several can live in one process), passes ``physicsClientId`` on every
-call, and disconnects in :meth:`World.close` (or at the end of a ``with`` block).
+``two_rooms``, ``field``, ``warehouse``, ``plain``), a path to a TOML world file, or a generated
+family's ``NAME:SEED`` (``random``, ``field``, ``warehouse``, ``plain``: :mod:`sim.catalog`).
+Vegetation patches, blobs and the skyline are built from :mod:`sim.nature`. Each World connects
+its own ``pybullet.DIRECT`` client (several can live in one process), passes ``physicsClientId``
+on every call, and disconnects in :meth:`World.close` (or at the end of a ``with`` block).
 
 Time: the world advances in fixed physics steps of ``time_step`` (default 1/240 s). People are
 placed kinematically at every step from the pure function :func:`sim.people.person_pose`, so a
@@ -143,7 +145,8 @@ class World:
 
     @classmethod
     def from_spec(cls, spec: str | Path | WorldSpec, *, seed: int | None = None, **kwargs) -> World:
-        """Build a world from a bundled name, a world-file path or ``random:SEED``.
+        """Build a world from a bundled name, a world-file path or ``NAME:SEED`` (``random``,
+        ``field``, ``warehouse``, ``plain``).
 
         Args:
             spec: see :func:`resolve_spec`.
@@ -302,7 +305,8 @@ class World:
                     material = spec.floor.material
                 elif part == "hills":  # textured: features on the horizon
                     dark = tuple(0.6 * v for v in sky.hill_color)
-                    texture = ProceduralTexture("noise", sky.seed, 1.0, 256, (sky.hill_color, dark))
+                    texture = ProceduralTexture("mottle", sky.seed, 1.0, 256,
+                                                (sky.hill_color, dark))
                     material = Material((1.0, 1.0, 1.0), texture)  # type: ignore[arg-type]
                 else:
                     material = Material(colors[part])  # type: ignore[arg-type]

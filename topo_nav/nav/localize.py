@@ -34,16 +34,22 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Annotated, Any
 
 import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
-from topo_nav.checks import COUNT, FRACTION, POSITIVE_ANGLE, POSITIVE_COUNT, checked
+from topo_nav.checks import COUNT, FRACTION, NON_NEGATIVE, POSITIVE_ANGLE, POSITIVE_COUNT, checked
 from topo_nav.errors import DegenerateInputError, InputError, RobotLost
-from topo_nav.homing.features import FeatureParams, Features, extract_features, match_features
+from topo_nav.homing.features import (
+    NAV_FEATURES,
+    FeatureParams,
+    Features,
+    extract_features,
+    match_features,
+)
 from topo_nav.homing.outliers import reject_outliers
 from topo_nav.homing.panorama import check_panorama
 
@@ -125,12 +131,18 @@ class LocalizeParams:
     Attributes:
         shortlist: K, candidates confirmed by SIFT matching.
         outlier_threshold: inlier half-width of the rotation vote [rad] (the paper's 1.0).
-        min_inliers: fewest inliers of the best candidate to be localized.
+        min_inliers: fewest inliers of the best candidate to be localized ...
+        weak_inliers: ... or this many, when the confidence is at least ``weak_confidence``
+            (a dark or relit scene matches less, but a lone clear winner is still one).
+        weak_confidence: see ``weak_inliers``.
         min_inlier_ratio: fewest inliers / matches of the best candidate. Matches to an
             unrelated place vote at random: a 1 rad threshold admits about 1/pi of them.
         min_confidence: least ``(n1 - n2) / n1`` (see the module docstring).
         exclude_hops: candidates within this many graph hops of the winner do not count as
-            rivals (needs a graph; without one every other node is a rival).
+            rivals (needs a graph; without one every other node is a rival) ...
+        exclude_distance: ... nor those within this distance of it along the graph's edges
+            (their odometry cost; a loop closure counts 0) [m]: with keyframes 0.15-2 m apart a
+            count of hops is no measure of nearness.
         feature_params: extraction (for a panorama query) and matching parameters.
         descriptor_params: global descriptor shape; must match the map's descriptors.
         cache_size: keyframe features kept in memory after loading (least recently used out).
@@ -139,10 +151,13 @@ class LocalizeParams:
     shortlist: Annotated[int, POSITIVE_COUNT] = 5
     outlier_threshold: Annotated[float, POSITIVE_ANGLE, "rad"] = 1.0
     min_inliers: Annotated[int, COUNT] = 20
+    weak_inliers: Annotated[int, COUNT] = 12
+    weak_confidence: Annotated[float, FRACTION] = 0.6
     min_inlier_ratio: Annotated[float, FRACTION] = 0.5
     min_confidence: Annotated[float, FRACTION] = 0.3
     exclude_hops: Annotated[int, COUNT] = 2
-    feature_params: FeatureParams = field(default_factory=FeatureParams)
+    exclude_distance: Annotated[float, NON_NEGATIVE, "m"] = 1.0
+    feature_params: FeatureParams = NAV_FEATURES
     descriptor_params: DescriptorParams = field(default_factory=DescriptorParams)
     cache_size: Annotated[int, COUNT] = 512
 
@@ -267,7 +282,13 @@ class Localizer:
         Raises:
             DegenerateInputError: the map has no nodes.
         """
+        from topo_nav.nav.keyframe import map_features
+
         p = LocalizeParams() if params is None else params
+        # a query is extracted as the map's keyframes were (equalized or not)
+        features = map_features(p.feature_params, topomap.meta)
+        if features is not p.feature_params:
+            p = replace(p, feature_params=features)
         ids, desc = topomap.descriptors()
         all_ids = topomap.node_ids()
         if all_ids.size == 0:
@@ -419,7 +440,7 @@ class Localizer:
         n1, n2 = best.inliers, max(rivals, default=0)
         confidence = (n1 - n2) / n1
         reasons = []
-        if n1 < p.min_inliers:
+        if n1 < p.min_inliers and not (n1 >= p.weak_inliers and confidence >= p.weak_confidence):
             reasons.append(f"{n1} inliers < {p.min_inliers}")
         if n1 / best.matches < p.min_inlier_ratio:
             reasons.append(f"inlier ratio {n1}/{best.matches} < {p.min_inlier_ratio:g}")
@@ -438,7 +459,15 @@ class Localizer:
         )
 
     def _near(self, nid: int) -> set[int]:
-        g = self._graph
-        if g is None or nid not in g or self.params.exclude_hops == 0:
+        g, p = self._graph, self.params
+        if g is None or nid not in g:
             return {nid}
-        return set(nx.single_source_shortest_path_length(g, nid, cutoff=self.params.exclude_hops))
+        near = {nid}
+        if p.exclude_hops:
+            near |= set(nx.single_source_shortest_path_length(g, nid, cutoff=p.exclude_hops))
+        if p.exclude_distance:
+            near |= set(nx.single_source_dijkstra_path_length(
+                g, nid, cutoff=p.exclude_distance,
+                weight=lambda _a, _b, e: 0.0 if e.get("kind") == "loop_closure"
+                else float(e.get("cost", 1.0))))  # fmt: skip
+        return near

@@ -14,6 +14,7 @@ one of a plain loop.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import replace
@@ -23,6 +24,7 @@ import networkx as nx
 import numpy as np
 
 from topo_nav.errors import DegenerateInputError
+from topo_nav.homing.drive import turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav import phases as ph
 from topo_nav.nav.keyframe import BEARINGS, ViewComparison, toward_keyframe
@@ -228,9 +230,22 @@ def _localize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         if s.retries < r.relocalize_attempts and not _out_of_time(s, ctx):
             return replace(s, phase=Phase.WAIT, count=0, retries=s.retries + 1), ph.STOP
         return replace(s, phase=Phase.FAILED, reason="not localized"), ph.STOP
+    if obs.collided:
+        return fail(s, obs, ctx, "bumped while localizing", near=False)
     if obs.localized is not None:
         s, cmd = _act(s, ctx, "localize", obs.localized, None, 0.0, 0.0)
         return _planned(s, obs.localized, ctx), cmd
+    cand = obs.views.get(obs.candidate) if obs.candidate is not None else None
+    if cand is not None and cand.usable and cand.direction.any():
+        # home slowly on the best candidate by the steering direction: nearer a node the view
+        # matches it better, and the next look may localize. 0.5-2 m from a keyframe the
+        # bearing parallax (the default) returns home more often than SSVS in 4 of 5 world
+        # families (docs/homing-families.md, "Off the route")
+        f = ctx.params.follow
+        angle = math.atan2(float(cand.direction[1]), float(cand.direction[0]))
+        v, omega = turn_and_drive(angle, ph.APPROACH_SPEED, f.k_heading, f.turn_in_place,
+                                  ctx.params.drive.omega_max)  # fmt: skip
+        return _act(s, ctx, "localize", obs.candidate, cand, v, omega, attempt=s.attempt + 1)
     # a little turn shows the localizer a different part of the scene... and costs time
     return _act(s, ctx, "localize", None, None, 0.0, ph.LOCALIZE_TURN, attempt=s.attempt + 1)
 
@@ -396,7 +411,7 @@ def _pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Wait ``bump_wait`` per bump in a row (up to 3): a person walking into the robot or
     standing in the way moves on. Then re-plan; after a bump ahead on an edge, by the
     snapshots at the start and the end of the pause: a static obstacle holds the edge, and
-    one detour round it is tried first."""
+    one detour round it is tried first, unless a taught way round is about as short."""
     r = ctx.params.recovery
     if s.count >= _pause_cycles(s, ctx):
         edge = s.bump_edge
@@ -404,13 +419,32 @@ def _pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         if edge is None or obs.change is None or obs.change >= r.static_change:
             return _replan(s, ctx), None
         s = replace(s, held=s.held | {edge})
-        if not r.detour or edge in s.detoured or not s.path:
+        if not r.detour or edge in s.detoured or not s.path or _round_about(s, edge, ctx):
             return _replan(s, ctx), None
         # away from the bump: an obstacle on the left (bearing > 0) is passed on the right
         side = -1.0 if s.bump_at is not None and s.bump_at > 0 else 1.0
         return replace(s, phase=Phase.DETOUR, leg=0, sign=side, detoured=s.detoured | {edge},
                        bump_edge=edge), None  # fmt: skip
     return _act(s, ctx, "back_off", None, None, 0.0, 0.0, count=s.count + 1)
+
+
+def _path_cost(ctx: NavContext, path: list[int] | tuple[int, ...]) -> float:
+    return sum(float(ctx.edge(a, b).get("cost", 1.0)) for a, b in itertools.pairwise(path))
+
+
+def _round_about(s: NavState, edge: tuple[int, int], ctx: NavContext) -> bool:
+    """Whether a taught way round the held ``edge`` costs at most ``detour_max_extra`` more
+    than the planned path from the edge's first node: then re-plan (a taught route is sure,
+    a detour blind) rather than detour."""
+    start = edge[0]
+    if start not in s.path:
+        return False
+    rest = s.path[s.path.index(start):]
+    try:
+        other = plan_path(ctx.graph, start, ctx.goal, blocked=s.blocked | s.held)
+    except DegenerateInputError:
+        return False
+    return _path_cost(ctx, other) <= _path_cost(ctx, rest) + ctx.params.recovery.detour_max_extra
 
 
 #: Turn rate of a detour's turns [rad/s].
