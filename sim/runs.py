@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 
@@ -169,6 +169,7 @@ def teach_route(
     driver: DriverParams | None = None,
     robot_params: RobotParams | None = None,
     progress: Progress | None = None,
+    observer: Callable | None = None,  # observer(panorama, event, odometry, gt) per look
 ) -> TeachResult:
     """Drive a route in a simulated world and write its keyframes into a map.
 
@@ -221,8 +222,10 @@ def teach_route(
                 gt = robot.ground_truth_pose()
                 driven[0] += math.hypot(gt[0] - last_xy[0][0], gt[1] - last_xy[0][1])
                 last_xy[0] = gt[:2]
-                ev = teacher.observe(robot.panorama(), robot.odometry(), gt, force=force,
-                                     label=label)
+                pano, odom = robot.panorama(), robot.odometry()
+                ev = teacher.observe(pano, odom, gt, force=force, label=label)
+                if observer is not None:  # a recording (sim/recorded.py)
+                    observer(pano, ev, odom, gt)
                 if ev.node is not None:
                     nodes.append(ev.node)
                     closures.extend((ev.node, c) for c in ev.closures)
@@ -412,6 +415,7 @@ class GotoOptions:
     nav: NavParams = field(default_factory=NavParams)
     robot: RobotParams | None = None
     conditions: Conditions = field(default_factory=Conditions)
+    rerun: Any = None  # a topo_nav.viz.rerun_log.RunRecording to log to (sim/recorded.py)
 
 
 def goto(
@@ -468,9 +472,11 @@ def goto(
                              round(c.error, 4), round(c.rotation, 4)))
                 if progress is not None:
                     progress(c.path_done, c.path_length, c.phase)
+                if o.rerun is not None:
+                    o.rerun.cycle(c, truth=gt)
 
             nav = Navigator(topomap, blind(robot, o.odometry, stage.after_step), o.nav,
-                            on_cycle)
+                            on_cycle, on_view=None if o.rerun is None else o.rerun.view)
             try:
                 res = nav.goto(goal)
             finally:
