@@ -74,15 +74,9 @@ class RandomWorldParams:
     grid_resolution: float = 0.05
 
     def __post_init__(self) -> None:
-        for name, allowed in _PAIRS.items():
-            pair = getattr(self, name)
-            label = f"RandomWorldParams.{name}"
-            if not (isinstance(pair, tuple) and len(pair) == 2):
-                raise InputError(f"expected {label} a (min, max) pair, got {pair!r}")
-            for v in pair:
-                check_value(label, v, allowed)
-            if pair[0] > pair[1]:
-                raise InputError(f"expected {label} (min, max) with min <= max, got {pair!r}")
+        from sim.families.common import check_pairs
+
+        check_pairs(self, **_PAIRS)
         check_fields(self, corridor_prob=FRACTION, extra_door_prob=FRACTION, wall_height=_SIZE,
                      robot_radius=_SIZE, grid_resolution=_SIZE,
                      n_people=Range(0, MAX_PEOPLE, integer=True))
