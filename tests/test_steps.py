@@ -435,31 +435,37 @@ def test_a_failure_homing_on_node_0_relocalizes_near_it():
 # --------------------------------------------------------------------------- a new obstacle
 
 
-def _bumped_ahead(bearing: float = 0.3) -> NavState:
+def _bumped_ahead(bearing: float = 0.3, change: float = 0.0) -> NavState:
     """Homing on node 2 (edge (1, 2)), a bump ahead, slightly to the left: backed off and
-    paused, the pause's first snapshot taken."""
+    paused, the pause's two snapshots taken (``change`` between them), its last cycle next."""
     ctx = _ctx()
     s, _ = step(_following(k=1), _obs((2, _view()), (3, _view(10, usable=False)),
                                       collided=True, bearing=bearing), ctx)  # fmt: skip
     assert s.phase is Phase.BACK_OFF and s.bump_edge == (1, 2) and (1, 2) in s.blocked
     # back off 0.3 m at 0.15 m/s: 10 cycles, no longer touching; then the pause
     s, _ = _run(s, _obs(), ctx, 11)
-    assert s.phase is Phase.PAUSE and s.bumps == 1
-    assert needs(s, ctx) == Look(snapshot=True, sector=bearing)
-    s, _ = step(s, Observation(change=None), ctx)  # the first snapshot: nothing to compare
-    # the pause: 1 bump x 4 s = 20 cycles; between the snapshots nothing is looked at
+    assert s.phase is Phase.PAUSE and s.bumps == 1 and s.count == 0
+    # the pause: 1 bump x 4 s = 20 cycles; a snapshot after the first (the robot has stopped
+    # rolling) and 10 later (2 s), nothing looked at in between
     assert needs(s, ctx) is None
-    s, _ = _run(s, _obs(), ctx, 19)
+    s, _ = step(s, Observation(), ctx)
     assert needs(s, ctx) == Look(snapshot=True, sector=bearing)
+    s, _ = step(s, Observation(change=None), ctx)  # the first: nothing to compare
+    s, _ = _run(s, _obs(), ctx, 9)
+    assert needs(s, ctx) == Look(snapshot=True, sector=bearing)
+    s, _ = step(s, Observation(change=change), ctx)
+    assert s.pause_change == change
+    s, _ = _run(s, _obs(), ctx, 8)
+    assert s.phase is Phase.PAUSE and s.count == 20
     return s
 
 
 def test_a_static_obstacle_is_held_and_a_detour_goes_round_it():
     ctx = _ctx()
-    s = _bumped_ahead(bearing=0.3)
-    # nothing changed round the bump in 4 s: static. Held, and one detour, on the right
+    s = _bumped_ahead(bearing=0.3, change=0.0)
+    # nothing changed round the bump in 2 s: static. Held, and one detour, on the right
     # (the bump was on the left)
-    s, _ = step(s, Observation(change=0.0), ctx)
+    s, _ = step(s, _obs(), ctx)
     assert s.phase is Phase.DETOUR and s.sign == -1.0 and (1, 2) in s.held
     # the legs, by hand: turn 70 deg at 0.8 rad/s = 7.6 -> 8 cycles; 0.6 m at 0.15 m/s = 20
     # cycles; turn back 8; 1.0 m at 0.15 m/s = 33.3 -> 33
@@ -477,8 +483,8 @@ def test_a_static_obstacle_is_held_and_a_detour_goes_round_it():
 
 def test_a_person_in_the_way_is_not_held():
     ctx = _ctx()
-    s = _bumped_ahead()
-    s, _ = step(s, Observation(change=0.3), ctx)  # 30 % of the sector changed: it moved
+    s = _bumped_ahead(change=0.3)  # 30 % of the sector changed: it moved
+    s, _ = step(s, _obs(), ctx)
     assert s.phase is Phase.RELOCALIZE and not s.held
 
 
@@ -497,8 +503,8 @@ def test_no_route_left_round_a_held_edge_stops_blocked():
 
 def test_a_detour_that_bumps_ends_and_keeps_the_edge_held():
     ctx = _ctx()
-    s = _bumped_ahead()
-    s, _ = step(s, Observation(change=0.0), ctx)
+    s = _bumped_ahead(change=0.0)
+    s, _ = step(s, _obs(), ctx)
     s, _ = _run(s, _obs(), ctx, 5)  # turning away
     s, _ = step(s, _obs(collided=True, bearing=0.0), ctx)
     assert s.phase is Phase.BACK_OFF and s.bump_edge == (1, 2) and (1, 2) in s.held
@@ -534,10 +540,11 @@ def test_a_taught_way_round_a_static_obstacle_beats_a_detour():
         g.add_edge(a, b, cost=0.5, kind="route")
     ctx = NavContext(g, 4, P)
     s = NavState(phase=Phase.PAUSE, path=(1, 2, 4), k=1, bumps=1, count=20, last_target=2,
-                 blocked=frozenset({(1, 2)}), bump_edge=(1, 2), bump_at=0.0)  # fmt: skip
-    s2, _ = step(s, Observation(change=0.0), ctx)
+                 blocked=frozenset({(1, 2)}), bump_edge=(1, 2), bump_at=0.0,
+                 pause_change=0.0)  # fmt: skip
+    s2, _ = step(s, Observation(), ctx)
     assert s2.phase is Phase.RELOCALIZE and (1, 2) in s2.held and not s2.detoured
     # the way round 40 m longer: detour
     g.edges[1, 3]["cost"] = 40.0
-    s3, _ = step(s, Observation(change=0.0), ctx)
+    s3, _ = step(s, Observation(), ctx)
     assert s3.phase is Phase.DETOUR

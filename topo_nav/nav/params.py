@@ -172,7 +172,9 @@ class RecoveryParams:
             hides a sector, not most of the scene). Either way the robot stops and localizes
             globally (not near the node it homed on: it is elsewhere).
         static_change: after a bump ahead, less than this fraction of the pixels around the
-            bump changed during the pause: a static obstacle, not a person.
+            bump changed in 2 s of the pause: a static obstacle, not a person (a robot standing
+            after a stop drifts 0.5 % in 2 s in the simulator; a person walking through a
+            90 deg sector changes far more: not measured, a guess).
         detour: try one detour round a static obstacle on an edge (else only re-plan) ...
         detour_max_extra: ... unless a taught way round it is at most this much longer than
             the planned path [m] (taught routes are sure, a detour is blind).
@@ -198,7 +200,7 @@ class RecoveryParams:
     jump_inliers: Annotated[float, POSITIVE_FRACTION] = 0.7
     collapse_fraction: Annotated[float, FRACTION] = 0.3
     collapse_cycles: Annotated[int, POSITIVE_COUNT] = 5
-    static_change: Annotated[float, FRACTION] = 0.01
+    static_change: Annotated[float, FRACTION] = 0.05
     detour: bool = True
     detour_max_extra: Annotated[float, NON_NEGATIVE, "m"] = 5.0
     detour_angle: Annotated[float, POSITIVE_ANGLE, "rad"] = math.radians(70.0)

@@ -26,10 +26,10 @@ Phases (:class:`Phase`) and their transitions:
 - ``BACK_OFF``: (after any failure whose last step bumped) reverse ``back_off`` away from the
   bump, the other way once if still touching -> ``PAUSE``.
 - ``PAUSE``: stand still ``bump_wait`` x bumps in a row (up to 3x) -> re-plan. After a bump
-  ahead on an edge, two snapshots of the sector of the bump, at the start and at the end of the
-  pause, tell a static obstacle (nothing changed) from a person (who moved): a static one holds
-  the edge blocked for the rest of the run, and the robot tries one ``DETOUR`` round it; a
-  person's edge may be unblocked again when no other way is left.
+  ahead on an edge, two snapshots of the sector of the bump, 0.2 s and 2.2 s into the pause
+  (``SNAPSHOT_CYCLES``), tell a static obstacle (nothing changed) from a person (who moved):
+  a static one holds the edge blocked for the rest of the run, and the robot tries one
+  ``DETOUR`` round it; a person's edge may be unblocked again when no other way is left.
 - ``DETOUR``: turn ``detour_angle`` away from the bump, drive ``detour_side``, turn back, drive
   ``detour_pass``, then home on the same node again; a bump on the way ends the detour (and,
   with the edge held and no other route, the run: "blocked").
@@ -85,6 +85,10 @@ LOCALIZE_TURN = 0.5
 APPROACH_SPEED = 0.15
 #: Hops from the last node homed on within which re-localization looks first.
 RELOCALIZE_HOPS = 3
+#: Pause cycles at which the two snapshots of a bump's sector are taken: the robot rolls on
+#: ~1 cm in the first cycle after a stop (2.6 % of the sector changes), then stands (0.0-0.4 %
+#: per cycle, 0.5 % over 2 s; two_rooms, SimRobot).
+SNAPSHOT_CYCLES = (1, 11)
 #: Backing-off speed after a bump [m/s].
 BACK_OFF_SPEED = 0.15
 
@@ -211,6 +215,7 @@ class NavState:
         detoured: edges a detour was tried on.
         bump_edge: the edge of the last bump ahead (None after any other failure) ...
         bump_at: ... and the bump's bearing in the robot frame [rad] (None: unknown).
+        pause_change: the change the pause's snapshots saw (None before the second).
         sign: direction of backing off (-1 backward, +1 forward); leg: 0, or 1 once reversed.
         dock_mean: running mean of the docking offset (keyframe frame), None before the first.
         dock_best, dock_since: its smallest size and cycles of creeping since it improved.
@@ -249,6 +254,7 @@ class NavState:
     detoured: frozenset[tuple[int, int]] = frozenset()
     bump_edge: tuple[int, int] | None = None
     bump_at: float | None = None
+    pause_change: float | None = None
     sign: float = -1.0
     leg: int = 0
     dock_mean: tuple[float, float] | None = None

@@ -66,9 +66,7 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
     if s.phase is Phase.CHECK:
         nodes = check_nodes(s, ctx)
         return Look((ctx.goal, *nodes)) if nodes else None
-    if s.phase is Phase.PAUSE and s.bump_edge is not None and (
-        s.count == 0 or s.count >= _pause_cycles(s, ctx)
-    ):
+    if s.phase is Phase.PAUSE and s.bump_edge is not None and s.count in ph.SNAPSHOT_CYCLES:
         return Look(snapshot=True, sector=s.bump_at)
     return None
 
@@ -341,7 +339,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         # along furniture) fails the edge after max_yields of these.
         return replace(s, phase=Phase.YIELD, yields=s.yields + 1, count=0, view=cmp), None
     if s.t - s.edge_start > s.edge_budget or obs.collided:
-        return _edge_failed(s, obs, ctx, strong=cmp.inliers >= 0.5 * track.level)
+        return _edge_failed(s, obs, ctx, strong=cmp.inliers >= 0.25 * track.level)
     heading = float(wrap_angle(ph.heading_now(cmp.rotation, s.omega, obs.latency)
                                - (math.pi if back else 0.0)))  # fmt: skip
     speed = f.cruise
@@ -374,7 +372,8 @@ def _settle(s: NavState, error: float, ctx: NavContext) -> NavState:
 def _edge_failed(s: NavState, obs: Observation, ctx: NavContext, strong: bool = True) -> Step:
     """Block the edge the robot is on (from ``path[k - 1]`` to ``path[k]``; before the first
     node is passed it is already heading out along the first edge) and fail. A bump with the
-    view ``strong`` (its inliers at least half their level: the robot is where it believes)
+    view ``strong`` (its inliers at least a quarter of their level: the robot is where it
+    believes; an obstacle in front of the camera hides much of the view)
     may find a static obstacle on the edge (the pause's snapshots); with a weak view the robot
     may be off its route, and the wall it met says nothing about the edge."""
     path, k = s.path, s.k
@@ -423,13 +422,15 @@ def _pause_cycles(s: NavState, ctx: NavContext) -> int:
 def _pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Wait ``bump_wait`` per bump in a row (up to 3): a person walking into the robot or
     standing in the way moves on. Then re-plan; after a bump ahead on an edge, by the
-    snapshots at the start and the end of the pause: a static obstacle holds the edge, and
+    snapshots 2 s apart early in the pause: a static obstacle holds the edge, and
     one detour round it is tried first, unless a taught way round is about as short."""
     r = ctx.params.recovery
+    if obs.change is not None and s.count == ph.SNAPSHOT_CYCLES[1]:
+        s = replace(s, pause_change=obs.change)
     if s.count >= _pause_cycles(s, ctx):
-        edge = s.bump_edge
-        s = replace(s, count=0, bump_edge=None)
-        if edge is None or obs.change is None or obs.change >= r.static_change:
+        edge, change = s.bump_edge, s.pause_change
+        s = replace(s, count=0, bump_edge=None, pause_change=None)
+        if edge is None or change is None or change >= r.static_change:
             return _replan(s, ctx), None
         s = replace(s, held=s.held | {edge})
         if not r.detour or edge in s.detoured or not s.path or _round_about(s, edge, ctx):
