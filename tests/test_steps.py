@@ -266,21 +266,21 @@ def test_arrival_check_replans_from_a_rival():
     # nodes more than 0.4 m and at most 2 m from node 4 along the map: 3 (0.5), 2 (1.0),
     # 10 (0.8: the loop closure counts 0), 11 (1.3); 1 is 1.5 m away
     assert needs(s, ctx) == Look((4, 3, 10, 2, 11, 1))
-    # the goal has 40 inliers: a rival needs more than 1.25 * 40 = 50
-    views = [(4, _view(40)), (3, _view(50)), (10, _view(20)), (2, _view(61)), (11, _view(0)),
-             (1, _view(55))]  # fmt: skip
+    # the goal has 40 inliers: a rival needs more than 1.6 * 40 = 64
+    views = [(4, _view(40)), (3, _view(60)), (10, _view(20)), (2, _view(70)), (11, _view(0)),
+             (1, _view(65))]  # fmt: skip
     s2, cmd = step(s, _obs(*views), ctx)
     assert cmd.wait is False and s2.phase is Phase.RELOCALIZE and s2.last_target == 2
     assert s2.checks == 1 and s2.visited == (1, 2, 3) and s2.replans == 1
     assert s2.reason == "not at the goal: node 2 matches the view better"
-    # 50 is not more than 50: no rival, done
-    views[3] = (2, _view(50))
-    views[5] = (1, _view(50))
+    # 64 is not more than 64: no rival, done
+    views[3] = (2, _view(64))
+    views[5] = (1, _view(64))
     s3, cmd = step(s, _obs(*views), ctx)
     assert cmd is None and s3.phase is Phase.DONE and s3.reached and s3.reason == "reached"
     # an unlucky view of the goal (40) after an alignment that saw 60 on average: the goal's
-    # side is 60, a rival needs more than 75, and node 2's 61 is none
-    views[3] = (2, _view(61))
+    # side is 60, a rival needs more than 96, and node 2's 70 is none
+    views[3] = (2, _view(70))
     s4, _ = step(replace(s, goal_level=60.0, goal_views=7), _obs(*views), ctx)
     assert s4.phase is Phase.DONE
     # after max_checks rivals, no more checks: done without looking
