@@ -266,23 +266,32 @@ def test_arrival_check_replans_from_a_rival():
     # nodes more than 0.4 m and at most 2 m from node 4 along the map: 3 (0.5), 2 (1.0),
     # 10 (0.8: the loop closure counts 0), 11 (1.3); 1 is 1.5 m away
     assert needs(s, ctx) == Look((4, 3, 10, 2, 11, 1))
-    # the goal has 40 inliers: a rival needs more than 1.6 * 40 = 64
-    views = [(4, _view(40)), (3, _view(60)), (10, _view(20)), (2, _view(70)), (11, _view(0)),
-             (1, _view(65))]  # fmt: skip
+    # the goal: 40 inliers at error 0.3. A rival needs more inliers and an error below
+    # 0.3 / 2 = 0.15: node 2 (70, 0.1) is one, node 1 (65, 0.12) too but farther by error,
+    # node 3 (60, 0.2) is not (0.4 > 0.3)
+    views = [(4, _view(40, error=0.3)), (3, _view(60, error=0.2)), (10, _view(20, error=0.05)),
+             (2, _view(70, error=0.1)), (11, _view(0, usable=False)),
+             (1, _view(65, error=0.12))]  # fmt: skip
     s2, cmd = step(s, _obs(*views), ctx)
     assert cmd.wait is False and s2.phase is Phase.RELOCALIZE and s2.last_target == 2
     assert s2.checks == 1 and s2.visited == (1, 2, 3) and s2.replans == 1
     assert s2.reason == "not at the goal: node 2 matches the view better"
-    # 64 is not more than 64: no rival, done
-    views[3] = (2, _view(64))
-    views[5] = (1, _view(64))
+    # errors of exactly half the goal's are not below it: no rival, done (node 10 has the
+    # least error but fewer inliers than the goal)
+    views[3] = (2, _view(70, error=0.15))
+    views[5] = (1, _view(65, error=0.15))
     s3, cmd = step(s, _obs(*views), ctx)
     assert cmd is None and s3.phase is Phase.DONE and s3.reached and s3.reason == "reached"
-    # an unlucky view of the goal (40) after an alignment that saw 60 on average: the goal's
-    # side is 60, a rival needs more than 96, and node 2's 70 is none
-    views[3] = (2, _view(70))
-    s4, _ = step(replace(s, goal_level=60.0, goal_views=7), _obs(*views), ctx)
+    # more inliers elsewhere but the view at the goal itself (error 0.01): no rival (a
+    # keyframe that matches from afar, office)
+    views = [(4, _view(32, error=0.01)), (3, _view(48, error=0.18)), (10, _view(20)),
+             (2, _view(40, error=0.2)), (11, _view(0, usable=False)), (1, _view(30))]
+    s4, _ = step(s, _obs(*views), ctx)
     assert s4.phase is Phase.DONE
+    # the goal unusable (stopped elsewhere): any usable node with more inliers is nearer
+    views[0] = (4, _view(8, usable=False))
+    s5, _ = step(s, _obs(*views), ctx)
+    assert s5.phase is Phase.RELOCALIZE and s5.last_target == 3
     # after max_checks rivals, no more checks: done without looking
     assert needs(replace(s, checks=P.goal.max_checks), ctx) is None
 

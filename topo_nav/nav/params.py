@@ -113,8 +113,8 @@ class GoalParams:
         check_radius: after aligning at the goal, the view is compared with every node up to
             this far from the goal along the map's edges [m] (loop closures count 0) ...
         check_min_distance: ... and a node more than this [m] from the goal that ...
-        check_margin: ... has more than this many times the goal's inliers (1.25 until
-            features were equalized: some keyframes then match from metres away) means the robot
+        check_margin: ... whose scale error times this is below the goal's (and whose inliers
+            are more than the goal's: ``steps._check``) means the robot
             stopped at the wrong place (a look-alike view, a node passed early): re-plan from
             there, ...
         max_checks: ... at most this many times per run.
@@ -131,7 +131,7 @@ class GoalParams:
     dock_speed: Annotated[float, POSITIVE, "m/s"] = 0.05
     check_radius: Annotated[float, NON_NEGATIVE, "m"] = 2.0
     check_min_distance: Annotated[float, NON_NEGATIVE, "m"] = 0.4
-    check_margin: Annotated[float, POSITIVE] = 1.6
+    check_margin: Annotated[float, POSITIVE] = 2.0
     max_checks: Annotated[int, COUNT] = 2
     heading_tolerance: Annotated[float, POSITIVE_ANGLE, "rad"] = math.radians(3.0)
     align_gain: Annotated[float, POSITIVE, "1/s"] = 1.5

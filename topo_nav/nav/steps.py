@@ -564,33 +564,41 @@ def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
 
 
 def arrival_rival(
-    views: Mapping[int, ViewComparison], goal: int, candidates: Iterable[int], margin: float
+    views: Mapping[int, ViewComparison], goal: int, candidates: Iterable[int], margin: float,
+    goal_level: float = 0.0,
 ) -> int | None:
-    """The node among ``candidates`` whose view has more than ``margin`` times the goal's
-    inliers (the most of them; the first of equals), or None."""
-    best, best_inliers = None, margin * views[goal].inliers
-    for node in candidates:
-        inliers = views[node].inliers
-        if inliers > best_inliers:
-            best, best_inliers = node, inliers
-    return best
+    """The node among ``candidates`` the view is clearly nearer than the goal, or None: usable,
+    its scale error times ``margin`` below the goal's (an unusable goal view is infinitely
+    far), and more inliers than the goal (the larger of its inliers in ``views`` and
+    ``goal_level``); the nearest by error of those."""
+    g = views[goal]
+    goal_error = g.error if g.usable else math.inf
+    goal_inliers = max(float(g.inliers), goal_level)
+    rival, best = None, math.inf
+    for n in candidates:
+        v = views[n]
+        if v.usable and v.inliers > goal_inliers and v.error * margin < goal_error \
+                and v.error < best:
+            rival, best = n, v.error
+    return rival
 
 
 def _check(s: NavState, obs: Observation, ctx: NavContext) -> Step:
-    """The arrival check: a node that matches the view at the goal clearly better than the goal
-    does while lying more than ``check_min_distance`` from it means the robot stopped at the
-    wrong place (inliers fall with the distance to a keyframe): fail, re-localize near it.
+    """The arrival check: a node lying more than ``check_min_distance`` from the goal that the
+    view is clearly nearer than the goal means the robot stopped at the wrong place: fail,
+    re-localize near it.
 
-    The goal's side is the larger of its inliers in this view and their mean over the views of
-    the alignment: one view's inliers against one keyframe swing 2-3x with a turn of a degree
-    or two (office, 4 cm from a goal: 34-114 over +-0.1 rad, with or without equalization),
-    and a rival must not win on the goal's unlucky heading."""
+    Nearer by the scale-error measure, which grows with the distance to a keyframe: the
+    rival's error times ``check_margin`` below the goal's (an unusable goal view counts as
+    infinitely far), and more inliers than the goal (the larger of this view's and their mean
+    while aligning). Inliers alone do not tell: one view's inliers swing 2-3x with a degree of
+    turn, and with equalized features some keyframes match from metres away (0.1 m from the
+    end of the office route ``1.5,1.5;4.5,1.6;6.5,1.5``: the goal 32 inliers at error 0.01, a
+    node 1.9 m back 48 at 0.18; 1.2 m back, where the goal is unusable, the node there 77 at
+    0.006)."""
     nodes = check_nodes(s, ctx)
-    goal = max(float(obs.views[ctx.goal].inliers), s.goal_level)
-    best, rival = ctx.params.goal.check_margin * goal, None
-    for n in nodes:
-        if obs.views[n].inliers > best:
-            rival, best = n, obs.views[n].inliers
+    rival = arrival_rival(obs.views, ctx.goal, nodes, ctx.params.goal.check_margin,
+                          s.goal_level) if nodes else None  # fmt: skip
     if rival is None:
         return replace(s, phase=Phase.DONE, reason="reached"), None
     s = replace(s, checks=s.checks + 1, visited=s.visited[:-1], last_target=rival)
