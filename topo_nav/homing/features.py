@@ -162,11 +162,14 @@ class FeatureParams:
         mutual: also require the reference feature's nearest current feature to be the same one.
         equalize: CLAHE clip limit of a local contrast equalization before detection (OpenCV
             ``createCLAHE``, 2 tiles across and 8 down, computed round the seam); 0 = none.
-            The paper's study and the evaluation use none; the navigator's maps use 2.0
-            (:data:`NAV_FEATURES`). Localized views 0.18 m and 0.5 rad off every keyframe of a
-            map, teach light / low sun / dusk (``docs/teach.md``): office 23/24/18 of 26
-            without, 26/25/24 with; field:1 19/20/18 of 22 without, 19/22/20 with (8 tiles
-            across and 2 down: office 22/26/24, field 20/19/20).
+            Off by default, for the navigator too (:data:`NAV_FEATURES`): it localizes more
+            views under other light -- views 0.18 m and 0.5 rad off every keyframe of a map,
+            teach light / low sun / dusk: office 23/24/18 of 26 without, 26/25/24 with 2.0;
+            field:1 19/20/18 of 22 without, 19/22/20 with -- but three route cases of
+            tests/test_routes.py that pass without it failed with it (random2 and
+            office_offset_start stopped 0.59 and 0.32 m off, "reached"; office_two_routes gave
+            up): equalized features match from farther away, and every threshold of the
+            navigator was tuned without them (``docs/teach.md``).
     """
 
     n_features: int = 0
@@ -186,9 +189,9 @@ class FeatureParams:
         check_fields(self, ratio=Range(0.0, 1.0, lo_open=True), equalize=Range(0.0, 40.0))
 
 
-#: The navigator's features (teach, repeat, localization): local contrast equalized, so that
-#: another light matches (see ``FeatureParams.equalize``).
-NAV_FEATURES = FeatureParams(equalize=2.0)
+#: The navigator's features (teach, repeat, localization); ``FeatureParams(equalize=2.0)``
+#: matches better under other light but is off (see ``FeatureParams.equalize``).
+NAV_FEATURES = FeatureParams(equalize=0.0)
 
 #: Tiles of the equalization: (across, down).
 _CLAHE_TILES = (2, 8)
