@@ -165,11 +165,11 @@ class FeatureParams:
             Off by default, for the navigator too (:data:`NAV_FEATURES`): it localizes more
             views under other light -- views 0.18 m and 0.5 rad off every keyframe of a map,
             teach light / low sun / dusk: office 23/24/18 of 26 without, 26/25/24 with 2.0;
-            field:1 19/20/18 of 22 without, 19/22/20 with -- but three route cases of
-            tests/test_routes.py that pass without it failed with it (random2 and
-            office_offset_start stopped 0.59 and 0.32 m off, "reached"; office_two_routes gave
-            up): equalized features match from farther away, and every threshold of the
-            navigator was tuned without them (``docs/teach.md``).
+            field:1 19/20/18 of 22 without, 19/22/20 with -- but two route cases of
+            tests/test_routes.py that pass without it fail with it (random2 and
+            office_offset_start stop 0.59 and 0.32 m off, "reached"): equalized features
+            match from farther away, and every threshold of the navigator was tuned without
+            them (``docs/teach.md``).
     """
 
     n_features: int = 0
