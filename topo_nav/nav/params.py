@@ -94,9 +94,11 @@ class GoalParams:
     """Stopping at the goal, docking, the final alignment and the arrival check.
 
     Attributes:
-        goal_merge: intermediate nodes less than this before the goal along the path are
-            left out of it [m] (a route's end keyframe is often a few centimetres past the
-            last one: driven through at cruise speed, office at dim light stopped 0.32 m past).
+        goal_merge: an intermediate node less than this before the goal along the path is
+            homed on as the goal [m] (a route's end keyframe is often a few centimetres past
+            the last one: driven through at cruise speed, office at dim light stopped 0.32 m
+            past). Off (0): at 0.15 m, tests/test_routes.py two_rooms_people stopped 2.5 m
+            from its goal reporting "reached".
         goal_along: the goal is reached when the along-route error is below this ...
         goal_near_error: ... and the scale-error measure is, or was earlier on this approach,
             below this (within ~0.3 m).
@@ -121,7 +123,7 @@ class GoalParams:
     """
 
     goal_along: Annotated[float, FINITE] = 0.0
-    goal_merge: Annotated[float, NON_NEGATIVE, "m"] = 0.15
+    goal_merge: Annotated[float, NON_NEGATIVE, "m"] = 0.0
     goal_near_error: Annotated[float, POSITIVE] = 0.07
     goal_error: Annotated[float, POSITIVE] = 0.012
     settle_error: Annotated[float, POSITIVE] = 0.03
