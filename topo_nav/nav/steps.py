@@ -14,11 +14,9 @@ one of a plain loop.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import replace
-from typing import Any
 
 import networkx as nx
 import numpy as np
@@ -27,9 +25,23 @@ from topo_nav.errors import DegenerateInputError
 from topo_nav.homing.drive import turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav import phases as ph
-from topo_nav.nav.keyframe import BEARINGS, ViewComparison, toward_keyframe
-from topo_nav.nav.phases import Command, Look, NavContext, NavState, Observation, Phase
+from topo_nav.nav.keyframe import ViewComparison, toward_keyframe
+from topo_nav.nav.phases import Look, NavContext, NavState, Observation, Phase
 from topo_nav.nav.plan import plan_path
+from topo_nav.nav.stepkit import (
+    Step,
+    act,
+    at_goal,
+    backward,
+    budget,
+    fail,
+    left,
+    min_driven,
+    out_of_time,
+    path_cost,
+    planned,
+    replan,
+)
 
 __all__ = [
     "align_cycles",
@@ -42,7 +54,6 @@ __all__ = [
     "step",
 ]
 
-Step = tuple[NavState, Command | None]
 
 
 # --------------------------------------------------------------------------- what to look at
@@ -56,7 +67,7 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
     if s.phase is Phase.RELOCALIZE:
         return Look(relocalize_nodes(s, ctx))
     if s.phase is Phase.FOLLOW:
-        if _out_of_time(s, ctx):
+        if out_of_time(s, ctx):
             return None
         return Look(s.path[s.k : s.k + 2])
     if s.phase is Phase.DOCK:
@@ -99,131 +110,11 @@ def align_cycles(ctx: NavContext) -> int:
     return int(4 * math.pi / (p.goal.align_gain * p.goal.heading_tolerance * p.dt)) + 20
 
 
-# --------------------------------------------------------------------------- shared pieces
-
-
-def _out_of_time(s: NavState, ctx: NavContext) -> bool:
-    return s.t >= ctx.params.max_time
-
-
-def _act(
-    s: NavState, ctx: NavContext, label: str, target: int | None, view: ViewComparison | None,
-    v: float, omega: float, **changes: Any,
-) -> Step:  # fmt: skip
-    """Command ``(v [m/s], omega [rad/s])`` for one control period: time passes in the state,
-    ``changes`` are made to it; ``label``, ``target`` and ``view`` go to the cycle record."""
-    s = replace(s, t=s.t + ctx.params.dt, cycles=s.cycles + 1, omega=omega, **changes)
-    return s, Command(v, omega, label=label, target=target, view=view)
-
-
-def fail(s: NavState, obs: Observation, ctx: NavContext, reason: str, near: bool = True) -> Step:
-    """An ordinary failure: stop; back off if the last step bumped; else re-plan (``near``:
-    re-localize near the last target first; False: the robot is elsewhere, globally)."""
-    s = replace(s, reason=reason, last_target=s.last_target if near else None)
-    if obs.collided:
-        bearing = obs.bump_bearing
-        sign = 1.0 if bearing is not None and math.cos(bearing) < 0 else -1.0  # away from it
-        return replace(s, phase=Phase.BACK_OFF, count=0, leg=0, sign=sign), ph.STOP
-    return _replan(s, ctx), ph.STOP
-
-
-def _replan(s: NavState, ctx: NavContext) -> NavState:
-    """Count a re-plan; give up beyond ``max_replans`` or out of time, else re-localize
-    (first near the last target, if there is one)."""
-    replans = s.replans + 1
-    if replans > ctx.params.recovery.max_replans or _out_of_time(s, ctx):
-        return replace(s, phase=Phase.FAILED, replans=replans,
-                       reason=f"gave up after {replans - 1} re-plans: {s.reason}")  # fmt: skip
-    phase = Phase.RELOCALIZE if s.last_target is not None else Phase.LOCALIZE
-    return replace(s, phase=phase, replans=replans, attempt=0, retries=0)
-
-
-def _planned(s: NavState, node: int, ctx: NavContext) -> NavState:
-    """Localized at ``node``: plan to the goal leaving out blocked edges (all of them again
-    if every way is blocked: the blockage may have moved), and follow."""
-    s = replace(s, start_node=node if s.start_node is None else s.start_node)
-    blocked = s.blocked
-    try:
-        path = plan_path(ctx.graph, node, ctx.goal, blocked=blocked)
-    except DegenerateInputError as exc:
-        if not blocked:
-            return replace(s, phase=Phase.FAILED, reason=f"no path: {exc}")
-        # every way is blocked: unblock what people blocked (they move on), never what a
-        # static obstacle holds
-        blocked = s.held
-        try:
-            path = plan_path(ctx.graph, node, ctx.goal, blocked=blocked)
-        except DegenerateInputError:
-            edges = ", ".join(str(e) for e in sorted(s.held))
-            return replace(s, phase=Phase.FAILED,
-                           reason=f"blocked: no route left round the obstacle on edge {edges}")
-    path = tuple(path)
-    return replace(
-        s, phase=Phase.FOLLOW, blocked=blocked, path=path, k=0, track=ph.Track(), lost=0,
-        yields=0, edge_start=s.t, edge_budget=_budget(ctx, path, 0), follow_v=0.0,
-        best=math.inf, since=0,
-    )  # fmt: skip
-
-
-def _left(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
-    """Path cost from ``path[k]`` to the goal [m]."""
-    return sum(float(ctx.edge(a, b).get("cost", 1.0)) for a, b in itertools.pairwise(path[k:]))
-
-
-def _budget(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
-    """Time the edge into ``path[k]`` may take [s]."""
-    r = ctx.params.recovery
-    if k == 0:
-        return r.edge_time_min
-    cost = ctx.edge(path[k - 1], path[k]).get("cost", 1.0)
-    return r.edge_time_min + r.edge_time_per_m * float(cost)
-
-
-def _min_driven(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
-    """Distance [m] to drive on node ``path[k]`` before it can be passed: half its edge."""
-    if k == 0:
-        return 0.0
-    edge = ctx.edge(path[k - 1], path[k])
-    if edge.get("kind") == "loop_closure":
-        return 0.0
-    return ctx.params.follow.pass_fraction * float(edge.get("cost", 0.0))
-
-
-def backward(ctx: NavContext, path: tuple[int, ...], k: int) -> bool:
-    """Whether ``path[k]`` is passed against the direction it was taught in.
-
-    A route edge joins a node to the next one taught (higher id); going from the higher to
-    the lower id is going backward, and the keyframe's heading is then opposite to the
-    travel direction. Decided by the path's edge out of ``path[k]`` (into it for the last
-    node); a loop-closure edge says nothing, so the other neighbour edge decides; with
-    neither, forward.
-    """
-    pairs = []
-    if k + 1 < len(path):
-        pairs.append((path[k], path[k + 1]))
-    if k > 0:
-        pairs.append((path[k - 1], path[k]))
-    for a, b in pairs:
-        if ctx.edge(a, b).get("kind") == "route":
-            return b < a
-    return False
-
-
-def _at_goal(s: NavState, ctx: NavContext) -> NavState:
-    """The goal stop fired: dock (bearing steering) or align."""
-    dock = ctx.params.compare.steer_method == BEARINGS
-    return replace(
-        s, phase=Phase.DOCK if dock else Phase.ALIGN, visited=(*s.visited, ctx.goal), count=0,
-        lost=0, dock_mean=None, dock_best=math.inf, dock_since=0, dock_v=0.0, goal_level=0.0,
-        goal_views=0,
-    )  # fmt: skip
-
-
 # --------------------------------------------------------------------------- localization
 
 
 def _localize_over(s: NavState, ctx: NavContext) -> bool:
-    return s.attempt >= ph.LOCALIZE_ATTEMPTS or (s.attempt > 0 and _out_of_time(s, ctx))
+    return s.attempt >= ph.LOCALIZE_ATTEMPTS or (s.attempt > 0 and out_of_time(s, ctx))
 
 
 def _localize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
@@ -231,14 +122,14 @@ def _localize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     After the last look: stop, then wait and retry, or fail."""
     r = ctx.params.recovery
     if _localize_over(s, ctx):
-        if s.retries < r.relocalize_attempts and not _out_of_time(s, ctx):
+        if s.retries < r.relocalize_attempts and not out_of_time(s, ctx):
             return replace(s, phase=Phase.WAIT, count=0, retries=s.retries + 1), ph.STOP
         return replace(s, phase=Phase.FAILED, reason="not localized"), ph.STOP
     if obs.collided:
         return fail(s, obs, ctx, "bumped while localizing", near=False)
     if obs.localized is not None:
-        s, cmd = _act(s, ctx, "localize", obs.localized, None, 0.0, 0.0)
-        return _planned(s, obs.localized, ctx), cmd
+        s, cmd = act(s, ctx, "localize", obs.localized, None, 0.0, 0.0)
+        return planned(s, obs.localized, ctx), cmd
     cand = obs.views.get(obs.candidate) if obs.candidate is not None else None
     if cand is not None and cand.usable and cand.direction.any():
         # home slowly on the best candidate by the steering direction: nearer a node the view
@@ -249,9 +140,9 @@ def _localize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         angle = math.atan2(float(cand.direction[1]), float(cand.direction[0]))
         v, omega = turn_and_drive(angle, ph.APPROACH_SPEED, f.k_heading, f.turn_in_place,
                                   ctx.params.drive.omega_max)  # fmt: skip
-        return _act(s, ctx, "localize", obs.candidate, cand, v, omega, attempt=s.attempt + 1)
+        return act(s, ctx, "localize", obs.candidate, cand, v, omega, attempt=s.attempt + 1)
     # a little turn shows the localizer a different part of the scene... and costs time
-    return _act(s, ctx, "localize", None, None, 0.0, ph.LOCALIZE_TURN, attempt=s.attempt + 1)
+    return act(s, ctx, "localize", None, None, 0.0, ph.LOCALIZE_TURN, attempt=s.attempt + 1)
 
 
 def _wait(s: NavState, obs: Observation, ctx: NavContext) -> Step:
@@ -259,7 +150,7 @@ def _wait(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     p = ctx.params
     if s.count >= round(p.recovery.relocalize_wait / p.dt):
         return replace(s, phase=Phase.LOCALIZE, attempt=0, count=0), None
-    return _act(s, ctx, "localize", None, None, 0.0, 0.0, count=s.count + 1)
+    return act(s, ctx, "localize", None, None, 0.0, 0.0, count=s.count + 1)
 
 
 def _relocalize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
@@ -270,10 +161,10 @@ def _relocalize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     for node, cmp in obs.views.items():
         if cmp.inliers > best_inliers:
             best, best_inliers = node, cmp.inliers
-    s, cmd = _act(s, ctx, "localize", best, None, 0.0, 0.0)
+    s, cmd = act(s, ctx, "localize", best, None, 0.0, 0.0)
     if best is None:
         return replace(s, phase=Phase.LOCALIZE, attempt=0), cmd
-    return _planned(s, best, ctx), cmd
+    return planned(s, best, ctx), cmd
 
 
 # --------------------------------------------------------------------------- following
@@ -283,7 +174,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """One cycle homing on ``path[k]``: pass nodes, coast through lost views, stop at the goal,
     yield to side bumps, fail an edge (bump ahead, over budget), or steer."""
     p, f, g, r = ctx.params, ctx.params.follow, ctx.params.goal, ctx.params.recovery
-    if _out_of_time(s, ctx):
+    if out_of_time(s, ctx):
         return fail(s, obs, ctx, "out of time")
     path, k, track = s.path, s.k, s.track
     fe = ctx.scale.error_factor  # the goal thresholds, relative to how fast the view changes
@@ -291,20 +182,20 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     if k < len(path) - 1:
         nxt = obs.views[path[k + 1]]
         passed, ahead = ph.node_passed(cmp, nxt, track.along, track.cycles, track.ahead, p,
-                                    track.driven, _min_driven(ctx, path, k))  # fmt: skip
+                                    track.driven, min_driven(ctx, path, k))  # fmt: skip
         track = replace(track, ahead=ahead)
         # a loop closure joins two views of one place: on to the other route at once
         closure = ctx.edge(path[k], path[k + 1]).get("kind") == "loop_closure"
         if passed or (closure and nxt.usable):
             # node k is behind: home on k + 1 from this very view
             s = replace(s, visited=(*s.visited, path[k]), bumps=0, edge_start=s.t,
-                        edge_budget=_budget(ctx, path, k + 1), yields=0)  # fmt: skip
+                        edge_budget=budget(ctx, path, k + 1), yields=0)  # fmt: skip
             k, cmp, track = k + 1, nxt, track.next_node()
     # a node less than goal_merge before the goal is the goal's own place (a route's end is
     # written as a keyframe of its own, often a few centimetres past the last one): homed on
     # as the goal, slowing into it, not driven through at cruise speed
     target = path[k]
-    last = k == len(path) - 1 or _left(ctx, path, k) < g.goal_merge
+    last = k == len(path) - 1 or left(ctx, path, k) < g.goal_merge
     s = replace(s, k=k, track=track, last_target=target)
     if not cmp.usable:
         lost = s.lost + 1
@@ -313,7 +204,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         # keep the last heading briefly, slowly: a person or a blur passes
         v = 0.5 * s.follow_v if lost <= r.coast_cycles else 0.0
         track = replace(track, driven=track.driven + max(v, 0.0) * p.dt)
-        return _act(s, ctx, "lost", target, cmp, v, 0.0, lost=lost, track=track)
+        return act(s, ctx, "lost", target, cmp, v, 0.0, lost=lost, track=track)
     # a stale frame (the same image again: dropped, frozen) is steered by as before, but its
     # compass is old: it says nothing about a jump
     track, jumped = (track, False) if obs.stale else track.jumped(cmp, p)
@@ -329,7 +220,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         (track.along < g.goal_along and min(cmp.error, s.best) < g.goal_near_error * fe)
         or cmp.error < g.goal_error * fe
     ):
-        return _at_goal(s, ctx), None
+        return at_goal(s, ctx), None
     bearing = obs.bump_bearing if obs.collided else None
     in_budget = s.t - s.edge_start <= s.edge_budget
     if (bearing is not None and abs(bearing) > r.yield_bearing and s.yields < r.max_yields
@@ -353,12 +244,12 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         speed = float(np.clip(f.approach_gain * cmp.error, f.corner_speed, f.cruise))
     v, omega = ph.follow_command(heading, track.lateral, speed, p)
     track = replace(track.turned(omega, p.dt), driven=track.driven + v * p.dt)
-    s, cmd = _act(s, ctx, "converge" if last else "follow", target, cmp, v, omega,
+    s, cmd = act(s, ctx, "converge" if last else "follow", target, cmp, v, omega,
                   follow_v=v, track=track)  # fmt: skip
     if last:
         s = _settle(s, cmp.error, ctx)
         if s.best < g.settle_error * fe and s.since >= g.settle_cycles:
-            s = _at_goal(s, ctx)
+            s = at_goal(s, ctx)
     return s, cmd
 
 
@@ -395,7 +286,7 @@ def _yield(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     p = ctx.params
     if s.count >= round(p.recovery.yield_wait / p.dt):
         return replace(s, phase=Phase.FOLLOW, count=0, view=None), None
-    return _act(s, ctx, "yield", s.path[s.k], s.view, 0.0, 0.0, count=s.count + 1)
+    return act(s, ctx, "yield", s.path[s.k], s.view, 0.0, 0.0, count=s.count + 1)
 
 
 # --------------------------------------------------------------------------- bumps
@@ -407,7 +298,7 @@ def _back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     p = ctx.params
     n = max(1, round(p.recovery.back_off / (ph.BACK_OFF_SPEED * p.dt)))
     if s.count < n:
-        return _act(s, ctx, "back_off", None, None, s.sign * ph.BACK_OFF_SPEED, 0.0,
+        return act(s, ctx, "back_off", None, None, s.sign * ph.BACK_OFF_SPEED, 0.0,
                     count=s.count + 1)  # fmt: skip
     if s.leg == 0 and obs.collided:
         return replace(s, leg=1, sign=-s.sign, count=0), None
@@ -431,19 +322,15 @@ def _pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         edge, change = s.bump_edge, s.pause_change
         s = replace(s, count=0, bump_edge=None, pause_change=None)
         if edge is None or change is None or change >= r.static_change:
-            return _replan(s, ctx), None
+            return replan(s, ctx), None
         s = replace(s, held=s.held | {edge})
         if not r.detour or edge in s.detoured or not s.path or _round_about(s, edge, ctx):
-            return _replan(s, ctx), None
+            return replan(s, ctx), None
         # away from the bump: an obstacle on the left (bearing > 0) is passed on the right
         side = -1.0 if s.bump_at is not None and s.bump_at > 0 else 1.0
         return replace(s, phase=Phase.DETOUR, leg=0, sign=side, detoured=s.detoured | {edge},
                        bump_edge=edge), None  # fmt: skip
-    return _act(s, ctx, "back_off", None, None, 0.0, 0.0, count=s.count + 1)
-
-
-def _path_cost(ctx: NavContext, path: list[int] | tuple[int, ...]) -> float:
-    return sum(float(ctx.edge(a, b).get("cost", 1.0)) for a, b in itertools.pairwise(path))
+    return act(s, ctx, "back_off", None, None, 0.0, 0.0, count=s.count + 1)
 
 
 def _round_about(s: NavState, edge: tuple[int, int], ctx: NavContext) -> bool:
@@ -458,7 +345,7 @@ def _round_about(s: NavState, edge: tuple[int, int], ctx: NavContext) -> bool:
         other = plan_path(ctx.graph, start, ctx.goal, blocked=s.blocked | s.held)
     except DegenerateInputError:
         return False
-    return _path_cost(ctx, other) <= _path_cost(ctx, rest) + ctx.params.recovery.detour_max_extra
+    return path_cost(ctx, other) <= path_cost(ctx, rest) + ctx.params.recovery.detour_max_extra
 
 
 #: Turn rate of a detour's turns [rad/s].
@@ -484,10 +371,10 @@ def _detour(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         s = replace(s, blocked=s.blocked - done, held=s.held - done, bump_edge=None, count=0,
                     leg=0)  # fmt: skip
         return replace(s, phase=Phase.FOLLOW, track=ph.Track(), lost=0, edge_start=s.t,
-                       edge_budget=_budget(ctx, s.path, s.k), follow_v=0.0), None  # fmt: skip
+                       edge_budget=budget(ctx, s.path, s.k), follow_v=0.0), None  # fmt: skip
     v, omega = {0: (0.0, s.sign * DETOUR_TURN), 1: (r.detour_speed, 0.0),
                 2: (0.0, -s.sign * DETOUR_TURN), 3: (r.detour_speed, 0.0)}[s.leg]  # fmt: skip
-    return _act(s, ctx, "detour", None, None, v, omega, count=s.count + 1)
+    return act(s, ctx, "detour", None, None, v, omega, count=s.count + 1)
 
 
 # --------------------------------------------------------------------------- at the goal
@@ -531,7 +418,7 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     omax = p.drive.omega_max
     omega = float(np.clip(f.k_heading * angle, -omax, omax))
     v = sign * g.dock_speed if abs(angle) < math.radians(20.0) else 0.0
-    return _act(s, ctx, "dock", ctx.goal, cmp, v, omega, count=s.count + 1,
+    return act(s, ctx, "dock", ctx.goal, cmp, v, omega, count=s.count + 1,
                 dock_mean=(float(mean[0]), float(mean[1])), dock_best=best, dock_since=since,
                 dock_v=v)  # fmt: skip
 
@@ -551,16 +438,16 @@ def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         lost = s.lost + 1
         if lost >= ctx.params.recovery.lost_cycles:
             return fail(replace(s, lost=lost), obs, ctx, why)
-        return _act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=lost, count=s.count + 1)
+        return act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=lost, count=s.count + 1)
     n = s.goal_views + 1
     s = replace(s, goal_views=n, goal_level=s.goal_level + (cmp.inliers - s.goal_level) / n)
     rotation = ph.heading_now(cmp.rotation, s.omega, obs.latency)
     if abs(rotation) < g.heading_tolerance:
-        s, cmd = _act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=0, count=s.count + 1)
+        s, cmd = act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=0, count=s.count + 1)
         return replace(s, phase=Phase.CHECK), cmd
     omax = ctx.params.drive.omega_max
     omega = float(np.clip(-g.align_gain * rotation, -omax, omax))
-    return _act(s, ctx, "align", goal, cmp, 0.0, omega, lost=0, count=s.count + 1)
+    return act(s, ctx, "align", goal, cmp, 0.0, omega, lost=0, count=s.count + 1)
 
 
 def arrival_rival(

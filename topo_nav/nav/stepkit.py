@@ -1,0 +1,157 @@
+"""What every step function of :mod:`topo_nav.nav.steps` shares: robot time, acting, failing,
+re-planning, and the costs and directions along the planned path.
+
+Pure functions over :class:`~topo_nav.nav.phases.NavState` values, like the steps themselves.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import replace
+from typing import Any
+
+from topo_nav.errors import DegenerateInputError
+from topo_nav.nav import phases as ph
+from topo_nav.nav.keyframe import BEARINGS, ViewComparison
+from topo_nav.nav.phases import Command, NavContext, NavState, Observation, Phase
+from topo_nav.nav.plan import plan_path
+
+__all__ = [
+    "Step",
+    "act",
+    "at_goal",
+    "backward",
+    "budget",
+    "fail",
+    "left",
+    "min_driven",
+    "out_of_time",
+    "path_cost",
+    "planned",
+    "replan",
+]
+
+Step = tuple[NavState, Command | None]
+
+
+def out_of_time(s: NavState, ctx: NavContext) -> bool:
+    return s.t >= ctx.params.max_time
+
+
+def act(
+    s: NavState, ctx: NavContext, label: str, target: int | None, view: ViewComparison | None,
+    v: float, omega: float, **changes: Any,
+) -> Step:  # fmt: skip
+    """Command ``(v [m/s], omega [rad/s])`` for one control period: time passes in the state,
+    ``changes`` are made to it; ``label``, ``target`` and ``view`` go to the cycle record."""
+    s = replace(s, t=s.t + ctx.params.dt, cycles=s.cycles + 1, omega=omega, **changes)
+    return s, Command(v, omega, label=label, target=target, view=view)
+
+
+def fail(s: NavState, obs: Observation, ctx: NavContext, reason: str, near: bool = True) -> Step:
+    """An ordinary failure: stop; back off if the last step bumped; else re-plan (``near``:
+    re-localize near the last target first; False: the robot is elsewhere, globally)."""
+    s = replace(s, reason=reason, last_target=s.last_target if near else None)
+    if obs.collided:
+        bearing = obs.bump_bearing
+        sign = 1.0 if bearing is not None and math.cos(bearing) < 0 else -1.0  # away from it
+        return replace(s, phase=Phase.BACK_OFF, count=0, leg=0, sign=sign), ph.STOP
+    return replan(s, ctx), ph.STOP
+
+
+def replan(s: NavState, ctx: NavContext) -> NavState:
+    """Count a re-plan; give up beyond ``max_replans`` or out of time, else re-localize
+    (first near the last target, if there is one)."""
+    replans = s.replans + 1
+    if replans > ctx.params.recovery.max_replans or out_of_time(s, ctx):
+        return replace(s, phase=Phase.FAILED, replans=replans,
+                       reason=f"gave up after {replans - 1} re-plans: {s.reason}")  # fmt: skip
+    phase = Phase.RELOCALIZE if s.last_target is not None else Phase.LOCALIZE
+    return replace(s, phase=phase, replans=replans, attempt=0, retries=0)
+
+
+def planned(s: NavState, node: int, ctx: NavContext) -> NavState:
+    """Localized at ``node``: plan to the goal leaving out blocked edges (all of them again
+    if every way is blocked: the blockage may have moved), and follow."""
+    s = replace(s, start_node=node if s.start_node is None else s.start_node)
+    blocked = s.blocked
+    try:
+        path = plan_path(ctx.graph, node, ctx.goal, blocked=blocked)
+    except DegenerateInputError as exc:
+        if not blocked:
+            return replace(s, phase=Phase.FAILED, reason=f"no path: {exc}")
+        # every way is blocked: unblock what people blocked (they move on), never what a
+        # static obstacle holds
+        blocked = s.held
+        try:
+            path = plan_path(ctx.graph, node, ctx.goal, blocked=blocked)
+        except DegenerateInputError:
+            edges = ", ".join(str(e) for e in sorted(s.held))
+            return replace(s, phase=Phase.FAILED,
+                           reason=f"blocked: no route left round the obstacle on edge {edges}")
+    path = tuple(path)
+    return replace(
+        s, phase=Phase.FOLLOW, blocked=blocked, path=path, k=0, track=ph.Track(), lost=0,
+        yields=0, edge_start=s.t, edge_budget=budget(ctx, path, 0), follow_v=0.0,
+        best=math.inf, since=0,
+    )  # fmt: skip
+
+
+def path_cost(ctx: NavContext, path: list[int] | tuple[int, ...]) -> float:
+    """The sum of the edge costs along ``path`` [m]."""
+    return sum(float(ctx.edge(a, b).get("cost", 1.0)) for a, b in itertools.pairwise(path))
+
+
+def left(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
+    """Path cost from ``path[k]`` to the goal [m]."""
+    return path_cost(ctx, path[k:])
+
+
+def budget(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
+    """Time the edge into ``path[k]`` may take [s]."""
+    r = ctx.params.recovery
+    if k == 0:
+        return r.edge_time_min
+    cost = ctx.edge(path[k - 1], path[k]).get("cost", 1.0)
+    return r.edge_time_min + r.edge_time_per_m * float(cost)
+
+
+def min_driven(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
+    """Distance [m] to drive on node ``path[k]`` before it can be passed: half its edge."""
+    if k == 0:
+        return 0.0
+    edge = ctx.edge(path[k - 1], path[k])
+    if edge.get("kind") == "loop_closure":
+        return 0.0
+    return ctx.params.follow.pass_fraction * float(edge.get("cost", 0.0))
+
+
+def backward(ctx: NavContext, path: tuple[int, ...], k: int) -> bool:
+    """Whether ``path[k]`` is passed against the direction it was taught in.
+
+    A route edge joins a node to the next one taught (higher id); going from the higher to
+    the lower id is going backward, and the keyframe's heading is then opposite to the
+    travel direction. Decided by the path's edge out of ``path[k]`` (into it for the last
+    node); a loop-closure edge says nothing, so the other neighbour edge decides; with
+    neither, forward.
+    """
+    pairs = []
+    if k + 1 < len(path):
+        pairs.append((path[k], path[k + 1]))
+    if k > 0:
+        pairs.append((path[k - 1], path[k]))
+    for a, b in pairs:
+        if ctx.edge(a, b).get("kind") == "route":
+            return b < a
+    return False
+
+
+def at_goal(s: NavState, ctx: NavContext) -> NavState:
+    """The goal stop fired: dock (bearing steering) or align."""
+    dock = ctx.params.compare.steer_method == BEARINGS
+    return replace(
+        s, phase=Phase.DOCK if dock else Phase.ALIGN, visited=(*s.visited, ctx.goal), count=0,
+        lost=0, dock_mean=None, dock_best=math.inf, dock_since=0, dock_v=0.0, goal_level=0.0,
+        goal_views=0,
+    )  # fmt: skip
