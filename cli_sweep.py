@@ -126,15 +126,21 @@ def sweep(
     rerun_dir: Annotated[Path | None, typer.Option(
         metavar="DIR", help="A Rerun recording of each run: DIR/<case>/<run>.rrd "
         "(docs/rerun.md; a folder the workers can write).")] = None,
+    only: Annotated[list[str] | None, typer.Option(
+        metavar="CASE/RUN", help="Only the runs whose CASE/RUN name matches this shell pattern "
+        "(repeatable), e.g. '*/dusk' or 'field3/*'; maps of cases left without runs are not "
+        "taught.")] = None,
     as_json: Annotated[bool, typer.Option(
         "--json", help="Print the report summary (report.json without its runs) to stdout.")
                        ] = False,
 ) -> None:
     """Sweep: teach each case's map once, repeat its runs on Dask, and report (docs/sweep.md)."""
+    from sim.sweep import cases as case_files
     from sim.sweep import engine, report, suites
 
     old = report.load_baseline(baseline) if baseline else None  # bad input before any run
     cases = suites.load(suite_or_file)  # InputError naming an unknown suite or a bad file
+    cases = case_files.select(cases, only or ())
     with _sweep_progress(Console(stderr=True)) as progress:
         outcome = engine.run_sweep(cases, out, workers=workers, scheduler=scheduler,
                                    rerun_failed=rerun_failed, time_limit=time_limit,

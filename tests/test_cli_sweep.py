@@ -206,3 +206,23 @@ def test_bad_options_exit_two(engine, cases_file, tmp_path, option):
     result = sweep(cases_file, "--out", tmp_path, *option)
     assert result.exit_code == ExitCode.BAD_INPUT and option[0] in result.stderr
     assert engine.calls == []
+
+
+def test_only_keeps_the_matching_runs_and_drops_cases_left_empty(engine, tmp_path):
+    result = sweep("generalize", "--out", tmp_path, "--only", "*/dusk", "--only", "field3/st*")
+    assert result.exit_code == ExitCode.DONE, result.output
+    (cases, _, _), = engine.calls
+    names = sorted(f"{c.id}/{r.name}" for c in cases for r in c.runs)
+    # the suite's maps with a dusk run: the 6 of today's worlds and the 3 new families
+    expected = sorted([f"{m}/dusk" for m in ("office", "two_rooms", "corridor", "random1",
+                                              "random3", "random5", "field3", "warehouse2",
+                                              "plain3")] + ["field3/static"])
+    assert names == expected
+    assert "corridor_loop" not in {c.id for c in cases}  # no run left: not taught
+
+
+def test_only_matching_nothing_exits_two_naming_the_pattern(engine, tmp_path):
+    result = sweep("smoke", "--out", tmp_path, "--only", "nope/*")
+    assert result.exit_code == ExitCode.BAD_INPUT
+    assert "'nope/*'" in result.output and "CASE/RUN" in result.output
+    assert not engine.calls

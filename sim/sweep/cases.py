@@ -28,6 +28,7 @@ exactly the runs whose content and code are unchanged.
 
 from __future__ import annotations
 
+import fnmatch
 import functools
 import hashlib
 import json
@@ -35,7 +36,7 @@ import math
 import re
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -294,6 +295,29 @@ def check_unique(cases: Sequence[Case], source: str = "<cases>") -> None:
         if c.id in seen:
             raise InputError(f"{source}: case {c.id!r}: id: used by two cases")
         seen.add(c.id)
+
+
+def select(cases: Sequence[Case], patterns: Sequence[str]) -> tuple[Case, ...]:
+    """The runs named ``CASE/RUN`` that match any of the shell-style ``patterns`` (``"*/dusk"``,
+    ``"field3/*"``, ``"office/static"``); a case left without runs is dropped (its map is not
+    taught). No pattern: every run.
+
+    Raises:
+        InputError: no run matches.
+    """
+    if not patterns:
+        return tuple(cases)
+    kept = []
+    for case in cases:
+        runs = tuple(r for r in case.runs
+                     if any(fnmatch.fnmatchcase(f"{case.id}/{r.name}", p) for p in patterns))
+        if runs:
+            kept.append(replace(case, runs=runs))
+    if not kept:
+        names = ", ".join(f"{c.id}/{r.name}" for c in cases for r in c.runs[:2])
+        raise InputError(f"expected --only patterns matching CASE/RUN names (e.g. {names}, ...), "
+                         f"got {', '.join(map(repr, patterns))}: no run matches")
+    return tuple(kept)
 
 
 def _where(source: str, case: str, field: str) -> str:
