@@ -17,6 +17,7 @@ from topo_nav.errors import InputError
 from topo_nav.homing.features import (
     FeatureParams,
     Features,
+    exposure_matched,
     extract_features,
     match_descriptors,
     match_features,
@@ -310,3 +311,33 @@ def test_features_do_not_depend_on_the_opencv_thread_count():
     assert len(a) > 100
     for name in ("bearings", "scales", "descriptors", "rows", "responses"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+# --------------------------------------------------------------------------- exposure
+
+
+def test_exposure_matched_brings_back_what_a_dark_view_loses(pano):
+    grey = pano if pano.ndim == 2 else pano.mean(axis=2).astype(np.uint8)
+    dark = (grey.astype(np.uint16) // 3).astype(np.uint8)  # a third of the light
+    n_teach = len(extract_features(grey))
+    n_dark = len(extract_features(dark))
+    restored = exposure_matched(dark, float(grey.mean()))
+    # the detector's contrast threshold is absolute: a third of the contrast loses key points
+    assert n_dark < 0.8 * n_teach
+    assert abs(restored.mean() / grey.mean() - 1) < 0.02  # the mean is the reference's
+    assert len(extract_features(restored)) > 0.9 * n_teach
+
+
+def test_exposure_matched_leaves_a_view_near_the_reference(pano):
+    grey = pano if pano.ndim == 2 else pano.mean(axis=2).astype(np.uint8)
+    for factor in (0.85, 1.0, 1.2):  # within 25 %
+        out = exposure_matched(grey, float(grey.mean()) * factor)
+        assert np.array_equal(out, grey)
+
+
+def test_exposure_matched_gain_is_bounded():
+    black = np.ones((40, 200), np.uint8)  # mean 1
+    assert exposure_matched(black, 200.0).max() == 4  # at most 4x
+    white = np.full((40, 200), 200, np.uint8)
+    assert exposure_matched(white, 10.0).max() == 50  # at least 1/4
+    assert np.array_equal(exposure_matched(white, 0.0), white)  # no reference: as it is

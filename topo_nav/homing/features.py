@@ -31,7 +31,14 @@ from topo_nav.checks import COUNT, NON_NEGATIVE, POSITIVE, POSITIVE_COUNT, Range
 from topo_nav.errors import InputError
 from topo_nav.homing.panorama import bearing_of_column, check_panorama
 
-__all__ = ["FeatureParams", "Features", "extract_features", "match_descriptors", "match_features"]
+__all__ = [
+    "FeatureParams",
+    "Features",
+    "exposure_matched",
+    "extract_features",
+    "match_descriptors",
+    "match_features",
+]
 
 
 # --------------------------------------------------------------------------- values
@@ -213,6 +220,43 @@ def equalized(grey: NDArray[np.uint8], clip: float) -> NDArray[np.uint8]:
     pad = max(1, round(w * _CLAHE_PAD))
     wide = np.concatenate([grey[:, w - pad :], grey, grey[:, :pad]], axis=1)
     return np.ascontiguousarray(_clahe(float(clip)).apply(wide)[:, pad : pad + w])
+
+
+#: A view whose mean grey level is within this factor of the reference is left as it is
+#: (:func:`exposure_matched`): the mean of views 0.2 m apart under one light differs by a few
+#: per cent, and the navigator's thresholds were tuned on views as they came.
+EXPOSURE_TOLERANCE = 1.25
+#: Most a view's grey levels are scaled by (a black view is not made into noise).
+MAX_GAIN = 4.0
+
+
+def exposure_matched(panorama: NDArray[np.uint8], reference: float) -> NDArray[np.uint8]:
+    """The grey panorama scaled so its mean grey level is ``reference``: an exposure control
+    toward the keyframe's, as a camera's automatic exposure would do it.
+
+    SIFT's contrast threshold is absolute (a fraction of the grey range): a view at dusk, at a
+    third of the teach light, loses most of its key points to it, although their descriptors,
+    normalized, would match. Scaling the grey levels back brings them back: views 0.18 m and
+    0.5 rad off the 26 keyframes of an office route localize 26/26 at dusk with it, 18/26
+    without (``benchmarks/bench_light.py``; ``docs/teach.md``, "Exposure matched"). Views
+    within :data:`EXPOSURE_TOLERANCE` of the reference are returned unchanged (grey); the gain
+    is at most :data:`MAX_GAIN` either way.
+
+    Args:
+        panorama: uint8 (H, W) grey or (H, W, 3) RGB.
+        reference: the mean grey level to match (a keyframe's thumbnail mean), > 0.
+
+    Returns:
+        (H, W) uint8 grey.
+    """
+    grey = _to_grey(check_panorama(panorama))
+    mean = float(grey.mean())
+    if not reference > 0 or mean <= 0:
+        return grey
+    gain = float(np.clip(reference / mean, 1 / MAX_GAIN, MAX_GAIN))
+    if 1 / EXPOSURE_TOLERANCE < gain < EXPOSURE_TOLERANCE:
+        return grey
+    return cv2.convertScaleAbs(grey, alpha=gain)
 
 
 # --------------------------------------------------------------------------- extraction

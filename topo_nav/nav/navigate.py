@@ -35,7 +35,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from topo_nav.homing.features import Features, extract_features
+from topo_nav.homing.features import Features, exposure_matched, extract_features
 from topo_nav.homing.panorama import bearing_of_column, wrap_angle
 from topo_nav.nav import phases
 from topo_nav.nav.keyframe import ViewComparison, compare_views, map_features
@@ -177,6 +177,8 @@ class Navigator:
         self.localizer = Localizer.from_map(topomap, self.params.localize, preload=True)
         self.graph = topomap.graph()
         self._keyframes: dict[int, Features] = {}
+        self._exposures: dict[int, float] = {}  # mean grey of a node's thumbnail
+        self._map_exposure: float | None = None
         self._bumper = robot if isinstance(robot, Bumper) else None
         self._bearing = robot if isinstance(robot, BumpBearing) else None
         self._latency = robot if isinstance(robot, FrameLatency) else None
@@ -204,6 +206,17 @@ class Navigator:
             self._keyframes[node] = self.localizer.features(node)
         return self._keyframes[node]
 
+    def exposure(self, node: int | None) -> float:
+        """The mean grey level of ``node``'s keyframe (its thumbnail's), or for None the median
+        over the map's nodes: what a view is scaled to before it is compared with them."""
+        if node is None:
+            if self._map_exposure is None:
+                self._map_exposure = float(np.median([self.exposure(n) for n in self.graph]))
+            return self._map_exposure
+        if node not in self._exposures:
+            self._exposures[node] = float(self.map.thumbnail(node).mean())
+        return self._exposures[node]
+
     def observe(self, look: phases.Look | None) -> Observation:
         """Take what ``look`` asks for (a panorama, its features, the comparisons, the
         localization) and read the bumper."""
@@ -226,7 +239,10 @@ class Navigator:
         crc = zlib.crc32(np.ascontiguousarray(pano).data)
         stale, self._last_crc = crc == self._last_crc, crc
         latency = float(self._latency.latency) if self._latency is not None else 0.0
-        feats = extract_features(pano, self.params.compare.features)
+        image = pano
+        if self.params.match_exposure:  # to the node homed on, else the map's (localizing)
+            image = exposure_matched(pano, self.exposure(look.nodes[0] if look.nodes else None))
+        feats = extract_features(image, self.params.compare.features)
         if self.on_view is not None:
             self.on_view(pano, feats)
         views = {n: compare_views(feats, self.keyframe(n), self.params.compare)

@@ -220,6 +220,10 @@ class NavParams:
     Attributes:
         dt: control period [s] (robot time per cycle).
         max_time: total time budget [s] (robot time: the sum of ``dt``).
+        match_exposure: scale each view's grey levels to the mean of the keyframe it is
+            compared with (the map's median for a localization) before extracting features,
+            when they differ by more than 25 %
+            (:func:`~topo_nav.homing.features.exposure_matched`): repeats under other light.
         follow: steering and node passing.
         goal: goal stop, docking, alignment, arrival check.
         recovery: lost views, bumps, budgets, re-planning.
@@ -230,6 +234,7 @@ class NavParams:
 
     dt: Annotated[float, POSITIVE, "s"] = 0.2
     max_time: Annotated[float, POSITIVE, "s"] = 900.0
+    match_exposure: bool = True
     follow: FollowParams = field(default_factory=FollowParams)
     goal: GoalParams = field(default_factory=GoalParams)
     recovery: RecoveryParams = field(default_factory=RecoveryParams)
