@@ -27,6 +27,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _timing  # noqa: F401  (thread settings before numpy)
 
+#: The views' heading change from their keyframes [rad].
+TURN = 0.5
 LIGHTS = ("teach", "dim", "warm", "low_sun", "dusk")
 
 
@@ -36,7 +38,12 @@ def measure(world: str, route: str, keep: int = 200) -> dict:
     from sim.runs import teach_route
     from sim.spec import parse_lighting
     from sim.world import World, resolve_spec
-    from topo_nav.homing.features import NAV_FEATURES, exposure_matched, extract_features
+    from topo_nav.homing.features import (
+        NAV_FEATURES,
+        exposure_matched,
+        exposure_matched_to,
+        extract_features,
+    )
     from topo_nav.nav.keyframe import CompareParams, compare_views
     from topo_nav.nav.localize import Localizer, global_descriptor
     from topo_nav.nav.map import TopoMap, keep_strongest
@@ -46,7 +53,8 @@ def measure(world: str, route: str, keep: int = 200) -> dict:
         teach_route(world, route, path)
         with TopoMap.open(path, readonly=True) as m:
             nodes, graph = m.nodes(), m.graph()
-            means = [float(m.thumbnail(n.id).mean()) for n in nodes]
+            thumbs = [m.thumbnail(n.id) for n in nodes]
+    means = [float(t.mean()) for t in thumbs]
     spec = resolve_spec(world)
     views: dict[str, list] = {}
     for light in LIGHTS:
@@ -55,12 +63,13 @@ def measure(world: str, route: str, keep: int = 200) -> dict:
             if light == "teach":
                 keyframes = [w.render_panorama(*n.gt_pose) for n in nodes]
             views[light] = [w.render_panorama(n.gt_pose[0] + 0.15, n.gt_pose[1] + 0.1,
-                                              n.gt_pose[2] + 0.5) for n in nodes]  # fmt: skip
+                                              n.gt_pose[2] + TURN) for n in nodes]  # fmt: skip
     clahe = replace(NAV_FEATURES, equalize=2.0)
     ways = {
         "as they come": (NAV_FEATURES, lambda p, i: p),
         "exposure matched": (NAV_FEATURES, lambda p, i: exposure_matched(p, means[i])),
         "CLAHE": (clahe, lambda p, i: p),
+        "sector matched": (NAV_FEATURES, lambda p, i: exposure_matched_to(p, thumbs[i], TURN)),
     }
     out: dict = {"world": world, "route": route, "keep": keep, "nodes": len(nodes), "ways": {}}
     for way, (fp, prepare) in ways.items():

@@ -35,6 +35,7 @@ __all__ = [
     "FeatureParams",
     "Features",
     "exposure_matched",
+    "exposure_matched_to",
     "extract_features",
     "match_descriptors",
     "match_features",
@@ -257,6 +258,56 @@ def exposure_matched(panorama: NDArray[np.uint8], reference: float) -> NDArray[n
     if 1 / EXPOSURE_TOLERANCE < gain < EXPOSURE_TOLERANCE:
         return grey
     return cv2.convertScaleAbs(grey, alpha=gain)
+
+
+#: Sectors round and bands down of :func:`exposure_matched_to` (15 deg x a quarter of the
+#: height: a wall, the floor, seen from near a keyframe).
+EXPOSURE_GRID = (24, 4)
+
+
+def exposure_matched_to(
+    panorama: NDArray[np.uint8], reference: NDArray[np.uint8], rotation: float
+) -> NDArray[np.uint8]:
+    """The grey panorama with each region's mean scaled to the reference view's there: an
+    exposure control per sector, for light that changes unevenly (a low sun lights the walls
+    that face it and leaves the rest in shade; one gain for the whole view cannot undo both).
+
+    The reference (a keyframe's thumbnail: any size, grey) is turned by ``rotation`` (the
+    heading change since it, :attr:`~topo_nav.nav.keyframe.ViewComparison.rotation`) so that
+    its sectors lie where the view's do; both are averaged over :data:`EXPOSURE_GRID` cells,
+    the gain of each cell (the reference's mean over the view's, within ``1/MAX_GAIN`` ..
+    ``MAX_GAIN``) is interpolated smoothly across the view (round the seam too) and applied.
+    A view within :data:`EXPOSURE_TOLERANCE` of the reference's mean is returned unchanged.
+
+    Args:
+        panorama: uint8 (H, W) grey or (H, W, 3) RGB.
+        reference: uint8 (h, w) grey view of the same place, taken at the keyframe's heading.
+        rotation: heading of the panorama minus that of the reference [rad].
+
+    Returns:
+        (H, W) uint8 grey.
+    """
+    grey = _to_grey(check_panorama(panorama))
+    ref = _to_grey(check_panorama(reference))
+    mean, ref_mean = float(grey.mean()), float(ref.mean())
+    if mean <= 0 or ref_mean <= 0:
+        return grey
+    if 1 / EXPOSURE_TOLERANCE < ref_mean / mean < EXPOSURE_TOLERANCE:
+        return grey
+    h, w = grey.shape
+    # a world direction the reference saw at column c is now at c + rotation * w / (2 pi)
+    ref = np.roll(ref, round(rotation * ref.shape[1] / (2 * math.pi)), axis=1)
+    cells = EXPOSURE_GRID
+    a = cv2.resize(ref.astype(np.float32), cells, interpolation=cv2.INTER_AREA)
+    b = cv2.resize(grey.astype(np.float32), cells, interpolation=cv2.INTER_AREA)
+    gain = np.clip(a / np.maximum(b, 1.0), 1 / MAX_GAIN, MAX_GAIN)
+    # smooth across the seam: one cell of each side wrapped on, resized, cut back
+    wide = np.concatenate([gain[:, -1:], gain, gain[:, :1]], axis=1)
+    cell_w = w / cells[0]
+    full = cv2.resize(wide, (round(w + 2 * cell_w), h), interpolation=cv2.INTER_LINEAR)
+    start = round(cell_w)
+    field = full[:, start : start + w]
+    return np.clip(grey * field + 0.5, 0, 255).astype(np.uint8)
 
 
 # --------------------------------------------------------------------------- extraction

@@ -35,7 +35,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from topo_nav.homing.features import Features, exposure_matched, extract_features
+from topo_nav.homing.features import (
+    Features,
+    exposure_matched,
+    exposure_matched_to,
+    extract_features,
+)
 from topo_nav.homing.panorama import bearing_of_column, wrap_angle
 from topo_nav.nav import phases
 from topo_nav.nav.keyframe import ViewComparison, compare_views, map_features
@@ -142,6 +147,10 @@ def sector_change(before: np.ndarray, after: np.ndarray, bearing: float | None) 
     return float(diff[:, off <= SECTOR_HALF_WIDTH].mean())
 
 
+#: A node's visual compass turns its thumbnail for the exposure control of this many frames.
+COMPASS_FRAMES = 5
+
+
 class Navigator:
     """Goes to map nodes with a robot that gives panoramas and takes velocities.
 
@@ -179,6 +188,9 @@ class Navigator:
         self._keyframes: dict[int, Features] = {}
         self._exposures: dict[int, float] = {}  # mean grey of a node's thumbnail
         self._map_exposure: float | None = None
+        self._thumbnails: dict[int, np.ndarray] = {}
+        # a node's last visual compass: (frame, rotation), to turn its thumbnail by
+        self._compass: dict[int, tuple[int, float]] = {}
         self._bumper = robot if isinstance(robot, Bumper) else None
         self._bearing = robot if isinstance(robot, BumpBearing) else None
         self._latency = robot if isinstance(robot, FrameLatency) else None
@@ -214,8 +226,23 @@ class Navigator:
                 self._map_exposure = float(np.median([self.exposure(n) for n in self.graph]))
             return self._map_exposure
         if node not in self._exposures:
-            self._exposures[node] = float(self.map.thumbnail(node).mean())
+            self._exposures[node] = float(self.thumbnail(node).mean())
         return self._exposures[node]
+
+    def thumbnail(self, node: int) -> np.ndarray:
+        """The grey thumbnail of ``node``'s keyframe (cached)."""
+        if node not in self._thumbnails:
+            self._thumbnails[node] = self.map.thumbnail(node)
+        return self._thumbnails[node]
+
+    def _exposed(self, pano: np.ndarray, node: int | None) -> np.ndarray:
+        """The view as exposed for comparing with ``node`` (None: the map, localizing): scaled
+        per sector to its thumbnail when its compass is fresh (seen in the last
+        :data:`COMPASS_FRAMES` frames), else as a whole to its mean."""
+        compass = self._compass.get(node) if node is not None else None
+        if compass is not None and self.frames - compass[0] <= COMPASS_FRAMES:
+            return exposure_matched_to(pano, self.thumbnail(node), compass[1])
+        return exposure_matched(pano, self.exposure(node))
 
     def observe(self, look: phases.Look | None) -> Observation:
         """Take what ``look`` asks for (a panorama, its features, the comparisons, the
@@ -241,22 +268,28 @@ class Navigator:
         latency = float(self._latency.latency) if self._latency is not None else 0.0
         image = pano
         if self.params.match_exposure:  # to the node homed on, else the map's (localizing)
-            image = exposure_matched(pano, self.exposure(look.nodes[0] if look.nodes else None))
+            image = self._exposed(pano, look.nodes[0] if look.nodes else None)
         feats = extract_features(image, self.params.compare.features)
         if self.on_view is not None:
             self.on_view(pano, feats)
         views = {n: compare_views(feats, self.keyframe(n), self.params.compare)
                  for n in look.nodes}  # fmt: skip
+        for n, v in views.items():
+            if v.usable and not stale:
+                self._compass[n] = (self.frames, v.rotation)
         localized = candidate = None
+        candidates: tuple[tuple[int, int], ...] = ()
         if look.localize:
             loc = self.localizer.localize(features=feats, descriptor=global_descriptor(pano))
             localized = loc.node if loc.localized else None
+            if not stale:
+                candidates = tuple((c.node, c.inliers) for c in loc.shortlist)
             if not loc.localized and loc.node is not None:
                 candidate = loc.node
                 views[candidate] = compare_views(feats, self.keyframe(candidate),
                                                  self.params.compare)  # fmt: skip
         return Observation(views, localized, collided, bearing, latency, stale, change,
-                           candidate)  # fmt: skip
+                           candidate, candidates)  # fmt: skip
 
     def arrival_rival(self, goal: int) -> int | None:
         """The arrival check at ``goal`` from the current view: a node that matches clearly

@@ -220,10 +220,12 @@ class NavParams:
     Attributes:
         dt: control period [s] (robot time per cycle).
         max_time: total time budget [s] (robot time: the sum of ``dt``).
-        match_exposure: scale each view's grey levels to the mean of the keyframe it is
-            compared with (the map's median for a localization) before extracting features,
-            when they differ by more than 25 %
-            (:func:`~topo_nav.homing.features.exposure_matched`): repeats under other light.
+        match_exposure: before extracting features, when a view's mean grey level is more
+            than 25 % off the keyframe's it is compared with (repeats under other light),
+            scale its grey levels per sector to the keyframe's thumbnail turned by the node's
+            last compass (:func:`~topo_nav.homing.features.exposure_matched_to`), else as a
+            whole to its mean (the map's median while localizing;
+            :func:`~topo_nav.homing.features.exposure_matched`).
         follow: steering and node passing.
         goal: goal stop, docking, alignment, arrival check.
         recovery: lost views, bumps, budgets, re-planning.

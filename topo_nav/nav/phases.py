@@ -62,6 +62,7 @@ from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
 from topo_nav.nav.scene import SceneScale
+from topo_nav.nav.sequence import Belief
 
 __all__ = [
     "LOCALIZE_ATTEMPTS",
@@ -220,6 +221,8 @@ class NavState:
         dock_mean: running mean of the docking offset (keyframe frame), None before the first.
         dock_best, dock_since: its smallest size and cycles of creeping since it improved.
         dock_v: the last docking speed [m/s].
+        sequence: the looks of this localization so far (:mod:`topo_nav.nav.sequence`);
+            fresh at every re-plan.
     """
 
     phase: Phase = Phase.LOCALIZE
@@ -261,6 +264,7 @@ class NavState:
     dock_best: float = math.inf
     dock_since: int = 0
     dock_v: float = 0.0
+    sequence: Belief = field(default_factory=Belief)
 
     @property
     def reached(self) -> bool:
@@ -308,6 +312,8 @@ class Observation:
             last snapshot (None: no snapshot asked, or none before).
         candidate: a global localization that failed: its best node (its view is in
             ``views``), or None.
+        candidates: a global localization's shortlist, ``(node, inliers)`` pairs (the
+            evidence of :mod:`topo_nav.nav.sequence`); empty when none was asked.
     """
 
     views: Mapping[int, ViewComparison] = field(default_factory=dict)
@@ -318,6 +324,7 @@ class Observation:
     stale: bool = False
     change: float | None = None
     candidate: int | None = None
+    candidates: tuple[tuple[int, int], ...] = ()
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from topo_nav.nav import phases as ph
 from topo_nav.nav.keyframe import BEARINGS, ViewComparison
 from topo_nav.nav.phases import Command, NavContext, NavState, Observation, Phase
 from topo_nav.nav.plan import plan_path
+from topo_nav.nav.sequence import Belief
 
 __all__ = [
     "Step",
@@ -68,7 +69,7 @@ def replan(s: NavState, ctx: NavContext) -> NavState:
         return replace(s, phase=Phase.FAILED, replans=replans,
                        reason=f"gave up after {replans - 1} re-plans: {s.reason}")  # fmt: skip
     phase = Phase.RELOCALIZE if s.last_target is not None else Phase.LOCALIZE
-    return replace(s, phase=phase, replans=replans, attempt=0, retries=0)
+    return replace(s, phase=phase, replans=replans, attempt=0, retries=0, sequence=Belief())
 
 
 def planned(s: NavState, node: int, ctx: NavContext) -> NavState:

@@ -25,6 +25,7 @@ from topo_nav.errors import DegenerateInputError
 from topo_nav.homing.drive import turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav import phases as ph
+from topo_nav.nav import sequence
 from topo_nav.nav.keyframe import ViewComparison, toward_keyframe
 from topo_nav.nav.phases import Look, NavContext, NavState, Observation, Phase
 from topo_nav.nav.plan import plan_path
@@ -130,6 +131,15 @@ def _localize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     if obs.localized is not None:
         s, cmd = act(s, ctx, "localize", obs.localized, None, 0.0, 0.0)
         return planned(s, obs.localized, ctx), cmd
+    # the looks so far, along the graph: weak or ambiguous looks that agree as the robot
+    # moves localize together (topo_nav/nav/sequence.py)
+    belief = sequence.update(s.sequence, obs.candidates, ctx.graph, s.t) if obs.candidates \
+        else s.sequence
+    node = sequence.decide(belief, ctx.graph)
+    if node is not None:
+        s, cmd = act(s, ctx, "localize", node, None, 0.0, 0.0)
+        return planned(s, node, ctx), cmd
+    s = replace(s, sequence=belief)
     cand = obs.views.get(obs.candidate) if obs.candidate is not None else None
     if cand is not None and cand.usable and cand.direction.any():
         # home slowly on the best candidate by the steering direction: nearer a node the view
@@ -140,7 +150,8 @@ def _localize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         angle = math.atan2(float(cand.direction[1]), float(cand.direction[0]))
         v, omega = turn_and_drive(angle, ph.APPROACH_SPEED, f.k_heading, f.turn_in_place,
                                   ctx.params.drive.omega_max)  # fmt: skip
-        return act(s, ctx, "localize", obs.candidate, cand, v, omega, attempt=s.attempt + 1)
+        return act(s, ctx, "localize", obs.candidate, cand, v, omega, attempt=s.attempt + 1,
+                   sequence=belief.drove(v * ctx.params.dt))  # fmt: skip
     # a little turn shows the localizer a different part of the scene... and costs time
     return act(s, ctx, "localize", None, None, 0.0, ph.LOCALIZE_TURN, attempt=s.attempt + 1)
 
