@@ -557,3 +557,38 @@ def test_a_taught_way_round_a_static_obstacle_beats_a_detour():
     g.edges[1, 3]["cost"] = 40.0
     s3, _ = step(s, Observation(), ctx)
     assert s3.phase is Phase.DETOUR
+
+
+def test_a_goal_reached_over_a_loop_closure_docks_at_once():
+    # goal 10 is reached over the closure 3-10 (one place, seen from route 1): its view says
+    # the goal is behind (along -1) at error 0.13 > goal_near_error 0.07 and never nearer --
+    # on the route that would converge on; over the closure, after min_node_cycles, it docks
+    ctx = _ctx(goal=10)
+    s = _following(path=(1, 2, 3, 10), k=3, track=Track(along=-1.0, cycles=2, driven=0.0))
+    s1, cmd = step(s, _obs((10, _view(60, along=-1.0, error=0.13))), ctx)
+    assert cmd is None and s1.phase is Phase.DOCK and s1.visited == (10,)
+    # the same view on the route edge 3-4 (goal 4): converge on
+    s2, cmd = step(_following(k=3, track=Track(along=-1.0, cycles=2)),
+                   _obs((4, _view(60, along=-1.0, error=0.13))), _ctx())
+    assert s2.phase is Phase.FOLLOW and cmd.label == "converge"
+
+
+def test_weak_looks_that_agree_while_approaching_localize_as_a_sequence():
+    ctx = _ctx()
+    # each look alone fails (obs.localized None: 14 inliers < 20 at confidence < 0.6); the
+    # candidate 2 is usable and straight ahead: the robot approaches at 0.15 m/s, 3 cm a cycle
+    d = np.array([1.0, 0.0])
+    cand = ViewComparison(30, 14, 0.3, 0.0, np.zeros(2), 0.1, True, direction=d)
+    obs = Observation({2: cand}, candidate=2, candidates=((2, 14), (11, 3)))
+    s = NavState(phase=Phase.LOCALIZE)
+    counted = []
+    for _ in range(30):
+        s, _ = step(s, obs, ctx)
+        if s.phase is not Phase.LOCALIZE:
+            break
+        counted.append(s.sequence.looks)
+    # a look counts once 0.1 m is driven: at cycles 1, 5 and 9 (0.03 m a cycle: 0.12 m after 4);
+    # the third makes 3 x 14 = 42 >= 40 with no rival (11 is 1 m away along the graph, the
+    # closure costing 0) and the last look sees node 2: localized at cycle 9, on to follow
+    assert counted == [1, 1, 1, 1, 2, 2, 2, 2] and s.phase is Phase.FOLLOW
+    assert s.path[0] == 2 and s.start_node == 2

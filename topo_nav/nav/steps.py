@@ -226,9 +226,14 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     track = track.update(cmp, back, f.smoothing, f.lateral_clip)
     s = replace(s, lost=0, track=track)
     # the goal is abeam or behind, and the robot is or has been near it (the error grows
-    # again once it has driven past: the frame it stopped on may already be beyond)
+    # again once it has driven past: the frame it stopped on may already be beyond). Reached
+    # over a loop closure, the node just passed is the goal's own place seen from another
+    # route, perhaps the other way round: following the goal's heading from there drives away
+    # from it (random1 in warm light: 1.9 m), docking closes the few decimetres either way
+    closure = last and k > 0 and ctx.edge(path[k - 1], path[k]).get("kind") == "loop_closure"
     if last and track.cycles >= f.min_node_cycles and (
-        (track.along < g.goal_along and min(cmp.error, s.best) < g.goal_near_error * fe)
+        closure
+        or (track.along < g.goal_along and min(cmp.error, s.best) < g.goal_near_error * fe)
         or cmp.error < g.goal_error * fe
     ):
         return at_goal(s, ctx), None
