@@ -16,6 +16,7 @@ import pytest
 pytest.importorskip("pybullet")
 
 from sim.runs import RouteCase, run_case
+from topo_nav.nav.map import TopoMap
 
 pytestmark = pytest.mark.slow
 
@@ -38,15 +39,10 @@ CASES = [
 
 
 # Known failures, kept running so a fix shows up as XPASS. two_rooms_people, which drifted into
-# the door frame, passes since the lateral error is taken in the keyframe's frame.
-KNOWN_FAILURES: dict[str, str] = {
-    # passed at 23cde9a, fails since the changes of issue 11 (session 5): the robot cycles
-    # between the two routes' nodes near their crossing (visited 5, 21, 6, 12, 13, 5, ...) and
-    # gives up after 30 re-plans; neither the keyframe bounds, the kidnap detection, the
-    # graph-distance rivals, the arrival check nor the approach of a failed localization alone
-    # is the cause (each reverted alone, it still fails): not found yet
-    "office_two_routes": "regression of issue 11's changes, cause not found (see comment)",
-}
+# the door frame, passes since the lateral error is taken in the keyframe's frame;
+# office_two_routes since teach's loop closures no longer take the repeat's weak rule and a
+# contact from the side is no obstacle on the edge (session 6).
+KNOWN_FAILURES: dict[str, str] = {}
 
 
 def _param(case: RouteCase):
@@ -66,6 +62,14 @@ def test_route(case, tmp_path):
     assert all(len(t.nodes) >= 2 for t in taught)
     if len(case.routes) > 1:
         assert any(t.closures for t in taught[1:]), "the routes were not joined"
+    # every loop closure joins two views of one place, judged on ground truth: those found
+    # lie up to 1 m apart (keyframes 0.2-0.8 m apart on each route); the wrong ones that sent
+    # office_two_routes round in circles were 1.9 and 2.5 m apart
+    with TopoMap.open(tmp_path / f"{case.name}.db", readonly=True) as m:
+        for e in m.edges():
+            if e.kind == "loop_closure":
+                a, b = m.node(e.a).info.gt_pose, m.node(e.b).info.gt_pose
+                assert math.dist(a[:2], b[:2]) < 1.2, f"closure {e.a}-{e.b}: {a} {b}"
     assert res.reached, summary
     assert res.position_error <= 0.25, summary
     assert res.heading_error <= math.radians(15.0), summary

@@ -360,6 +360,12 @@ def test_the_max_yields_plus_first_side_bump_fails_the_edge():
     s = _following(k=1, yields=P.recovery.max_yields)  # 3 side bumps waited out already
     s, cmd = step(s, _obs((2, _view(60)), (3, _view(40)), collided=True, bearing=1.5), ctx)
     assert cmd.wait is False and s.phase is Phase.BACK_OFF and s.blocked == {(1, 2)}
+    # a contact from the side (1.5 rad > yield_bearing 60 deg) is no obstacle on the edge:
+    # no static check, so never held nor detoured round; a bump ahead is checked
+    assert s.bump_edge is None
+    s = _following(k=1)
+    s, _ = step(s, _obs((2, _view(60)), (3, _view(40)), collided=True, bearing=0.2), ctx)
+    assert s.bump_edge == (1, 2) and s.bump_at == pytest.approx(0.2)
 
 
 def test_give_up_after_max_replans():
@@ -592,3 +598,15 @@ def test_weak_looks_that_agree_while_approaching_localize_as_a_sequence():
     # closure costing 0) and the last look sees node 2: localized at cycle 9, on to follow
     assert counted == [1, 1, 1, 1, 2, 2, 2, 2] and s.phase is Phase.FOLLOW
     assert s.path[0] == 2 and s.start_node == 2
+
+
+def test_one_lucky_view_under_the_goal_error_does_not_stop():
+    ctx = _ctx()
+    # the goal ahead (along > 0), a view at error 0.005 < goal_error 0.012 after ones at 0.1:
+    # the larger of the two in a row is 0.1, converge on; a second at 0.008: stop (dock)
+    s = _following(k=3, track=Track(along=1.0, cycles=5, last_error=0.1))
+    s1, cmd = step(s, _obs((4, _view(60, error=0.005))), ctx)
+    assert s1.phase is Phase.FOLLOW and cmd.label == "converge"
+    assert s1.best == pytest.approx(0.1)  # the settling weighs the pair too
+    s2, cmd = step(s1, _obs((4, _view(60, error=0.008))), ctx)
+    assert cmd is None and s2.phase is Phase.DOCK

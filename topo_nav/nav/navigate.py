@@ -191,6 +191,7 @@ class Navigator:
         self._thumbnails: dict[int, np.ndarray] = {}
         # a node's last visual compass: (frame, rotation), to turn its thumbnail by
         self._compass: dict[int, tuple[int, float]] = {}
+        self._goal: int | None = None  # of the run going on
         self._bumper = robot if isinstance(robot, Bumper) else None
         self._bearing = robot if isinstance(robot, BumpBearing) else None
         self._latency = robot if isinstance(robot, FrameLatency) else None
@@ -238,8 +239,11 @@ class Navigator:
     def _exposed(self, pano: np.ndarray, node: int | None) -> np.ndarray:
         """The view as exposed for comparing with ``node`` (None: the map, localizing): scaled
         per sector to its thumbnail when its compass is fresh (seen in the last
-        :data:`COMPASS_FRAMES` frames), else as a whole to its mean."""
-        compass = self._compass.get(node) if node is not None else None
+        :data:`COMPASS_FRAMES` frames), else as a whole to its mean. The goal is always
+        scaled as a whole: its stop and docking weigh small scale and bearing differences,
+        which the sectors' smooth gain tilts (field3 in low sun: "reached" 0.50 m off with
+        it, 0.10 m without)."""
+        compass = self._compass.get(node) if node is not None and node != self._goal else None
         if compass is not None and self.frames - compass[0] <= COMPASS_FRAMES:
             return exposure_matched_to(pano, self.thumbnail(node), compass[1])
         return exposure_matched(pano, self.exposure(node))
@@ -334,6 +338,7 @@ class Navigator:
         """Go to ``goal`` (node id or label): localize, plan, follow, dock, align, check."""
         wall0 = time.perf_counter()
         goal_id = self.map.resolve(goal)
+        self._goal = goal_id
         scale = scene_scale(self.graph, goal_id, self.keyframe, self.params.compare)
         ctx = NavContext(self.graph, goal_id, self.params, scale)
         prev = self.state

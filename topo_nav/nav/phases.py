@@ -82,6 +82,10 @@ __all__ = [
 LOCALIZE_ATTEMPTS = 12
 #: Turn rate between failed localization looks [rad/s] (another part of the scene).
 LOCALIZE_TURN = 0.5
+#: Views in a row whose largest scale error the goal's stops weigh (the goal error, the near
+#: error, the settling): one view can be luck where the features are far (field3 in low sun:
+#: 0.0036 at 0.46 m from the goal, a false success; the error per metre there is 0.05).
+GOAL_VIEWS = 2
 #: Speed of homing on the best candidate between failed localization looks [m/s].
 APPROACH_SPEED = 0.15
 #: Hops from the last node homed on within which re-localization looks first.
@@ -132,6 +136,8 @@ class Track:
             commanded since [rad]; None before the first view.
         level: running mean of the inliers against this node (0 before the first view).
         collapsed: consecutive views with inliers below ``collapse_fraction`` of ``level``.
+        last_error: the scale error of the last view (inf before the first): the goal's stops
+            weigh the larger of two views in a row (:data:`GOAL_VIEWS`).
     """
 
     along: float = math.inf
@@ -142,6 +148,7 @@ class Track:
     compass: float | None = None
     level: float = 0.0
     collapsed: int = 0
+    last_error: float = math.inf
 
     def next_node(self) -> Track:
         """The track of the next node: the lateral error carries over (same route)."""

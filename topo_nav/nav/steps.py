@@ -231,10 +231,13 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     # route, perhaps the other way round: following the goal's heading from there drives away
     # from it (random1 in warm light: 1.9 m), docking closes the few decimetres either way
     closure = last and k > 0 and ctx.edge(path[k - 1], path[k]).get("kind") == "loop_closure"
+    error = max(cmp.error, track.last_error)  # two views in a row (ph.GOAL_VIEWS)
+    track = replace(track, last_error=cmp.error)
+    s = replace(s, track=track)
     if last and track.cycles >= f.min_node_cycles and (
         closure
-        or (track.along < g.goal_along and min(cmp.error, s.best) < g.goal_near_error * fe)
-        or cmp.error < g.goal_error * fe
+        or (track.along < g.goal_along and min(error, s.best) < g.goal_near_error * fe)
+        or error < g.goal_error * fe
     ):
         return at_goal(s, ctx), None
     bearing = obs.bump_bearing if obs.collided else None
@@ -263,7 +266,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     s, cmd = act(s, ctx, "converge" if last else "follow", target, cmp, v, omega,
                   follow_v=v, track=track)  # fmt: skip
     if last:
-        s = _settle(s, cmp.error, ctx)
+        s = _settle(s, error, ctx)
         if s.best < g.settle_error * fe and s.since >= g.settle_cycles:
             s = at_goal(s, ctx)
     return s, cmd
@@ -281,8 +284,8 @@ def _edge_failed(s: NavState, obs: Observation, ctx: NavContext, strong: bool = 
     node is passed it is already heading out along the first edge) and fail. A bump with the
     view ``strong`` (its inliers at least a quarter of their level: the robot is where it
     believes; an obstacle in front of the camera hides much of the view)
-    may find a static obstacle on the edge (the pause's snapshots); with a weak view the robot
-    may be off its route, and the wall it met says nothing about the edge."""
+    may find a static obstacle on the edge (the pause's snapshots) if it is ahead; with a weak
+    view the robot may be off its route, and the wall it met says nothing about the edge."""
     path, k = s.path, s.k
     edge = None
     if k > 0:
@@ -291,8 +294,13 @@ def _edge_failed(s: NavState, obs: Observation, ctx: NavContext, strong: bool = 
         edge = (path[0], path[1])
     if edge is not None:
         s = replace(s, blocked=s.blocked | {edge})
-    if obs.collided and strong:
-        s = replace(s, bump_edge=edge, bump_at=obs.bump_bearing)
+    # only a bump ahead can be an obstacle on the edge: a contact from the side that stays
+    # (the max_yields + 1-th: the robot rubs along a desk beside its route) is re-planned
+    # only -- held and detoured round, it sent office_two_routes a metre off its route
+    bearing = obs.bump_bearing
+    ahead = bearing is None or abs(bearing) <= ctx.params.recovery.yield_bearing
+    if obs.collided and strong and ahead:
+        s = replace(s, bump_edge=edge, bump_at=bearing)
     why = "collided" if obs.collided else "over its time budget"
     return fail(s, obs, ctx, f"edge {edge} {why}")
 

@@ -271,7 +271,11 @@ class Teacher:
             np.stack([self._descriptors[n] for n in among]),
             self._keyframe,
             graph=self.map.graph(),
-            params=LocalizeParams(min_inliers=self.params.closure_min_inliers),
+            # the closure's own count, without the weak rule of repeat localization (12
+            # inliers at confidence 0.6): with it, office_two_routes joined views 1.9 and
+            # 2.5 m apart, and the robot cycled through them
+            params=LocalizeParams(min_inliers=self.params.closure_min_inliers,
+                                  weak_inliers=self.params.closure_min_inliers),
         )
         loc = localizer.localize(features=feats, descriptor=descriptor)
         if not loc.localized or loc.node is None:
