@@ -602,11 +602,17 @@ def test_weak_looks_that_agree_while_approaching_localize_as_a_sequence():
 
 def test_one_lucky_view_under_the_goal_error_does_not_stop():
     ctx = _ctx()
-    # the goal ahead (along > 0), a view at error 0.005 < goal_error 0.012 after ones at 0.1:
-    # the larger of the two in a row is 0.1, converge on; a second at 0.008: stop (dock)
+    # the goal ahead (along > 0), a view at error 0.005 < goal_error 0.012 after one at 0.1:
+    # the larger of the two in a row is 0.1, converge on; a second at 0.008: stop (dock). A
+    # node not passed keeps this view's error against the next node, and hands it on as that
+    # node's last error when it is passed
+    t = _following(k=2, track=Track(along=1.0, cycles=5, driven=0.0))
+    t, _ = step(t, _obs((3, _view(60)), (4, _view(80, error=0.2))), ctx)
+    assert t.k == 2 and t.track.next_error == pytest.approx(0.2)
+    assert t.track.next_node().last_error == pytest.approx(0.2)
     s = _following(k=3, track=Track(along=1.0, cycles=5, last_error=0.1))
     s1, cmd = step(s, _obs((4, _view(60, error=0.005))), ctx)
     assert s1.phase is Phase.FOLLOW and cmd.label == "converge"
-    assert s1.best == pytest.approx(0.1)  # the settling weighs the pair too
+    assert s1.best == pytest.approx(0.005)  # the settling weighs single views
     s2, cmd = step(s1, _obs((4, _view(60, error=0.008))), ctx)
     assert cmd is None and s2.phase is Phase.DOCK

@@ -82,9 +82,11 @@ __all__ = [
 LOCALIZE_ATTEMPTS = 12
 #: Turn rate between failed localization looks [rad/s] (another part of the scene).
 LOCALIZE_TURN = 0.5
-#: Views in a row whose largest scale error the goal's stops weigh (the goal error, the near
-#: error, the settling): one view can be luck where the features are far (field3 in low sun:
-#: 0.0036 at 0.46 m from the goal, a false success; the error per metre there is 0.05).
+#: Views in a row whose largest scale error the goal stop on ``goal_error`` weighs: one view
+#: can be luck where the features are far (field3 in low sun: 0.0036 at 0.46 m from the goal,
+#: a false success; the error per metre there is 0.05). The stop behind the goal once near,
+#: and the settling, weigh single views: 0.3 m past the office goal the error swings 0.05-0.2
+#: from view to view; weighing pairs there, the robot stopped late, 0.80 m past, "reached".
 GOAL_VIEWS = 2
 #: Speed of homing on the best candidate between failed localization looks [m/s].
 APPROACH_SPEED = 0.15
@@ -137,7 +139,9 @@ class Track:
         level: running mean of the inliers against this node (0 before the first view).
         collapsed: consecutive views with inliers below ``collapse_fraction`` of ``level``.
         last_error: the scale error of the last view (inf before the first): the goal's stops
-            weigh the larger of two views in a row (:data:`GOAL_VIEWS`).
+            weigh the larger of two views in a row (:data:`GOAL_VIEWS`) ...
+        next_error: ... and the last view's error against the next node, which becomes its
+            ``last_error`` when the node is passed (inf: none usable).
     """
 
     along: float = math.inf
@@ -149,10 +153,12 @@ class Track:
     level: float = 0.0
     collapsed: int = 0
     last_error: float = math.inf
+    next_error: float = math.inf
 
     def next_node(self) -> Track:
-        """The track of the next node: the lateral error carries over (same route)."""
-        return Track(lateral=self.lateral)
+        """The track of the next node: the lateral error carries over (same route), and the
+        last view's error against it (it was the next node) is its last error."""
+        return Track(lateral=self.lateral, last_error=self.next_error)
 
     def turned(self, omega: float, dt: float) -> Track:
         """The expected compass after turning at ``omega`` [rad/s] for ``dt`` [s]."""

@@ -202,6 +202,8 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             s = replace(s, visited=(*s.visited, path[k]), bumps=0, edge_start=s.t,
                         edge_budget=budget(ctx, path, k + 1), yields=0)  # fmt: skip
             k, cmp, track = k + 1, nxt, track.next_node()
+        else:
+            track = replace(track, next_error=nxt.error if nxt.usable else math.inf)
     # a node less than goal_merge before the goal is the goal's own place (a route's end is
     # written as a keyframe of its own, often a few centimetres past the last one): homed on
     # as the goal, slowing into it, not driven through at cruise speed
@@ -231,12 +233,14 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     # route, perhaps the other way round: following the goal's heading from there drives away
     # from it (random1 in warm light: 1.9 m), docking closes the few decimetres either way
     closure = last and k > 0 and ctx.edge(path[k - 1], path[k]).get("kind") == "loop_closure"
-    error = max(cmp.error, track.last_error)  # two views in a row (ph.GOAL_VIEWS)
+    # "on the goal" weighs two views in a row (ph.GOAL_VIEWS); "behind it, and was near" and
+    # the settling one: the error of a view 0.3 m past a goal swings 0.05-0.2 from view to view
+    error = max(cmp.error, track.last_error)
     track = replace(track, last_error=cmp.error)
     s = replace(s, track=track)
     if last and track.cycles >= f.min_node_cycles and (
         closure
-        or (track.along < g.goal_along and min(error, s.best) < g.goal_near_error * fe)
+        or (track.along < g.goal_along and min(cmp.error, s.best) < g.goal_near_error * fe)
         or error < g.goal_error * fe
     ):
         return at_goal(s, ctx), None
@@ -266,7 +270,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     s, cmd = act(s, ctx, "converge" if last else "follow", target, cmp, v, omega,
                   follow_v=v, track=track)  # fmt: skip
     if last:
-        s = _settle(s, error, ctx)
+        s = _settle(s, cmp.error, ctx)
         if s.best < g.settle_error * fe and s.since >= g.settle_cycles:
             s = at_goal(s, ctx)
     return s, cmd
