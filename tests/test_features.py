@@ -18,6 +18,7 @@ from topo_nav.homing.features import (
     FeatureParams,
     Features,
     exposure_matched,
+    exposure_matched_to,
     extract_features,
     match_descriptors,
     match_features,
@@ -341,3 +342,31 @@ def test_exposure_matched_gain_is_bounded():
     white = np.full((40, 200), 200, np.uint8)
     assert exposure_matched(white, 10.0).max() == 50  # at least 1/4
     assert np.array_equal(exposure_matched(white, 0.0), white)  # no reference: as it is
+
+
+def test_exposure_matched_to_undoes_uneven_light_where_the_reference_is(pano):
+    import cv2
+
+    grey = pano if pano.ndim == 2 else pano.mean(axis=2).astype(np.uint8)
+    w = grey.shape[1]
+    thumb = cv2.resize(grey, (254, 43), interpolation=cv2.INTER_AREA)  # a keyframe thumbnail
+    shift = w // 8  # the robot turned by 2 pi / 8 since the keyframe: columns move right
+    view = np.roll(grey, shift, axis=1).astype(np.float64)
+    view[:, : w // 2] *= 0.3  # half the view in shade
+    view = view.astype(np.uint8)
+    want = np.roll(grey, shift, axis=1).astype(np.float64)
+
+    def quarter_errors(img):  # relative error of each quarter's mean against the lit view's
+        q = w // 4
+        return [abs(img[:, i * q:(i + 1) * q].mean() / want[:, i * q:(i + 1) * q].mean() - 1)
+                for i in range(4)]
+
+    turned = exposure_matched_to(view, thumb, 2 * np.pi * shift / w)
+    assert max(quarter_errors(turned)) < 0.06
+    # the reference not turned: its cells fall on other parts of the view
+    assert max(quarter_errors(exposure_matched_to(view, thumb, 0.0))) > 0.1
+    # one gain for the whole view leaves the shade dark and the light too bright
+    assert max(quarter_errors(exposure_matched(view, float(grey.mean())))) > 0.3
+    # within the tolerance of the reference's mean: as it came
+    assert np.array_equal(exposure_matched_to(np.roll(grey, shift, axis=1), thumb, 0.0),
+                          np.roll(grey, shift, axis=1))

@@ -52,6 +52,7 @@ from topo_nav.homing.features import (
 )
 from topo_nav.homing.outliers import reject_outliers
 from topo_nav.homing.panorama import check_panorama
+from topo_nav.nav.sequence import within
 
 if TYPE_CHECKING:
     from topo_nav.nav.map import TopoMap
@@ -466,8 +467,5 @@ class Localizer:
         if p.exclude_hops:
             near |= set(nx.single_source_shortest_path_length(g, nid, cutoff=p.exclude_hops))
         if p.exclude_distance:
-            near |= set(nx.single_source_dijkstra_path_length(
-                g, nid, cutoff=p.exclude_distance,
-                weight=lambda _a, _b, e: 0.0 if e.get("kind") == "loop_closure"
-                else float(e.get("cost", 1.0))))  # fmt: skip
+            near |= within(g, nid, p.exclude_distance)
         return near

@@ -1,0 +1,218 @@
+"""The navigator's state machine, step by step, when things go wrong: a kidnapping, a new
+obstacle, localization that fails and approaches its best candidate, and a sequence of weak
+looks. Made-up views, no images, no simulator; the map and the helpers are those of
+``tests/test_steps.py`` (its module docstring), the expected numbers derived in the comments
+from the default parameters.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import networkx as nx
+import numpy as np
+import pytest
+from test_steps import P, _ctx, _following, _obs, _run, _view
+
+from topo_nav.nav.keyframe import ViewComparison
+from topo_nav.nav.phases import Look, NavContext, NavState, Observation, Phase, Track
+from topo_nav.nav.steps import needs, step
+
+# --------------------------------------------------------------------------- a kidnapping
+
+
+def _tracked(compass: float = 0.0, level: float = 60.0) -> NavState:
+    """Homing on node 2 for a while: 60 inliers on average, the compass expected at
+    ``compass``."""
+    return _following(k=1, track=Track(along=1.0, cycles=5, driven=0.1, compass=compass,
+                                       level=level))  # fmt: skip
+
+
+def test_a_view_that_jumps_stops_and_localizes_globally():
+    # 30 inliers < 0.7 * 60 = 42, and the compass moved 1.2 rad with nothing commanded
+    # (> jump_angle 0.7): carried away. No bump, so re-plan at once: globally (LOCALIZE, not
+    # RELOCALIZE near node 2, which the robot is no longer near)
+    ctx = _ctx()
+    s, cmd = step(_tracked(), _obs((2, _view(30, rotation=1.2)), (3, _view(10, usable=False))),
+                  ctx)  # fmt: skip
+    assert s.phase is Phase.LOCALIZE and s.replans == 1, s
+    assert "jumped" in s.reason and s.last_target is None
+    assert cmd.v == 0.0 and cmd.omega == 0.0
+
+
+def test_a_commanded_turn_or_a_strong_view_is_no_jump():
+    ctx = _ctx()
+    nxt = (3, _view(10, usable=False))
+    # the robot was turned: 1.1 rad expected, 1.2 seen (0.1 rad apart): follows on
+    s, _ = step(_tracked(compass=1.1), _obs((2, _view(30, rotation=1.2)), nxt), ctx)
+    assert s.phase is Phase.FOLLOW
+    # a compass off by 1.2 rad on a view as strong as ever (60 >= 42): a glitch, follows on
+    s, _ = step(_tracked(), _obs((2, _view(60, rotation=1.2)), nxt), ctx)
+    assert s.phase is Phase.FOLLOW
+    # the same jump on a stale frame (the same image again) is not judged
+    stale = Observation({2: _view(30, rotation=1.2), 3: _view(10, usable=False)}, stale=True)
+    s, _ = step(_tracked(), stale, ctx)
+    assert s.phase is Phase.FOLLOW
+
+
+def test_inliers_that_collapse_for_five_views_stop():
+    # 15 inliers (usable: >= 12) < 0.3 * 60 = 18, compass steady: the 5th such view in a row
+    # (collapse_cycles) fails and localizes globally; the level stays 60 meanwhile
+    ctx = _ctx()
+    obs = _obs((2, _view(15, rotation=0.0)), (3, _view(10, usable=False)))
+    s, _ = _run(_tracked(), obs, ctx, 4)
+    assert s.phase is Phase.FOLLOW and s.track.collapsed == 4 and s.track.level == 60.0
+    s, _ = step(s, obs, ctx)
+    assert s.phase is Phase.LOCALIZE and "jumped" in s.reason
+
+
+def test_a_failure_homing_on_node_0_relocalizes_near_it():
+    # node 0 is a node like any other (it used to count as no last target): the 8th lost view
+    # in a row (lost_cycles) homing on it re-localizes near it, not globally
+    g = nx.Graph()
+    g.add_edge(0, 1, cost=0.5, kind="route")
+    ctx = NavContext(g, 1, P)
+    s = NavState(phase=Phase.FOLLOW, path=(0, 1), k=0, lost=7, edge_budget=40.0)
+    lost = _view(3, usable=False)
+    s, _ = step(s, _obs((0, lost), (1, lost)), ctx)
+    assert s.phase is Phase.RELOCALIZE and s.last_target == 0, s
+
+
+# --------------------------------------------------------------------------- a new obstacle
+
+
+def _bumped_ahead(bearing: float = 0.3, change: float = 0.0) -> NavState:
+    """Homing on node 2 (edge (1, 2)), a bump ahead, slightly to the left: backed off and
+    paused, the pause's two snapshots taken (``change`` between them), its last cycle next."""
+    ctx = _ctx()
+    s, _ = step(_following(k=1), _obs((2, _view()), (3, _view(10, usable=False)),
+                                      collided=True, bearing=bearing), ctx)  # fmt: skip
+    assert s.phase is Phase.BACK_OFF and s.bump_edge == (1, 2) and (1, 2) in s.blocked
+    # back off 0.3 m at 0.15 m/s: 10 cycles, no longer touching; then the pause
+    s, _ = _run(s, _obs(), ctx, 11)
+    assert s.phase is Phase.PAUSE and s.bumps == 1 and s.count == 0
+    # the pause: 1 bump x 4 s = 20 cycles; a snapshot after the first (the robot has stopped
+    # rolling) and 10 later (2 s), nothing looked at in between
+    assert needs(s, ctx) is None
+    s, _ = step(s, Observation(), ctx)
+    assert needs(s, ctx) == Look(snapshot=True, sector=bearing)
+    s, _ = step(s, Observation(change=None), ctx)  # the first: nothing to compare
+    s, _ = _run(s, _obs(), ctx, 9)
+    assert needs(s, ctx) == Look(snapshot=True, sector=bearing)
+    s, _ = step(s, Observation(change=change), ctx)
+    assert s.pause_change == change
+    s, _ = _run(s, _obs(), ctx, 8)
+    assert s.phase is Phase.PAUSE and s.count == 20
+    return s
+
+
+def test_a_static_obstacle_is_held_and_a_detour_goes_round_it():
+    ctx = _ctx()
+    s = _bumped_ahead(bearing=0.3, change=0.0)
+    # nothing changed round the bump in 2 s: static. Held, and one detour, on the right
+    # (the bump was on the left)
+    s, _ = step(s, _obs(), ctx)
+    assert s.phase is Phase.DETOUR and s.sign == -1.0 and (1, 2) in s.held
+    # the legs, by hand: turn 70 deg at 0.8 rad/s = 7.6 -> 8 cycles; 0.6 m at 0.15 m/s = 20
+    # cycles; turn back 8; 1.0 m at 0.15 m/s = 33.3 -> 33
+    cmds = []
+    while s.phase is Phase.DETOUR:
+        s, cmd = step(s, _obs(), ctx)
+        if cmd is not None:
+            cmds.append((cmd.v, cmd.omega))
+    legs = [(0.0, -0.8)] * 8 + [(0.15, 0.0)] * 20 + [(0.0, 0.8)] * 8 + [(0.15, 0.0)] * 33
+    assert cmds == legs
+    # then homing on node 2 again, the edge no longer blocked (the robot is past it)
+    assert s.phase is Phase.FOLLOW and s.path[s.k] == 2
+    assert (1, 2) not in s.blocked and (1, 2) not in s.held and (1, 2) in s.detoured
+
+
+def test_a_person_in_the_way_is_not_held():
+    ctx = _ctx()
+    s = _bumped_ahead(change=0.3)  # 30 % of the sector changed: it moved
+    s, _ = step(s, _obs(), ctx)
+    assert s.phase is Phase.RELOCALIZE and not s.held
+
+
+def test_no_route_left_round_a_held_edge_stops_blocked():
+    ctx = _ctx()
+    # route 1-2-3-4 is the only way from 1 to 4: (2, 3) held (and blocked) -> no path, and a
+    # held edge is never unblocked: the run ends, "blocked"
+    s = NavState(phase=Phase.RELOCALIZE, last_target=1, blocked=frozenset({(2, 3)}),
+                 held=frozenset({(2, 3)}))  # fmt: skip
+    s2, _ = step(s, _obs((1, _view(80))), ctx)
+    assert s2.phase is Phase.FAILED and s2.reason.startswith("blocked"), s2.reason
+    # blocked by a person only: unblocked again, as every way is blocked (it may have moved)
+    s3, _ = step(replace(s, held=frozenset()), _obs((1, _view(80))), ctx)
+    assert s3.phase is Phase.FOLLOW and s3.path == (1, 2, 3, 4) and not s3.blocked
+
+
+def test_a_detour_that_bumps_ends_and_keeps_the_edge_held():
+    ctx = _ctx()
+    s = _bumped_ahead(change=0.0)
+    s, _ = step(s, _obs(), ctx)
+    s, _ = _run(s, _obs(), ctx, 5)  # turning away
+    s, _ = step(s, _obs(collided=True, bearing=0.0), ctx)
+    assert s.phase is Phase.BACK_OFF and s.bump_edge == (1, 2) and (1, 2) in s.held
+    assert "detour" in s.reason
+
+
+def test_a_failed_localization_homes_on_its_best_candidate():
+    ctx = _ctx()
+    # the steering direction says node 3 lies ahead and a little left, at atan2(0.2, 1.0) =
+    # 0.197 rad: drive at 0.15 m/s x cos(0.197) = 0.147 and turn at 1.5 x 0.197 = 0.296 rad/s
+    # (turn_and_drive)
+    d = np.array([1.0, 0.2]) / math.hypot(1.0, 0.2)
+    cand = ViewComparison(30, 20, 0.3, 0.0, np.zeros(2), 0.1, True, direction=d)
+    s = NavState(phase=Phase.LOCALIZE)
+    s2, cmd = step(s, Observation({3: cand}, candidate=3), ctx)
+    assert s2.phase is Phase.LOCALIZE and s2.attempt == 1
+    assert cmd.v == pytest.approx(0.15 * math.cos(math.atan2(0.2, 1.0)), abs=1e-6)
+    assert cmd.omega == pytest.approx(1.5 * math.atan2(0.2, 1.0), abs=1e-6)
+    # an unusable candidate: only the little turn of old
+    weak = ViewComparison(8, 5, 0.1, 0.0, np.zeros(2), 0.0, False)
+    _, cmd = step(s, Observation({3: weak}, candidate=3), ctx)
+    assert cmd.v == 0.0 and cmd.omega == pytest.approx(0.5)
+    # a bump while approaching: back off, and localize globally after
+    s3, _ = step(s, Observation({3: cand}, candidate=3, collided=True, bump_bearing=0.0), ctx)
+    assert s3.phase is Phase.BACK_OFF and s3.last_target is None
+
+
+def test_a_taught_way_round_a_static_obstacle_beats_a_detour():
+    # two routes from 1 to 4, 1-2-4 and 1-3-4, 1 m each: held (1, 2), the way by 3 costs 1 m,
+    # no more than the planned 1 m + detour_max_extra 5 m: re-plan, no detour
+    g = nx.Graph()
+    for a, b in ((1, 2), (2, 4), (1, 3), (3, 4)):
+        g.add_edge(a, b, cost=0.5, kind="route")
+    ctx = NavContext(g, 4, P)
+    s = NavState(phase=Phase.PAUSE, path=(1, 2, 4), k=1, bumps=1, count=20, last_target=2,
+                 blocked=frozenset({(1, 2)}), bump_edge=(1, 2), bump_at=0.0,
+                 pause_change=0.0)  # fmt: skip
+    s2, _ = step(s, Observation(), ctx)
+    assert s2.phase is Phase.RELOCALIZE and (1, 2) in s2.held and not s2.detoured
+    # the way round 40 m longer: detour
+    g.edges[1, 3]["cost"] = 40.0
+    s3, _ = step(s, Observation(), ctx)
+    assert s3.phase is Phase.DETOUR
+
+
+def test_weak_looks_that_agree_while_approaching_localize_as_a_sequence():
+    ctx = _ctx()
+    # each look alone fails (obs.localized None: 14 inliers < 20 at confidence < 0.6); the
+    # candidate 2 is usable and straight ahead: the robot approaches at 0.15 m/s, 3 cm a cycle
+    d = np.array([1.0, 0.0])
+    cand = ViewComparison(30, 14, 0.3, 0.0, np.zeros(2), 0.1, True, direction=d)
+    obs = Observation({2: cand}, candidate=2, candidates=((2, 14), (11, 3)))
+    s = NavState(phase=Phase.LOCALIZE)
+    counted = []
+    for _ in range(30):
+        s, _ = step(s, obs, ctx)
+        if s.phase is not Phase.LOCALIZE:
+            break
+        counted.append(s.sequence.looks)
+    # a look counts once 0.1 m is driven: at cycles 1, 5 and 9 (0.03 m a cycle: 0.12 m after 4);
+    # the third makes 3 x 14 = 42 >= 40 with no rival (11 is 1 m away along the graph, the
+    # closure costing 0) and the last look sees node 2: localized at cycle 9, on to follow
+    assert counted == [1, 1, 1, 1, 2, 2, 2, 2] and s.phase is Phase.FOLLOW
+    assert s.path[0] == 2 and s.start_node == 2
