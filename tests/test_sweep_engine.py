@@ -222,7 +222,9 @@ def test_worker_lost_twice_is_an_error(cluster, tmp_path):
     recs = {r["run"]: r for r in out.records}
     assert recs["end"]["status"] == "error" and recs["end"]["attempts"] == 2
     assert recs["end"]["reason"].startswith("worker lost twice: KilledWorker")
+    # queued behind 'end' on the dying worker or not, it never ran there: its retry is unused
     assert recs["mid_offset"]["status"] == "done" and recs["mid_offset"]["success"]
+    assert recs["mid_offset"]["attempts"] == 1
     cluster[1].wait_for_workers(2, timeout=60)  # the nannies brought them back
 
 

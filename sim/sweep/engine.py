@@ -28,6 +28,8 @@ Faults, each one a record with status ``"error"``, the reason and the traceback:
 - a lost worker: the task is submitted again once (``attempts`` 2; on the local cluster Dask's
   own ``allowed-failures`` is 0 so Dask does not retry behind it; a remote scheduler's own
   setting applies first); lost a second time: "worker lost twice: <Dask's KilledWorker>".
+  A task lost with a worker it had not started on (Dask had only queued it there: the runs of
+  a map often wait on the worker that holds it) is submitted again without using its retry.
 
 Resume: records in ``DIR/runs`` whose key matches a run of this sweep are loaded and skipped
 (``rerun_failed``: only those that succeeded), and a map already in ``DIR/maps`` is not taught
@@ -123,7 +125,8 @@ class _Task:
     free: int = 0  # resubmissions that did not count as an attempt (see _Sweep.restarted)
 
 
-#: Resubmissions of one task after a worker the watchdog restarted (not counted as attempts).
+#: Resubmissions of one task after a worker the watchdog restarted, or one it was only queued
+#: on, was lost (not counted as attempts).
 FREE_RESUBMITS = 3
 #: Times a group's map is sent again from DIR/maps after Dask lost it and its recomputation
 #: was killed too.
@@ -311,11 +314,14 @@ class _Sweep:
         else:
             self.handle_run(fut, task, late)
 
-    def _by_restart(self, fut) -> bool:
-        """Lost on a worker the watchdog restarted (for another task's time-out)."""
+    def _not_the_cause(self, fut) -> bool:
+        """Lost on a worker the watchdog restarted (for another task's time-out), or on one it
+        had not started on: Dask fails every task assigned to a worker that dies, those waiting
+        in its queue too, though only the running one can have killed it."""
         worker = getattr(getattr(fut.exception(), "last_worker", None), "address", None)
         with self.lock:
-            return worker in self.restarted
+            start = self.starts.get(fut.key)
+            return worker in self.restarted or start is None or start[0] != worker
 
     def handle_teach(self, fut, task: _Task, late) -> None:
         ckey = task.ckey
@@ -336,7 +342,7 @@ class _Sweep:
         reason, tb = self._failure(fut, late)
         self._drop_runs(ckey)
         lost = _lost_worker(fut) and late is None
-        if lost and self._by_restart(fut) and task.free < FREE_RESUBMITS:
+        if lost and self._not_the_cause(fut) and task.free < FREE_RESUBMITS:
             self.submit_group(ckey, task.attempt, task.free + 1)
             return
         if lost and task.attempt == 1:
@@ -392,7 +398,7 @@ class _Sweep:
                     self.submit_group(task.ckey)
                     return
                 reason = f"map lost: {reason}"
-            elif self._by_restart(fut) and task.free < FREE_RESUBMITS:
+            elif self._not_the_cause(fut) and task.free < FREE_RESUBMITS:
                 self.submit_run(case, run, self._map_future(task.ckey), task.attempt,
                                 task.free + 1)  # fmt: skip
                 return

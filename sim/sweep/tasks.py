@@ -88,6 +88,9 @@ def announce(phase: str) -> None:
         return
     msg = {"key": w.get_current_task(), "phase": phase, "worker": w.address, "t": time.time()}
     w.log_event(EVENT_TOPIC, msg)
+    # the worker's batched stream sends every 2 ms: a task that kills its worker at once still
+    # gets its start out, which tells the engine it ran there (a lost retry, not a free one)
+    time.sleep(0.05)
 
 
 def teach_case(case: Case, key: str = "", hook: Hook | None = None) -> TaughtMap:
