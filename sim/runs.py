@@ -226,7 +226,7 @@ def teach_route(
                 ev = teacher.observe(pano, odom, gt, force=force, label=label)
                 if observer is not None:  # a recording (sim/recorded.py)
                     observer(pano, ev, odom, gt)
-                if ev.node is not None:
+                if ev.node is not None and not ev.moved:
                     nodes.append(ev.node)
                     closures.extend((ev.node, c) for c in ev.closures)
                 if progress is not None:

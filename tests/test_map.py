@@ -423,3 +423,33 @@ def test_add_node_with_its_edge_in_one_transaction(map_path):
         with pytest.raises(InputError, match="edge cost"):
             m.add_node(random_features(rng, 20), thumbnail=pano, edge_from=(a, -1.0))
         assert len(m) == 2 and len(m.edges()) == 1  # a refused edge writes no node either
+
+
+def test_replace_keyframe_puts_another_view_in_a_node(map_path):
+    rng = np.random.default_rng(11)
+    pano, other = synthetic_panorama(seed=4), synthetic_panorama(seed=5)
+    with TopoMap.create(map_path) as m:
+        a = m.add_node(random_features(rng, 20), thumbnail=pano, odom_pose=(0, 0, 0))
+        b = m.add_node(random_features(rng, 20), thumbnail=pano, odom_pose=(0.5, 0, 0),
+                       label="end", route=0, edge_from=(a, 0.5))  # fmt: skip
+        c = m.add_node(random_features(rng, 20), thumbnail=pano)
+        m.add_edge(b, c, 0.3, kind="loop_closure")
+        new = random_features(rng, 30)
+        m.replace_keyframe(b, new, thumbnail=other, odom_pose=(0.56, 0.01, 0.1),
+                           gt_pose=(1.0, 2.0, 0.0), edge_from=(a, 0.56))  # fmt: skip
+        node = m.node(b)
+        assert_same_features(node.features, new)
+        assert node.info.odom_pose == pytest.approx((0.56, 0.01, 0.1))
+        assert node.info.gt_pose == pytest.approx((1.0, 2.0, 0.0))
+        assert (node.info.label, node.info.route) == ("end", 0)
+        assert m.edge(a, b).cost == pytest.approx(0.56) and m.edge(b, c).cost == 0.3
+        assert np.array_equal(m.thumbnail(b), m.thumbnail(m.add_node(new, thumbnail=other)))
+        with pytest.raises(InputError, match="existing node"):
+            m.replace_keyframe(99, new, thumbnail=other)
+        with pytest.raises(InputError, match="edge"):
+            m.replace_keyframe(b, new, thumbnail=other, edge_from=(c + 1, 1.0))
+        with pytest.raises(InputError, match="edge cost"):
+            m.replace_keyframe(b, new, thumbnail=other, edge_from=(a, -1.0))
+        # refused: nothing written, the edge's cost included
+        assert_same_features(m.node(b).features, new)
+        assert m.edge(a, b).cost == pytest.approx(0.56)

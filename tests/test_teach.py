@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 
 from topo_nav.errors import MapFileError
+from topo_nav.homing.features import extract_features
 from topo_nav.homing.synthetic import synthetic_panorama
-from topo_nav.nav.map import TopoMap
+from topo_nav.nav.map import TopoMap, keep_strongest
 from topo_nav.nav.teach import Teacher, TeachParams
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -201,3 +202,71 @@ def test_the_inlier_threshold_follows_what_the_keyframe_can_match(tmp_path):
         assert ev.node is None and n > 45
         # a rich scene: 0.35 * n above 45, so the absolute 45 applies
         assert t.inlier_threshold() == min(45, max(24, math.ceil(0.35 * n)))
+
+
+def test_a_routes_end_just_past_the_last_keyframe_moves_into_it(tmp_path):
+    # one place seen again and again while odometry moves on: keyframes only by the upper
+    # bound, at x = 0, 0.5, 1.0, 1.5; then the route's end, forced, 5 cm past the last one
+    pano = synthetic_panorama(360, 64, seed=5)
+    end_view = synthetic_panorama(360, 64, seed=9)
+    params = TeachParams(keyframe_min_distance=0.1, keyframe_max_distance=0.45)
+    for end_x, moved in ((1.55, True), (1.62, False)):
+        with TopoMap.create(tmp_path / f"{end_x}.db") as m:
+            t = Teacher(m, params)
+            for k in range(16):
+                t.observe(pano, (0.1 * k, 0.0, 0.0), force=k == 0,
+                          label="start" if k == 0 else None)  # fmt: skip
+            last = max(m.node_ids())
+            end = (end_x, 0.0, 0.0)
+            ev = t.observe(end_view, end, end, force=True, label="end")
+            assert ev.moved is moved
+            xs = [n.odom_pose[0] for n in m.nodes()]
+            g = m.graph()
+            if moved:  # one node at the end: the end's view, pose and label, its edge longer
+                assert ev.node == last and xs == pytest.approx([0.0, 0.5, 1.0, end_x], abs=1e-6)
+                node = m.node(last)
+                assert node.info.label == "end" and node.info.gt_pose[0] == pytest.approx(end_x)
+                # the end's view, not the one it replaced (the node before still has that)
+                assert not np.array_equal(m.thumbnail(last), m.thumbnail(last - 1))
+                want = keep_strongest(extract_features(end_view), m.params.max_features)
+                assert node.features.bearings == pytest.approx(want.bearings, abs=1e-3)
+                assert g.edges[last - 1, last]["cost"] == pytest.approx(end_x - 1.0, abs=1e-6)
+                assert m.labels() == {"start": int(min(m.node_ids())), "end": last}
+            else:  # 0.12 m on: over the 0.1 m least spacing, a node of its own
+                assert ev.node == last + 1 and xs == pytest.approx([0.0, 0.5, 1.0, 1.5, end_x])
+                assert g.edges[last, last + 1]["cost"] == pytest.approx(end_x - 1.5, abs=1e-6)
+    # a route of one labelled node: its end is a node of its own, however near
+    with TopoMap.create(tmp_path / "short.db") as m:
+        t = Teacher(m, params)
+        t.observe(pano, (0.0, 0.0, 0.0), force=True, label="start")
+        ev = t.observe(end_view, (0.03, 0.0, 0.0), force=True, label="end")
+        assert not ev.moved and len(m) == 2
+
+
+def test_a_closure_across_routes_is_checked_by_odometry_through_one_joining_them(tmp_path):
+    # route 0: five unrelated places 2 m apart on a line; route 1 (its own odometry frame,
+    # turned: it drives along y) starts at route 0's start, the closure tying the two frames
+    with TopoMap.create(tmp_path / "x.db") as m:
+        t = Teacher(m)
+        for k in range(5):
+            t.observe(_unrelated(k), (2.0 * k, 0.0, 0.0), force=k == 0)
+        t.start_route()
+        start = t.observe(_unrelated(0), (0.0, 0.0, 0.0), force=True)
+        assert start.closures == (0 + min(m.node_ids()),)
+        t.observe(_unrelated(50), (0.0, 2.0, 1.57))
+        # route 0's place 6 m from the start, seen 2.5 m from route 1's start: a look-alike
+        # (3.5 m off, more than 1.5 m plus 5 % drift of 8.5 m), not the place
+        fake = t.observe(_unrelated(3), (0.0, 2.5, 1.57))
+        assert fake.node is not None and fake.closures == ()
+        t.observe(_unrelated(51), (0.0, 5.0, 1.57))
+        # route 0's place 8 m from the start, seen 8.2 m from route 1's start: joined
+        real = t.observe(_unrelated(4), (0.0, 8.2, 1.57))
+        assert real.closures == (4 + min(m.node_ids()),)
+    # without the tie (route 1 starts elsewhere), nothing bounds it: the look-alike is joined
+    with TopoMap.create(tmp_path / "y.db") as m:
+        t = Teacher(m)
+        for k in range(5):
+            t.observe(_unrelated(k), (2.0 * k, 0.0, 0.0), force=k == 0)
+        t.start_route()
+        t.observe(_unrelated(60), (0.0, 0.0, 0.0), force=True)
+        assert t.observe(_unrelated(3), (0.0, 2.5, 1.57)).closures == (3 + min(m.node_ids()),)

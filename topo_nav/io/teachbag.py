@@ -118,7 +118,9 @@ def teach_from_bag(
             label = label_start if k == 0 else (label_end if last else None)
             ev = teacher.observe(frame.panorama, frame.odom, frame.truth, force=k == 0 or last,
                                  label=label)
-            if ev.node is not None:
+            if ev.moved:  # the end went into the last node: its time is the end's
+                times[-1] = round(frame.t, 6)
+            elif ev.node is not None:
                 nodes.append(ev.node)
                 times.append(round(frame.t, 6))
                 closures.extend((ev.node, c) for c in ev.closures)

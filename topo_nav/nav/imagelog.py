@@ -130,7 +130,7 @@ def teach_from_images(
             last = k == len(files) - 1
             label = label_start if k == 0 else (label_end if last else None)
             ev = teacher.observe(img, poses.get(f.name), force=k == 0 or last, label=label)
-            if ev.node is not None:
+            if ev.node is not None and not ev.moved:
                 nodes.append(ev.node)
                 closures.extend((ev.node, c) for c in ev.closures)
             if progress is not None:

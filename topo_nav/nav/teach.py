@@ -19,7 +19,10 @@ vector of the previous one points home and enough features match to home on it.
 With odometry the spacing is bounded: no keyframe closer than ``keyframe_min_distance`` to the
 last one (near features -- a tussock beside the camera -- change the view every few centimetres;
 the navigator homes on the farther ones) unless the view is about to lose it (fewer than twice
-``compare.min_inliers`` inliers), and always one after ``keyframe_max_distance``.
+``compare.min_inliers`` inliers), and always one after ``keyframe_max_distance``. A forced
+view (a route's end) closer than ``keyframe_min_distance`` to an unlabelled last keyframe moves
+into that node instead of making another: a goal 3 cm past an intermediate node made the robot
+drive through that node late and overshoot (office, camera effects: 0.45 m past the goal).
 
 Loop closure: each new node is localized by appearance (:class:`topo_nav.nav.localize.Localizer`)
 among the nodes it is not already near -- the nodes of other routes and the nodes of its own
@@ -71,6 +74,10 @@ class TeachParams:
         closure_max_odometry_gap: a loop closure within one route is refused when the two
             nodes' odometry poses are farther apart than this [m]: the bundled two_rooms world
             has two look-alike rooms, and a route through both was closed between them.
+            Across routes, the same bound through a closure already joining the two routes
+            (see ``closure_odometry_drift``).
+        closure_odometry_drift: across routes, odometry's drift allowed on top of
+            ``closure_max_odometry_gap``, as a fraction of the distances the check spans.
         keyframe_inlier_fraction: ... or fewer than this fraction of the most inliers a view
             had against the last keyframe (the lower of the two thresholds applies, never below
             twice ``compare.min_inliers``).
@@ -91,6 +98,7 @@ class TeachParams:
     closure_min_route_distance: Annotated[float, NON_NEGATIVE, "m"] = 3.0
     closure_cost: Annotated[float, NON_NEGATIVE, "m"] = 0.3
     closure_max_odometry_gap: Annotated[float, POSITIVE, "m"] = 1.5
+    closure_odometry_drift: Annotated[float, NON_NEGATIVE] = 0.05
 
     def __post_init__(self) -> None:
         if self.keyframe_inliers <= self.compare.min_inliers:
@@ -113,11 +121,13 @@ class TeachEvent:
         node: id of the node written, or None.
         comparison: the view against the last keyframe (None for a route's first view).
         closures: ids of nodes a loop-closure edge was added to.
+        moved: the view went into the last node (``node``), not a new one.
     """
 
     node: int | None
     comparison: ViewComparison | None
     closures: tuple[int, ...] = ()
+    moved: bool = False
 
 
 class Teacher:
@@ -151,6 +161,7 @@ class Teacher:
         self._odom_since = 0.0
         self._last_odom: Pose | None = None
         self._best_inliers = 0  # the most inliers a view had against the last keyframe
+        self._last_labelled = False
 
     # ------------------------------------------------------------------ routes
 
@@ -165,6 +176,7 @@ class Teacher:
         self._odom_since = 0.0
         self._last_odom = None
         self._best_inliers = 0
+        self._last_labelled = False
         return self.route
 
     def observe(
@@ -199,6 +211,9 @@ class Teacher:
                 return TeachEvent(None, comparison)
         feats = keep_strongest(full, self._features_per_node)
         descriptor = global_descriptor(panorama)
+        if force and self._moves_into_last(odom_pose, label):
+            return self._move_last(feats, panorama, descriptor, odom_pose, gt_pose, label,
+                                   comparison)  # fmt: skip
         edge_from = None
         if self._last is not None:
             cost = self._odom_since if self._last_odom is not None else 1.0
@@ -223,9 +238,42 @@ class Teacher:
         self._features[node] = feats
         self._route_nodes.append((node, self._along))
         self._last = (node, feats)
+        self._last_labelled = label is not None
         self._odom_since = 0.0
         self._best_inliers = 0
         return TeachEvent(node, comparison, closures)
+
+    def _moves_into_last(self, odom_pose: Pose | None, label: str | None) -> bool:
+        """Whether a forced view goes into the last node: with odometry, nearer than
+        ``keyframe_min_distance`` to it, the last node unlabelled and not the route's first."""
+        return (self._last is not None and odom_pose is not None
+                and self._last_odom is not None and len(self._route_nodes) >= 2
+                and not self._last_labelled
+                and self._odom_since < self.params.keyframe_min_distance)  # fmt: skip
+
+    def _move_last(self, feats, panorama, descriptor, odom_pose, gt_pose, label,
+                   comparison) -> TeachEvent:
+        """The view into the last node (:meth:`_moves_into_last`): its keyframe, poses and
+        label; the edge from the node before grows by the distance driven since."""
+        assert self._last is not None
+        node = self._last[0]
+        (prev, prev_along), (_, at) = self._route_nodes[-2], self._route_nodes[-1]
+        along = at + self._odom_since
+        self.map.replace_keyframe(node, feats, thumbnail=panorama, descriptor=descriptor,
+                                  odom_pose=odom_pose, gt_pose=gt_pose,
+                                  edge_from=(prev, max(along - prev_along, 1e-3)))  # fmt: skip
+        if label is not None:
+            self.map.set_label(node, label)
+            self._last_labelled = True
+        self._along = along
+        self._route_odom[node] = odom_pose  # type: ignore[assignment]
+        self._descriptors[node] = descriptor
+        self._features[node] = feats
+        self._route_nodes[-1] = (node, along)
+        self._last = (node, feats)
+        self._odom_since = 0.0
+        self._best_inliers = 0
+        return TeachEvent(node, comparison, moved=True)
 
     def inlier_threshold(self) -> int:
         """Fewer inliers than this against the last keyframe and a new one is written (see the
@@ -287,5 +335,42 @@ class Teacher:
             math.dist(here[:2], there[:2]) > self.params.closure_max_odometry_gap
         ):
             return ()
+        # another route, another odometry frame; a closure already joining the two routes (a
+        # shared start) ties them: two identical corridor junctions 9.3 m apart were joined
+        if self._gap_through_closures(node, loc.node) > self.params.closure_max_odometry_gap:
+            return ()
         self.map.add_edge(node, loc.node, self.params.closure_cost, kind="loop_closure")
         return (loc.node,)
+
+    def _gap_through_closures(self, node: int, other: int) -> float:
+        """A lower bound [m] on how far apart ``node`` (this route) and ``other`` (an earlier
+        route's) are, from odometry alone, through the loop closure already joining the two
+        routes whose node on this route is the nearest to ``node`` (the least drift): the two
+        distances from that closure's ends, each in its own route's frame, differ by at most
+        the distance between ``node`` and ``other`` (and the closure's own offset, a few
+        decimetres), less ``closure_odometry_drift`` of the two. 0 without such a closure or
+        without odometry."""
+        here = self._route_odom.get(node)
+        info = {n.id: n for n in self.map.nodes()}
+        route = info[other].route
+        if here is None or route is None or route == self.route:
+            return 0.0
+        best: tuple[float, float] | None = None  # (distance from node, gap)
+        for e in self.map.edges():
+            if e.kind != "loop_closure":
+                continue
+            for mine, theirs in ((e.a, e.b), (e.b, e.a)):
+                anchor, far = self._route_odom.get(mine), info[theirs]
+                if anchor is None or far.route != route or far.odom_pose is None:
+                    continue
+                there = info[other].odom_pose
+                if there is None:
+                    return 0.0
+                d_here = math.dist(here[:2], anchor[:2])
+                d_there = math.dist(there[:2], far.odom_pose[:2])
+                drift = self.params.closure_odometry_drift * (d_here + d_there)
+                gap = abs(d_here - d_there) - drift
+                if best is None or d_here < best[0]:
+                    best = (d_here, gap)
+        return 0.0 if best is None else max(best[1], 0.0)
+

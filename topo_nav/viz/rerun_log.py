@@ -308,7 +308,8 @@ class RunRecording:
         self._scalar(t, {"inliers": cmp.inliers if cmp else math.nan,
                          "error": cmp.error if cmp else math.nan}, "teach")
         if event.node is not None:
-            rec.log("teach/node", rr.TextLog(f"node {event.node}"))
+            moved = " (the end, moved into it)" if getattr(event, "moved", False) else ""
+            rec.log("teach/node", rr.TextLog(f"node {event.node}{moved}"))
         for name, pose, color in (("odometry", odom, _BLUE), ("truth", truth, _RED)):
             if pose is not None:
                 rec.log(f"world/{name}/position", rr.Points3D(

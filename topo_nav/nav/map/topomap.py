@@ -218,6 +218,57 @@ class TopoMap:
             ) from None
         return int(cur.lastrowid)  # type: ignore[arg-type]
 
+    def replace_keyframe(
+        self,
+        node_id: int,
+        features: Features,
+        *,
+        thumbnail: NDArray[np.uint8] | bytes,
+        descriptor: NDArray[np.floating] | None = None,
+        odom_pose: Pose | None = None,
+        gt_pose: Pose | None = None,
+        edge_from: tuple[int, float] | None = None,
+    ) -> None:
+        """Put another view in an existing node, in one transaction: its features, thumbnail,
+        descriptor and poses (label, route and edges stay). Teach uses it for a route's end a
+        few centimetres past the last keyframe: one node at the end, not two.
+
+        Args:
+            node_id: the node.
+            features, thumbnail, descriptor, odom_pose, gt_pose: as for :meth:`add_node`.
+            edge_from: ``(previous node, cost)``: the new cost of the existing edge between
+                the two (the node's view moved along the route).
+
+        Raises:
+            InputError: no such node or edge, bad features, thumbnail, descriptor or pose.
+        """
+        nid = self._existing(node_id)
+        columns = codec.encode_keyframe(
+            features,
+            thumbnail,
+            descriptor,
+            max_features=self.params.max_features,
+            thumbnail_size=(self.params.thumbnail_width, self.params.thumbnail_height),
+        )
+        odom = v.check_pose("odom_pose", odom_pose)
+        gt = v.check_pose("gt_pose", gt_pose)
+        columns.update(
+            **dict(zip(("odom_x", "odom_y", "odom_theta"), odom or (None,) * 3, strict=True)),
+            **dict(zip(("gt_x", "gt_y", "gt_theta"), gt or (None,) * 3, strict=True)),
+        )
+        if edge_from is not None:
+            self.edge(edge_from[0], nid)  # raises for a missing edge
+            edge_cost = float(edge_from[1])
+            check_value("the edge cost", edge_cost, NON_NEGATIVE)
+        sets = ", ".join(f"{c} = ?" for c in columns)
+        con = self._db(write=True)
+        with con:
+            con.execute(f"UPDATE nodes SET {sets} WHERE id = ?", (*columns.values(), nid))
+            if edge_from is not None:
+                a, b = sorted((int(edge_from[0]), nid))
+                con.execute("UPDATE edges SET cost = ? WHERE src = ? AND dst = ?",
+                            (edge_cost, a, b))  # fmt: skip
+
     def __len__(self) -> int:
         return int(self._db().execute("SELECT COUNT(*) FROM nodes").fetchone()[0])
 
