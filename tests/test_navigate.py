@@ -82,6 +82,11 @@ def test_node_passed_rules():
     assert not node_passed(_view(50), _view(60), 1.0, 20, 5, P, driven=0.29, min_driven=0.3)[0]
     assert node_passed(_view(60), _view(50), -0.5, 6, 0, P, driven=0.3, min_driven=0.3)[0]
     assert node_passed(_view(5, False), _view(40), 1.0, 0, 0, P, driven=0.0, min_driven=0.3)[0]
+    # ... but not twice in a row: after a node passed on a lost view, the next one needs half
+    # of min_driven
+    lost = {"min_driven": 0.3, "lost_pass": True}
+    assert not node_passed(_view(5, False), _view(40), 1.0, 0, 0, P, driven=0.14, **lost)[0]
+    assert node_passed(_view(5, False), _view(40), 1.0, 0, 0, P, driven=0.15, **lost)[0]
 
 
 # --------------------------------------------------------------------------- the cell world

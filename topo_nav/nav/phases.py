@@ -142,6 +142,8 @@ class Track:
             weigh the larger of two views in a row (:data:`GOAL_VIEWS`) ...
         next_error: ... and the last view's error against the next node, which becomes its
             ``last_error`` when the node is passed (inf: none usable).
+        lost_pass: the node before was passed on a lost view: this one is not, until the
+            robot has driven half as far as the other rules ask (:func:`node_passed`).
     """
 
     along: float = math.inf
@@ -154,11 +156,13 @@ class Track:
     collapsed: int = 0
     last_error: float = math.inf
     next_error: float = math.inf
+    lost_pass: bool = False
 
-    def next_node(self) -> Track:
+    def next_node(self, lost_pass: bool = False) -> Track:
         """The track of the next node: the lateral error carries over (same route), and the
-        last view's error against it (it was the next node) is its last error."""
-        return Track(lateral=self.lateral, last_error=self.next_error)
+        last view's error against it (it was the next node) is its last error; ``lost_pass``:
+        this node was passed on a lost view."""
+        return Track(lateral=self.lateral, last_error=self.next_error, lost_pass=lost_pass)
 
     def turned(self, omega: float, dt: float) -> Track:
         """The expected compass after turning at ``omega`` [rad/s] for ``dt`` [s]."""
@@ -423,6 +427,7 @@ def node_passed(
     params: NavParams,
     driven: float = math.inf,
     min_driven: float = 0.0,
+    lost_pass: bool = False,
 ) -> tuple[bool, int]:
     """The arrival criterion of an intermediate node: is node ``k`` behind, home on ``k + 1``?
 
@@ -438,6 +443,12 @@ def node_passed(
     homing on ``k`` (the navigator asks for half the edge into ``k``: with poor views both
     rules can fire on noise, and passing nodes faster than the robot moves runs it off the
     route; counting distance, not time, a turn on the spot at a corner does not count).
+    A lost view passes at once, but not twice in a row (``lost_pass``: the node before was
+    passed so) before half ``min_driven``: in two_rooms with people the views against four
+    nodes in a row were lost one after the other, each next one matched by chance, and the
+    robot, passing one a cycle, was 2 m short of the goal homing on it (and stopped there,
+    "reached"). Half, not all: a robot cutting a corner crosses the corner node's place in
+    less than half an edge.
 
     Args:
         current: the view against node ``k``.
@@ -448,6 +459,8 @@ def node_passed(
         params: thresholds.
         driven: distance commanded forward while homing on ``k`` [m] (the sum of ``v * dt``).
         min_driven: distance before the inlier and along rules may pass ``k`` [m].
+        lost_pass: node ``k - 1`` was passed on a lost view: so is ``k`` only after half
+            ``min_driven``.
 
     Returns:
         ``(passed, ahead)`` with the updated count.
@@ -456,7 +469,7 @@ def node_passed(
     if not nxt.usable:
         return False, 0
     if not current.usable:
-        return True, 0
+        return not lost_pass or driven >= 0.5 * min_driven, 0
     ahead = ahead + 1 if nxt.inliers > current.inliers else 0
     if driven < min_driven:
         return False, ahead
