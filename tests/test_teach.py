@@ -270,3 +270,35 @@ def test_a_closure_across_routes_is_checked_by_odometry_through_one_joining_them
         t.start_route()
         t.observe(_unrelated(60), (0.0, 0.0, 0.0), force=True)
         assert t.observe(_unrelated(3), (0.0, 2.5, 1.57)).closures == (3 + min(m.node_ids()),)
+
+
+def _faint(pano: np.ndarray, gain: float) -> np.ndarray:
+    """The panorama with its contrast scaled by ``gain`` round mid-grey (a plain wall)."""
+    return np.clip((pano.astype(np.float64) - 128.0) * gain + 128.0, 0, 255).astype(np.uint8)
+
+
+def test_a_plain_scene_lowers_the_contrast_threshold_for_the_whole_map(tmp_path):
+    from topo_nav.homing.features import FeatureParams
+    from topo_nav.nav.keyframe import CONTRAST_KEY, map_features
+
+    textured = synthetic_panorama(360, 64, seed=5)
+    faint = _faint(textured, 0.2)
+    counts = {ct: len(extract_features(faint, FeatureParams(contrast_threshold=ct)))
+              for ct in (0.04, 0.02, 0.01, 0.005)}  # fmt: skip
+    assert counts[0.04] < 100 <= counts[0.005]  # the case is what it should show
+    want = next(ct for ct in (0.04, 0.02, 0.01, 0.005) if counts[ct] >= 100)
+    with TopoMap.create(tmp_path / "faint.db") as m:
+        t = Teacher(m)
+        t.observe(faint, (0.0, 0.0, 0.0), force=True)
+        assert m.meta[CONTRAST_KEY] == want < 0.04
+        assert t.params.compare.features.contrast_threshold == want
+        # every later comparison with the map extracts alike; a second route keeps it
+        assert map_features(FeatureParams(), m.meta).contrast_threshold == want
+        t2 = Teacher(m)
+        t2.observe(textured, (0.0, 0.0, 0.0), force=True)
+        assert m.meta[CONTRAST_KEY] == want == t2.params.compare.features.contrast_threshold
+    with TopoMap.create(tmp_path / "textured.db") as m:
+        Teacher(m).observe(textured, force=True)
+        assert m.meta[CONTRAST_KEY] == 0.04
+    # a map taught before the key existed: the caller's threshold
+    assert map_features(FeatureParams(contrast_threshold=0.03), {}).contrast_threshold == 0.03

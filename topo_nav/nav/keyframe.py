@@ -246,10 +246,20 @@ def _unit(v: np.ndarray) -> np.ndarray:
 EQUALIZE_KEY = "feature_equalize"
 
 
+#: Map meta key: the SIFT ``FeatureParams.contrast_threshold`` the map's keyframes were
+#: extracted with, chosen by teach for the scene (absent in maps taught before it existed: the
+#: caller's, OpenCV's default 0.04).
+CONTRAST_KEY = "feature_contrast"
+
+
 def map_features(features: FeatureParams, meta: Mapping[str, Any]) -> FeatureParams:
-    """``features`` with the equalization the map's keyframes were made with (its meta
-    :data:`EQUALIZE_KEY`; 0 for a map without it): a view must be extracted as the keyframes
-    it is compared with were."""
+    """``features`` with the equalization (meta :data:`EQUALIZE_KEY`; 0 for a map without it)
+    and the contrast threshold (meta :data:`CONTRAST_KEY`; ``features``' own without it) the
+    map's keyframes were made with: a view must be extracted as the keyframes it is compared
+    with were."""
     eq = float(meta.get(EQUALIZE_KEY, 0.0))
-    return features if features.equalize == eq else replace(features, equalize=eq)
+    ct = float(meta.get(CONTRAST_KEY, features.contrast_threshold))
+    if features.equalize == eq and features.contrast_threshold == ct:
+        return features
+    return replace(features, equalize=eq, contrast_threshold=ct)
 

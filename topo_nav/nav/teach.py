@@ -42,11 +42,19 @@ from typing import Annotated
 
 import numpy as np
 
-from topo_nav.checks import NON_NEGATIVE, POSITIVE, POSITIVE_COUNT, POSITIVE_FRACTION, checked
+from topo_nav.checks import (
+    COUNT,
+    NON_NEGATIVE,
+    POSITIVE,
+    POSITIVE_COUNT,
+    POSITIVE_FRACTION,
+    checked,
+)
 from topo_nav.errors import InputError
 from topo_nav.homing.drive import Pose
-from topo_nav.homing.features import Features, extract_features
+from topo_nav.homing.features import FeatureParams, Features, extract_features
 from topo_nav.nav.keyframe import (
+    CONTRAST_KEY,
     EQUALIZE_KEY,
     CompareParams,
     ViewComparison,
@@ -85,6 +93,8 @@ class TeachParams:
             unless fewer than twice ``compare.min_inliers`` inliers remain [m].
         keyframe_max_distance: with odometry, a keyframe at the latest this far from the last
             one [m].
+        scene_min_features: a new map's first view with fewer SIFT features than this
+            lowers the contrast threshold for the whole map (:func:`scene_contrast`).
         compare: how views are compared.
     """
 
@@ -93,6 +103,7 @@ class TeachParams:
     keyframe_inlier_fraction: Annotated[float, POSITIVE_FRACTION] = 0.35
     keyframe_min_distance: Annotated[float, NON_NEGATIVE, "m"] = 0.15
     keyframe_max_distance: Annotated[float, POSITIVE, "m"] = 2.0
+    scene_min_features: Annotated[int, COUNT] = 100
     compare: CompareParams = field(default_factory=CompareParams)
     closure_min_inliers: Annotated[int, POSITIVE_COUNT] = 40
     closure_min_route_distance: Annotated[float, NON_NEGATIVE, "m"] = 3.0
@@ -111,6 +122,27 @@ class TeachParams:
                 f"expected keyframe_max_distance > keyframe_min_distance "
                 f"({self.keyframe_min_distance} m), got {self.keyframe_max_distance} m"
             )
+
+
+#: How far :func:`scene_contrast` lowers the contrast threshold: halved at most this often.
+CONTRAST_STEPS = 3
+
+
+def scene_contrast(panorama: np.ndarray, features: FeatureParams, min_features: int) -> float:
+    """The SIFT contrast threshold for a map whose first view is ``panorama``: ``features``'
+    own, halved (at most :data:`CONTRAST_STEPS` times, to 1/8) until the view has
+    ``min_features`` features. SIFT's threshold is absolute, and rooms of plain walls give
+    24-91 features a panorama at OpenCV's 0.04 (``plain:3``, 1014 x 172), too few to home on;
+    at 0.005, 174-231 and 50-73 inliers 0.3 m apart, as many as a textured room at 0.04. The
+    bundled and generated textured worlds' route starts give 160-940 at 0.04 and stay there.
+    """
+    ct = features.contrast_threshold
+    for _ in range(CONTRAST_STEPS):
+        found = extract_features(panorama, replace(features, contrast_threshold=ct))
+        if len(found) >= min_features:
+            break
+        ct /= 2.0
+    return ct
 
 
 @dataclass(frozen=True)
@@ -142,6 +174,8 @@ class Teacher:
         self.map = topomap
         params = params or TeachParams()
         # the map's keyframes are all made alike: a new map records how, an old one decides
+        # (the contrast threshold is chosen on the first view: see scene_contrast)
+        self._choose_contrast = len(topomap) == 0
         if len(topomap) == 0:
             topomap.set_meta(EQUALIZE_KEY, params.compare.features.equalize)
         features = map_features(params.compare.features, topomap.meta)
@@ -199,6 +233,8 @@ class Teacher:
         """
         if self.route is None:
             self.start_route()
+        if self._choose_contrast:
+            self._set_contrast(panorama)
         self._accumulate(odom_pose)
         # all of the current view's features against the stored (strongest-only) keyframe: the
         # same comparison the navigator will make when it homes on that keyframe
@@ -274,6 +310,18 @@ class Teacher:
         self._odom_since = 0.0
         self._best_inliers = 0
         return TeachEvent(node, comparison, moved=True)
+
+    def _set_contrast(self, panorama: np.ndarray) -> None:
+        """A new map's contrast threshold, from its first view (:func:`scene_contrast`),
+        recorded in its meta (:data:`~topo_nav.nav.keyframe.CONTRAST_KEY`)."""
+        self._choose_contrast = False
+        features = self.params.compare.features
+        ct = scene_contrast(panorama, features, self.params.scene_min_features)
+        self.map.set_meta(CONTRAST_KEY, ct)
+        if ct != features.contrast_threshold:
+            compare = replace(self.params.compare,
+                              features=replace(features, contrast_threshold=ct))  # fmt: skip
+            self.params = replace(self.params, compare=compare)
 
     def inlier_threshold(self) -> int:
         """Fewer inliers than this against the last keyframe and a new one is written (see the
