@@ -56,6 +56,24 @@ def test_a_commanded_turn_or_a_strong_view_is_no_jump():
     assert s.phase is Phase.FOLLOW
 
 
+def test_a_jump_on_a_strong_view_counts_when_the_next_view_agrees():
+    ctx = _ctx()
+    nxt = (3, _view(10, usable=False))
+    # 1.2 rad off on a strong view: a suspect, followed on (and the robot turns towards it)
+    s, _ = step(_tracked(), _obs((2, _view(60, rotation=1.2)), nxt), ctx)
+    assert s.phase is Phase.FOLLOW and s.track.suspect is not None
+    # the next view agrees with the jump (the compass expected after the turn): carried away
+    s2, _ = step(s, _obs((2, _view(60, rotation=s.track.compass)), nxt), ctx)
+    assert s2.phase is Phase.LOCALIZE and "jumped" in s2.reason
+    # the next view is back at the compass expected before: a glitch of the vote, forgotten
+    # (the views after it, at that compass, confirm nothing)
+    back = _obs((2, _view(60, rotation=s.track.suspect)), nxt)
+    s3, _ = step(s, back, ctx)
+    assert s3.phase is Phase.FOLLOW and s3.track.suspect is None
+    s4, _ = step(s3, _obs((2, _view(60, rotation=s3.track.compass)), nxt), ctx)
+    assert s4.phase is Phase.FOLLOW
+
+
 def test_inliers_that_collapse_for_five_views_stop():
     # 15 inliers (usable: >= 12) < 0.3 * 60 = 18, compass steady: the 5th such view in a row
     # (collapse_cycles) fails and localizes globally; the level stays 60 meanwhile
@@ -146,6 +164,22 @@ def test_no_route_left_round_a_held_edge_stops_blocked():
     # blocked by a person only: unblocked again, as every way is blocked (it may have moved)
     s3, _ = step(replace(s, held=frozenset()), _obs((1, _view(80))), ctx)
     assert s3.phase is Phase.FOLLOW and s3.path == (1, 2, 3, 4) and not s3.blocked
+
+
+def test_a_held_edge_far_from_where_the_robot_localizes_is_let_go():
+    # a chain 1-2-3-4-5-6 of 1 m edges, (4, 5) held: localized at node 3 (1 m from it, within
+    # HELD_NEAR = 2 m) the run ends "blocked"; at node 1 (3 m from it) the bump that held it
+    # happened elsewhere than the robot believed: let go, and the path goes through it
+    g = nx.Graph()
+    for a in range(1, 6):
+        g.add_edge(a, a + 1, cost=1.0, kind="route")
+    ctx = NavContext(g, 6, P)
+    held = frozenset({(4, 5)})
+    s = NavState(phase=Phase.RELOCALIZE, last_target=3, blocked=held, held=held)
+    near, _ = step(s, _obs((3, _view(80))), ctx)
+    assert near.phase is Phase.FAILED and near.reason.startswith("blocked"), near.reason
+    far, _ = step(replace(s, last_target=1), _obs((1, _view(80))), ctx)
+    assert far.phase is Phase.FOLLOW and far.path == (1, 2, 3, 4, 5, 6) and not far.held
 
 
 def test_a_detour_that_bumps_ends_and_keeps_the_edge_held():

@@ -142,6 +142,9 @@ class Track:
             weigh the larger of two views in a row (:data:`GOAL_VIEWS`) ...
         next_error: ... and the last view's error against the next node, which becomes its
             ``last_error`` when the node is passed (inf: none usable).
+        suspect: the expected compass before a strong view's compass jumped away from it
+            (turned with the commands, like ``compass``), None if the last view did not: a
+            second view that agrees with the jump confirms it (:meth:`jumped`).
         lost_pass: the node before was passed on a lost view: this one is not, until the
             robot has driven half as far as the other rules ask (:func:`node_passed`).
     """
@@ -157,6 +160,7 @@ class Track:
     last_error: float = math.inf
     next_error: float = math.inf
     lost_pass: bool = False
+    suspect: float | None = None
 
     def next_node(self, lost_pass: bool = False) -> Track:
         """The track of the next node: the lateral error carries over (same route), and the
@@ -168,27 +172,45 @@ class Track:
         """The expected compass after turning at ``omega`` [rad/s] for ``dt`` [s]."""
         if self.compass is None:
             return self
-        return replace(self, compass=float(wrap_angle(self.compass + omega * dt)))
+        suspect = None if self.suspect is None else float(wrap_angle(self.suspect + omega * dt))
+        return replace(self, compass=float(wrap_angle(self.compass + omega * dt)),
+                       suspect=suspect)  # fmt: skip
 
     def jumped(self, cmp: ViewComparison, params: NavParams) -> tuple[Track, bool]:
         """Fold a usable view into the inlier level and the expected compass; whether the
         view jumped (see :class:`~topo_nav.nav.params.RecoveryParams` ``jump_angle``): the
-        robot was carried away."""
+        robot was carried away.
+
+        A jump on a weak view counts at once. On a strong view (a glitch of the vote must not
+        count) it counts when the next view agrees with it: within half ``jump_angle`` of
+        the jumped compass and still ``jump_angle`` from the one expected before. random3 was
+        kidnapped to a place from which the node it homed on matched better than before (36
+        inliers against a level of 22), its compass 2.1 rad off, and drove on into a wall.
+        """
         r, w = params.recovery, params.follow.smoothing
         jump = False
         collapsed = 0
+        suspect = None
         if self.cycles >= 2 and self.level > 0:
             weak = cmp.inliers < r.jump_inliers * self.level
             turn = abs(float(wrap_angle(cmp.rotation - self.compass))) \
                 if self.compass is not None else 0.0
             collapsed = self.collapsed + 1 if cmp.inliers < r.collapse_fraction * self.level \
                 else 0
-            jump = (weak and turn > r.jump_angle) or collapsed >= r.collapse_cycles
+            confirmed = False
+            if self.suspect is not None:  # back where it was expected: a glitch, forgotten
+                back = abs(float(wrap_angle(cmp.rotation - self.suspect)))
+                confirmed = back > r.jump_angle and turn <= 0.5 * r.jump_angle
+                suspect = None if back <= 0.5 * r.jump_angle else self.suspect
+            elif not weak and turn > r.jump_angle:
+                suspect = self.compass
+            jump = (weak and turn > r.jump_angle) or collapsed >= r.collapse_cycles or confirmed
         level = float(cmp.inliers) if self.level == 0 else \
             self.level + w * (cmp.inliers - self.level)
         if collapsed:  # a collapse is not the new level until it is a jump
             level = self.level
-        return replace(self, compass=float(cmp.rotation), level=level, collapsed=collapsed), jump
+        return replace(self, compass=float(cmp.rotation), level=level, collapsed=collapsed,
+                       suspect=suspect), jump  # fmt: skip
 
     def update(self, cmp: ViewComparison, backward: bool, weight: float, clip: float) -> Track:
         """Fold in one view (its ``route_direction``, reversed when driving backward)."""

@@ -16,7 +16,7 @@ from topo_nav.nav import phases as ph
 from topo_nav.nav.keyframe import BEARINGS, ViewComparison
 from topo_nav.nav.phases import Command, NavContext, NavState, Observation, Phase
 from topo_nav.nav.plan import plan_path
-from topo_nav.nav.sequence import Belief
+from topo_nav.nav.sequence import Belief, within
 
 __all__ = [
     "Step",
@@ -72,6 +72,11 @@ def replan(s: NavState, ctx: NavContext) -> NavState:
     return replace(s, phase=phase, replans=replans, attempt=0, retries=0, sequence=Belief())
 
 
+#: A static obstacle holds its edge while the robot localizes within this [m] of it along the
+#: graph: the back-off and a detour (0.3 + 0.6 + 1.0 m) stay within it.
+HELD_NEAR = 2.0
+
+
 def planned(s: NavState, node: int, ctx: NavContext) -> NavState:
     """Localized at ``node``: plan to the goal leaving out blocked edges (all of them again
     if every way is blocked: the blockage may have moved), and follow."""
@@ -83,8 +88,15 @@ def planned(s: NavState, node: int, ctx: NavContext) -> NavState:
         if not blocked:
             return replace(s, phase=Phase.FAILED, reason=f"no path: {exc}")
         # every way is blocked: unblock what people blocked (they move on), never what a
-        # static obstacle holds
-        blocked = s.held
+        # static obstacle holds -- unless the robot is localized far from it: then it was not
+        # where it believed when it bumped (a kidnapping not yet noticed, weak views in low
+        # sun: random3 and random5 ended "blocked" by walls so taken for obstacles on edges
+        # metres away), and the bump said nothing about that edge
+        held = frozenset(e for e in s.held
+                         if node in within(ctx.graph, e[0], HELD_NEAR)
+                         or node in within(ctx.graph, e[1], HELD_NEAR))  # fmt: skip
+        s = replace(s, held=held)
+        blocked = held
         try:
             path = plan_path(ctx.graph, node, ctx.goal, blocked=blocked)
         except DegenerateInputError:
