@@ -100,9 +100,10 @@ def test_a_failure_homing_on_node_0_relocalizes_near_it():
 # --------------------------------------------------------------------------- a new obstacle
 
 
-def _bumped_ahead(bearing: float = 0.3, change: float = 0.0) -> NavState:
+def _bumped_ahead(bearing: float = 0.3, change: float = 0.0, late: float = 0.0) -> NavState:
     """Homing on node 2 (edge (1, 2)), a bump ahead, slightly to the left: backed off and
-    paused, the pause's two snapshots taken (``change`` between them), its last cycle next."""
+    paused, the pause's three snapshots taken (``change`` between the first two, ``late``
+    between the second and the last), its last cycle next."""
     ctx = _ctx()
     s, _ = step(_following(k=1), _obs((2, _view()), (3, _view(10, usable=False)),
                                       collided=True, bearing=bearing), ctx)  # fmt: skip
@@ -120,7 +121,11 @@ def _bumped_ahead(bearing: float = 0.3, change: float = 0.0) -> NavState:
     assert needs(s, ctx) == Look(snapshot=True, sector=bearing)
     s, _ = step(s, Observation(change=change), ctx)
     assert s.pause_change == change
-    s, _ = _run(s, _obs(), ctx, 8)
+    # and one more in the pause's last cycle (count 19 of 20), against the second
+    s, _ = _run(s, _obs(), ctx, 7)
+    assert s.count == 19 and needs(s, ctx) == Look(snapshot=True, sector=bearing)
+    s, _ = step(s, Observation(change=late), ctx)
+    assert s.pause_change == max(change, late)
     assert s.phase is Phase.PAUSE and s.count == 20
     return s
 
@@ -150,6 +155,13 @@ def test_a_person_in_the_way_is_not_held():
     ctx = _ctx()
     s = _bumped_ahead(change=0.3)  # 30 % of the sector changed: it moved
     s, _ = step(s, _obs(), ctx)
+    assert s.phase is Phase.RELOCALIZE and not s.held
+
+
+def test_a_person_who_stood_still_and_then_left_is_not_held():
+    # nothing changed in the first 2 s, 30 % of the sector by the pause's end: a person
+    ctx = _ctx()
+    s, _ = step(_bumped_ahead(change=0.0, late=0.3), _obs(), ctx)
     assert s.phase is Phase.RELOCALIZE and not s.held
 
 

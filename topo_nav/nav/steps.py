@@ -78,7 +78,9 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
     if s.phase is Phase.CHECK:
         nodes = check_nodes(s, ctx)
         return Look((ctx.goal, *nodes)) if nodes else None
-    if s.phase is Phase.PAUSE and s.bump_edge is not None and s.count in ph.SNAPSHOT_CYCLES:
+    if s.phase is Phase.PAUSE and s.bump_edge is not None and (
+        s.count in ph.SNAPSHOT_CYCLES or s.count == _pause_cycles(s, ctx) - 1
+    ):
         return Look(snapshot=True, sector=s.bump_at)
     return None
 
@@ -342,11 +344,14 @@ def _pause_cycles(s: NavState, ctx: NavContext) -> int:
 def _pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Wait ``bump_wait`` per bump in a row (up to 3): a person walking into the robot or
     standing in the way moves on. Then re-plan; after a bump ahead on an edge, by the
-    snapshots 2 s apart early in the pause: a static obstacle holds the edge, and
-    one detour round it is tried first, unless a taught way round is about as short."""
+    snapshots 2 s apart early in the pause and the one at its end (the largest change
+    between two in a row counts: a person who stood still for the first two seconds, in
+    two_rooms_corner with people, had been held as a static obstacle and the run ended
+    "blocked"): a static obstacle holds the edge, and one detour round it is tried first,
+    unless a taught way round is about as short."""
     r = ctx.params.recovery
-    if obs.change is not None and s.count == ph.SNAPSHOT_CYCLES[1]:
-        s = replace(s, pause_change=obs.change)
+    if obs.change is not None and s.count > ph.SNAPSHOT_CYCLES[0]:
+        s = replace(s, pause_change=max(obs.change, s.pause_change or 0.0))
     if s.count >= _pause_cycles(s, ctx):
         edge, change = s.bump_edge, s.pause_change
         s = replace(s, count=0, bump_edge=None, pause_change=None)
