@@ -126,6 +126,28 @@ def test_done_sweep_needs_no_cluster_and_broken_files_run_again(tmp_path):
     assert set(store.load_records(tmp_path / "runs")) == {r["key"] for r in recs}
 
 
+def test_a_task_lost_with_a_worker_it_had_not_started_on_keeps_its_retry():
+    # Dask fails every task assigned to a worker that dies, those queued behind the running
+    # one too: only a task whose start came from that very worker can have killed it
+    from types import SimpleNamespace
+
+    from distributed import KilledWorker
+
+    from sim.sweep.engine import _Sweep
+
+    def lost(key: str, worker: str):
+        exc = KilledWorker(key, SimpleNamespace(address=worker), 0)
+        return SimpleNamespace(key=key, exception=lambda: exc)
+
+    sweep = SimpleNamespace(lock=threading.Lock(), restarted=set(),
+                            starts={"ran": ("tcp://a:1", 0.0), "moved": ("tcp://b:2", 0.0)})
+    assert not _Sweep._not_the_cause(sweep, lost("ran", "tcp://a:1"))  # its own crash
+    assert _Sweep._not_the_cause(sweep, lost("queued", "tcp://a:1"))  # never started
+    assert _Sweep._not_the_cause(sweep, lost("moved", "tcp://a:1"))  # started elsewhere
+    sweep.restarted.add("tcp://a:1")  # the watchdog ended that worker for another task
+    assert _Sweep._not_the_cause(sweep, lost("ran", "tcp://a:1"))
+
+
 # -------------------------------------------------------------------- on a real cluster
 
 
