@@ -26,8 +26,9 @@ Phases (:class:`Phase`) and their transitions:
 - ``BACK_OFF``: (after any failure whose last step bumped) reverse ``back_off`` away from the
   bump, the other way once if still touching -> ``PAUSE``.
 - ``PAUSE``: stand still ``bump_wait`` x bumps in a row (up to 3x) -> re-plan. After a bump
-  ahead on an edge, two snapshots of the sector of the bump, 0.2 s and 2.2 s into the pause
-  (``SNAPSHOT_CYCLES``), tell a static obstacle (nothing changed) from a person (who moved):
+  ahead on an edge, snapshots of the sector of the bump, 0.2 s and 2.2 s into the pause
+  (``SNAPSHOT_CYCLES``) and in its last cycle, tell a static obstacle (nothing changed
+  between any two in a row) from a person (who moved):
   a static one holds the edge blocked for the rest of the run, and the robot tries one
   ``DETOUR`` round it; a person's edge may be unblocked again when no other way is left.
 - ``DETOUR``: turn ``detour_angle`` away from the bump, drive ``detour_side``, turn back, drive
@@ -92,7 +93,8 @@ GOAL_VIEWS = 2
 APPROACH_SPEED = 0.15
 #: Hops from the last node homed on within which re-localization looks first.
 RELOCALIZE_HOPS = 3
-#: Pause cycles at which the two snapshots of a bump's sector are taken: the robot rolls on
+#: Pause cycles at which the first two snapshots of a bump's sector are taken (the third in
+#: the pause's last cycle): the robot rolls on
 #: ~1 cm in the first cycle after a stop (2.6 % of the sector changes), then stands (0.0-0.4 %
 #: per cycle, 0.5 % over 2 s; two_rooms, SimRobot).
 SNAPSHOT_CYCLES = (1, 11)
