@@ -307,9 +307,10 @@ class RunRecording:
         cmp = event.comparison
         self._scalar(t, {"inliers": cmp.inliers if cmp else math.nan,
                          "error": cmp.error if cmp else math.nan}, "teach")
-        if event.node is not None:
-            moved = " (the end, moved into it)" if getattr(event, "moved", False) else ""
-            rec.log("teach/node", rr.TextLog(f"node {event.node}{moved}"))
+        if getattr(event, "moved", False):  # a route's end went into the last node
+            rec.log("teach/moved", rr.TextLog(f"the end moved into node {event.node}"))
+        elif event.node is not None:
+            rec.log("teach/node", rr.TextLog(f"node {event.node}"))
         for name, pose, color in (("odometry", odom, _BLUE), ("truth", truth, _RED)):
             if pose is not None:
                 rec.log(f"world/{name}/position", rr.Points3D(
