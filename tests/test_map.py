@@ -450,6 +450,11 @@ def test_replace_keyframe_puts_another_view_in_a_node(map_path):
             m.replace_keyframe(b, new, thumbnail=other, edge_from=(c + 1, 1.0))
         with pytest.raises(InputError, match="edge cost"):
             m.replace_keyframe(b, new, thumbnail=other, edge_from=(a, -1.0))
-        # refused: nothing written, the edge's cost included
+        m.set_label(c, "elsewhere")
+        with pytest.raises(InputError, match="already node"):
+            m.replace_keyframe(b, random_features(rng, 10), thumbnail=pano, label="elsewhere")
+        # refused: nothing written, the edge's cost and the label included
         assert_same_features(m.node(b).features, new)
-        assert m.edge(a, b).cost == pytest.approx(0.56)
+        assert m.edge(a, b).cost == pytest.approx(0.56) and m.labels()["end"] == b
+        m.replace_keyframe(b, new, thumbnail=other, label="finish")  # a label of its own
+        assert m.labels() == {"elsewhere": c, "finish": b}

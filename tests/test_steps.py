@@ -417,3 +417,18 @@ def test_out_of_time():
     # a failure with no time left gives up at once
     assert s.phase is Phase.FAILED and s.reason == "gave up after 0 re-plans: out of time"
     assert cmd.wait is False
+
+
+def test_two_lost_views_in_a_row_pass_one_node_then_wait():
+    # path 1-2-3-4, edges 0.5 m: min_driven 0.25 m into node 3. Node 2's view lost, node 3's
+    # usable: passed at once. Node 3's view lost the very next cycle, node 4's usable: not
+    # passed before 0.125 m driven (half of it): a lost view, coasting on node 3
+    ctx = _ctx()
+    s, _ = step(_following(k=1), _obs((2, _view(5, usable=False)), (3, _view(40))), ctx)
+    assert s.path[s.k] == 3 and s.track.lost_pass
+    s2, cmd = step(s, _obs((3, _view(5, usable=False)), (4, _view(40))), ctx)
+    assert s2.path[s2.k] == 3 and s2.lost == 1 and cmd.v >= 0.0
+    # once 0.125 m has been driven homing on node 3, the same views pass it
+    s3, _ = step(replace(s, track=replace(s.track, driven=0.13)),
+                 _obs((3, _view(5, usable=False)), (4, _view(40))), ctx)  # fmt: skip
+    assert s3.path[s3.k] == 4

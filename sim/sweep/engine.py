@@ -321,7 +321,10 @@ class _Sweep:
         worker = getattr(getattr(fut.exception(), "last_worker", None), "address", None)
         with self.lock:
             start = self.starts.get(fut.key)
-            return worker in self.restarted or start is None or start[0] != worker
+            if worker in self.restarted or start is None:
+                return True
+            # a worker Dask did not name may have been the one the task started on
+            return worker is not None and start[0] != worker
 
     def handle_teach(self, fut, task: _Task, late) -> None:
         ckey = task.ckey
@@ -346,7 +349,7 @@ class _Sweep:
             self.submit_group(ckey, task.attempt, task.free + 1)
             return
         if lost and task.attempt == 1:
-            self.submit_group(ckey, attempt=2)
+            self.submit_group(ckey, attempt=2, free=task.free)
             return
         if lost:
             reason = f"worker lost twice: {reason}"

@@ -168,14 +168,16 @@ class RecoveryParams:
         jump_angle: the view jumped (the robot was carried away: a kidnapping) when the
             compass against the node homed on moves by more than this beyond the turn
             commanded since the last view [rad] ...
-        jump_inliers: ... while its inliers fall below this fraction of their running level;
+        jump_inliers: ... while its inliers fall below this fraction of their running level
+            (on a stronger view, when the next view agrees with the jump);
         collapse_fraction: ... or when the inliers stay below this fraction of their running
             level ...
         collapse_cycles: ... for this many views in a row (a person in front of the camera
             hides a sector, not most of the scene). Either way the robot stops and localizes
             globally (not near the node it homed on: it is elsewhere).
         static_change: after a bump ahead, less than this fraction of the pixels around the
-            bump changed in 2 s of the pause: a static obstacle, not a person (a robot standing
+            bump changed between any two of the pause's snapshots (2 s apart, then at its
+            end): a static obstacle, not a person (a robot standing
             after a stop drifts 0.5 % in 2 s in the simulator; a person walking through a
             90 deg sector changes far more: not measured, a guess).
         detour: try one detour round a static obstacle on an edge (else only re-plan) ...

@@ -20,7 +20,8 @@ Phases (:class:`Phase`) and their transitions:
   ``lost_cycles`` of them fail. The goal stop -> ``DOCK`` (bearing steering) or ``ALIGN``; a
   bump from the side -> ``YIELD``; a bump ahead or the edge over its budget blocks the edge and
   fails; out of time fails. A view that jumps (the compass moves far beyond the turn commanded
-  while the inliers fall, or the inliers collapse: the robot was carried away) fails too, and
+  while the inliers fall, or on a strong view and the next view agrees, or the inliers
+  collapse: the robot was carried away) fails too, and
   localization starts again globally (a stale frame, the same image again, is not judged).
 - ``YIELD``: stand still ``yield_wait`` -> ``FOLLOW``.
 - ``BACK_OFF``: (after any failure whose last step bumped) reverse ``back_off`` away from the
@@ -29,7 +30,8 @@ Phases (:class:`Phase`) and their transitions:
   ahead on an edge, snapshots of the sector of the bump, 0.2 s and 2.2 s into the pause
   (``SNAPSHOT_CYCLES``) and in its last cycle, tell a static obstacle (nothing changed
   between any two in a row) from a person (who moved):
-  a static one holds the edge blocked for the rest of the run, and the robot tries one
+  a static one holds the edge blocked while the robot localizes near it
+  (``stepkit.HELD_NEAR``), and the robot tries one
   ``DETOUR`` round it; a person's edge may be unblocked again when no other way is left.
 - ``DETOUR``: turn ``detour_angle`` away from the bump, drive ``detour_side``, turn back, drive
   ``detour_pass``, then home on the same node again; a bump on the way ends the detour (and,
@@ -253,11 +255,13 @@ class NavState:
         goal_level, goal_views: the mean inliers of the goal's usable views while aligning,
             and their number (the arrival check's reference).
         held: edges blocked by a static obstacle (the snapshots of a pause saw no change):
-            never unblocked again in this run.
+            not unblocked when every way is blocked, but let go past a detour round them or
+            when the robot localizes farther than ``stepkit.HELD_NEAR`` from them.
         detoured: edges a detour was tried on.
         bump_edge: the edge of the last bump ahead (None after any other failure) ...
         bump_at: ... and the bump's bearing in the robot frame [rad] (None: unknown).
-        pause_change: the change the pause's snapshots saw (None before the second).
+        pause_change: the largest change between two of the pause's snapshots in a row (None
+            before the second).
         sign: direction of backing off (-1 backward, +1 forward); leg: 0, or 1 once reversed.
         dock_mean: running mean of the docking offset (keyframe frame), None before the first.
         dock_best, dock_since: its smallest size and cycles of creeping since it improved.

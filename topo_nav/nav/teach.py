@@ -280,10 +280,11 @@ class Teacher:
         return TeachEvent(node, comparison, closures)
 
     def _moves_into_last(self, odom_pose: Pose | None, label: str | None) -> bool:
-        """Whether a forced view goes into the last node: with odometry, nearer than
-        ``keyframe_min_distance`` to it, the last node unlabelled and not the route's first."""
+        """Whether a forced view goes into the last node: with odometry (the view's and the
+        node's), nearer than ``keyframe_min_distance`` to it, the last node unlabelled and not
+        the route's first."""
         return (self._last is not None and odom_pose is not None
-                and self._last_odom is not None and len(self._route_nodes) >= 2
+                and self._last[0] in self._route_odom and len(self._route_nodes) >= 2
                 and not self._last_labelled
                 and self._odom_since < self.params.keyframe_min_distance)  # fmt: skip
 
@@ -296,11 +297,9 @@ class Teacher:
         (prev, prev_along), (_, at) = self._route_nodes[-2], self._route_nodes[-1]
         along = at + self._odom_since
         self.map.replace_keyframe(node, feats, thumbnail=panorama, descriptor=descriptor,
-                                  odom_pose=odom_pose, gt_pose=gt_pose,
+                                  odom_pose=odom_pose, gt_pose=gt_pose, label=label,
                                   edge_from=(prev, max(along - prev_along, 1e-3)))  # fmt: skip
-        if label is not None:
-            self.map.set_label(node, label)
-            self._last_labelled = True
+        self._last_labelled = label is not None
         self._along = along
         self._route_odom[node] = odom_pose  # type: ignore[assignment]
         self._descriptors[node] = descriptor
@@ -391,13 +390,14 @@ class Teacher:
         return (loc.node,)
 
     def _gap_through_closures(self, node: int, other: int) -> float:
-        """A lower bound [m] on how far apart ``node`` (this route) and ``other`` (an earlier
-        route's) are, from odometry alone, through the loop closure already joining the two
+        """How far apart [m] ``node`` (this route) and ``other`` (an earlier route's) must at
+        least be, from odometry alone (up to the tying closure's own offset, a few
+        decimetres), through the loop closure already joining the two
         routes whose node on this route is the nearest to ``node`` (the least drift): the two
         distances from that closure's ends, each in its own route's frame, differ by at most
-        the distance between ``node`` and ``other`` (and the closure's own offset, a few
-        decimetres), less ``closure_odometry_drift`` of the two. 0 without such a closure or
-        without odometry."""
+        the distance between ``node`` and ``other``; less ``closure_odometry_drift`` of the
+        two. 0 without such a closure or without odometry. The first closure between two
+        routes is checked by nothing: a wrong one would mislead every later check."""
         here = self._route_odom.get(node)
         info = {n.id: n for n in self.map.nodes()}
         route = info[other].route

@@ -227,22 +227,31 @@ class TopoMap:
         descriptor: NDArray[np.floating] | None = None,
         odom_pose: Pose | None = None,
         gt_pose: Pose | None = None,
+        label: str | None = None,
         edge_from: tuple[int, float] | None = None,
     ) -> None:
         """Put another view in an existing node, in one transaction: its features, thumbnail,
-        descriptor and poses (label, route and edges stay). Teach uses it for a route's end a
-        few centimetres past the last keyframe: one node at the end, not two.
+        descriptor and poses, and a label if one is given (route and edges stay). Teach uses it
+        for a route's end a few centimetres past the last keyframe: one node at the end, not
+        two.
 
         Args:
             node_id: the node.
             features, thumbnail, descriptor, odom_pose, gt_pose: as for :meth:`add_node`.
+            label: a new unique name for the node (None: its label stays).
             edge_from: ``(previous node, cost)``: the new cost of the existing edge between
                 the two (the node's view moved along the route).
 
         Raises:
-            InputError: no such node or edge, bad features, thumbnail, descriptor or pose.
+            InputError: no such node or edge, bad features, thumbnail, descriptor or pose, or a
+                label held by another node (nothing is written then).
         """
         nid = self._existing(node_id)
+        if label is not None:
+            v.check_label(label)
+            holder = self.labels().get(label)
+            if holder is not None and holder != nid:
+                raise InputError(f"label {label!r} is already node {holder}")
         columns = codec.encode_keyframe(
             features,
             thumbnail,
@@ -255,6 +264,7 @@ class TopoMap:
         columns.update(
             **dict(zip(("odom_x", "odom_y", "odom_theta"), odom or (None,) * 3, strict=True)),
             **dict(zip(("gt_x", "gt_y", "gt_theta"), gt or (None,) * 3, strict=True)),
+            **({"label": label} if label is not None else {}),
         )
         if edge_from is not None:
             self.edge(edge_from[0], nid)  # raises for a missing edge
