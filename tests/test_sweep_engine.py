@@ -13,7 +13,6 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
-import math
 import os
 import signal
 import sys
@@ -171,10 +170,11 @@ def test_smoke_sweep_on_two_workers(tmp_path):
         assert 0 <= rec["lateral_rmse"] < 0.3
         assert 0 < rec["ndtw"] <= 1
         # Dask's own timings: the task's compute holds the run; the overhead holds the transfer
-        # (how large it is depends on the machine's load and on whether Dask queued the run on
-        # a busy worker: 1.6 s of 7.3 once in CI; printed, not bounded)
+        # and lies within the sweep's own wall time (a duration, not a clock reading). How large
+        # it is depends on the machine's load and on whether Dask queued the run behind another
+        # (1.6 s of a 7.3 s run once in CI): printed, not bounded by a guess
         assert rec["compute_time"] >= rec["wall_time"] > 0
-        assert 0 <= rec["transfer_time"] <= rec["overhead"] < math.inf
+        assert 0 <= rec["transfer_time"] <= rec["overhead"] < wall - rec["compute_time"]
         print(f"{rec['run']}: overhead {rec['overhead']:.2f} s of {rec['wall_time']:.2f} s")
         assert 2 <= len(rec["driven_path"]) <= 400 and 2 <= len(rec["taught_path"]) <= 400
         json.dumps(rec)

@@ -175,15 +175,7 @@ class TopoMap:
         Raises:
             InputError: bad features, thumbnail, descriptor, pose, or a label already in use.
         """
-        columns = codec.encode_keyframe(
-            features,
-            thumbnail,
-            descriptor,
-            max_features=self.params.max_features,
-            thumbnail_size=(self.params.thumbnail_width, self.params.thumbnail_height),
-        )
-        odom = v.check_pose("odom_pose", odom_pose)
-        gt = v.check_pose("gt_pose", gt_pose)
+        columns = self._keyframe_columns(features, thumbnail, descriptor, odom_pose, gt_pose)
         if label is not None:
             v.check_label(label)
         if route is not None and (
@@ -193,13 +185,8 @@ class TopoMap:
         if edge_from is not None:
             prev, edge_cost = self._existing(edge_from[0]), float(edge_from[1])
             check_value("the edge cost", edge_cost, NON_NEGATIVE)
-        columns.update(
-            label=label,
-            created=schema.now(),
-            route=None if route is None else int(route),
-            **dict(zip(("odom_x", "odom_y", "odom_theta"), odom or (None,) * 3, strict=True)),
-            **dict(zip(("gt_x", "gt_y", "gt_theta"), gt or (None,) * 3, strict=True)),
-        )
+        columns.update(label=label, created=schema.now(),
+                       route=None if route is None else int(route))  # fmt: skip
         names, marks = ", ".join(columns), ", ".join("?" * len(columns))
         con = self._db(write=True)
         try:
@@ -248,24 +235,10 @@ class TopoMap:
         """
         nid = self._existing(node_id)
         if label is not None:
-            v.check_label(label)
-            holder = self.labels().get(label)
-            if holder is not None and holder != nid:
-                raise InputError(f"label {label!r} is already node {holder}")
-        columns = codec.encode_keyframe(
-            features,
-            thumbnail,
-            descriptor,
-            max_features=self.params.max_features,
-            thumbnail_size=(self.params.thumbnail_width, self.params.thumbnail_height),
-        )
-        odom = v.check_pose("odom_pose", odom_pose)
-        gt = v.check_pose("gt_pose", gt_pose)
-        columns.update(
-            **dict(zip(("odom_x", "odom_y", "odom_theta"), odom or (None,) * 3, strict=True)),
-            **dict(zip(("gt_x", "gt_y", "gt_theta"), gt or (None,) * 3, strict=True)),
-            **({"label": label} if label is not None else {}),
-        )
+            self._check_free_label(label, nid)
+        columns = self._keyframe_columns(features, thumbnail, descriptor, odom_pose, gt_pose)
+        if label is not None:
+            columns["label"] = label
         if edge_from is not None:
             self.edge(edge_from[0], nid)  # raises for a missing edge
             edge_cost = float(edge_from[1])
@@ -278,6 +251,31 @@ class TopoMap:
                 a, b = sorted((int(edge_from[0]), nid))
                 con.execute("UPDATE edges SET cost = ? WHERE src = ? AND dst = ?",
                             (edge_cost, a, b))  # fmt: skip
+
+    def _keyframe_columns(self, features, thumbnail, descriptor, odom_pose, gt_pose) -> dict:
+        """The ``nodes`` columns of a keyframe (:func:`codec.encode_keyframe`) and its poses,
+        checked."""
+        columns = codec.encode_keyframe(
+            features,
+            thumbnail,
+            descriptor,
+            max_features=self.params.max_features,
+            thumbnail_size=(self.params.thumbnail_width, self.params.thumbnail_height),
+        )
+        odom = v.check_pose("odom_pose", odom_pose)
+        gt = v.check_pose("gt_pose", gt_pose)
+        columns.update(
+            **dict(zip(("odom_x", "odom_y", "odom_theta"), odom or (None,) * 3, strict=True)),
+            **dict(zip(("gt_x", "gt_y", "gt_theta"), gt or (None,) * 3, strict=True)),
+        )
+        return columns
+
+    def _check_free_label(self, label: str, nid: int) -> None:
+        """A valid label not held by a node other than ``nid``, else :class:`InputError`."""
+        v.check_label(label)
+        holder = self.labels().get(label)
+        if holder is not None and holder != nid:
+            raise InputError(f"label {label!r} is already node {holder}")
 
     def __len__(self) -> int:
         return int(self._db().execute("SELECT COUNT(*) FROM nodes").fetchone()[0])
@@ -392,10 +390,7 @@ class TopoMap:
         """
         nid = self._existing(node_id)
         if label is not None:
-            v.check_label(label)
-            holder = self.labels().get(label)
-            if holder is not None and holder != nid:
-                raise InputError(f"label {label!r} is already node {holder}")
+            self._check_free_label(label, nid)
         con = self._db(write=True)
         with con:
             con.execute("UPDATE nodes SET label = ? WHERE id = ?", (label, nid))
