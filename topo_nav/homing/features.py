@@ -19,7 +19,7 @@ each pair is kept, with all its orientations.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from functools import lru_cache
 from typing import Any
 
@@ -27,7 +27,15 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from topo_nav.checks import COUNT, NON_NEGATIVE, POSITIVE, POSITIVE_COUNT, Range, check_fields
+from topo_nav.checks import (
+    COUNT,
+    NON_NEGATIVE,
+    POSITIVE,
+    POSITIVE_COUNT,
+    Range,
+    check_fields,
+    check_value,
+)
 from topo_nav.errors import InputError
 from topo_nav.homing.panorama import bearing_of_column, check_panorama
 
@@ -39,6 +47,7 @@ __all__ = [
     "extract_features",
     "match_descriptors",
     "match_features",
+    "view_params",
 ]
 
 
@@ -200,6 +209,25 @@ class FeatureParams:
 #: The navigator's features (teach, repeat, localization); ``FeatureParams(equalize=2.0)``
 #: matches better under other light but is off (see ``FeatureParams.equalize``).
 NAV_FEATURES = FeatureParams(equalize=0.0)
+
+#: A view compared with keyframes is extracted at this fraction of their contrast threshold
+#: (:func:`view_params`). SIFT's detector keeps a key point when its contrast is above the
+#: threshold; the key points of a view at a lower one are those at the keyframes' plus fainter
+#: ones, with the same positions, scales and descriptors. Under other light the faint ones
+#: are the keyframes' own key points dimmed below the threshold, and they match again: at 6
+#: nodes of corridor_loop in low sun 20-29 inliers a node at the keyframes' threshold, 30-40
+#: at half; in the teach light the same 61-97 (``docs/teach.md``, "The view's contrast").
+#: It costs extraction time (+16 %, 163 key points to 549 at 0.02 on a corridor view).
+VIEW_CONTRAST = 0.5
+
+
+def view_params(features: FeatureParams, ratio: float = VIEW_CONTRAST) -> FeatureParams:
+    """``features`` (the keyframes') with the contrast threshold scaled by ``ratio`` in
+    (0, 1]: how a view is extracted to be compared with keyframes (:data:`VIEW_CONTRAST`)."""
+    check_value("view contrast ratio", ratio, Range(0.0, 1.0, lo_open=True))
+    if ratio == 1.0:
+        return features
+    return replace(features, contrast_threshold=features.contrast_threshold * ratio)
 
 #: Tiles of the equalization: (across, down).
 _CLAHE_TILES = (2, 8)

@@ -40,6 +40,7 @@ from topo_nav.homing.features import (
     exposure_matched,
     exposure_matched_to,
     extract_features,
+    view_params,
 )
 from topo_nav.homing.panorama import bearing_of_column, wrap_angle
 from topo_nav.nav import phases
@@ -181,6 +182,8 @@ class Navigator:
             params = replace(params, compare=replace(params.compare, features=features),
                              localize=replace(params.localize, feature_params=features))
         self.params = params
+        # fainter key points than the keyframes': theirs dimmed under other light match again
+        self._view_features = view_params(features, params.view_contrast)
         self.on_cycle = on_cycle
         self.on_view = on_view
         self.localizer = Localizer.from_map(topomap, self.params.localize, preload=True)
@@ -273,7 +276,7 @@ class Navigator:
         image = pano
         if self.params.match_exposure:  # to the node homed on, else the map's (localizing)
             image = self._exposed(pano, look.nodes[0] if look.nodes else None)
-        feats = extract_features(image, self.params.compare.features)
+        feats = extract_features(image, self._view_features)
         if self.on_view is not None:
             self.on_view(pano, feats)
         views = {n: compare_views(feats, self.keyframe(n), self.params.compare)

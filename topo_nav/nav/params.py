@@ -35,6 +35,7 @@ from topo_nav.checks import (
     checked,
 )
 from topo_nav.homing.drive import DriveParams
+from topo_nav.homing.features import VIEW_CONTRAST
 from topo_nav.nav.keyframe import CompareParams
 from topo_nav.nav.localize import LocalizeParams
 
@@ -228,6 +229,9 @@ class NavParams:
             last compass (:func:`~topo_nav.homing.features.exposure_matched_to`), else as a
             whole to its mean (the map's median while localizing;
             :func:`~topo_nav.homing.features.exposure_matched`).
+        view_contrast: a view is extracted at this fraction of the keyframes' SIFT contrast
+            threshold (:func:`~topo_nav.homing.features.view_params`): their key points dimmed
+            under other light are found again.
         follow: steering and node passing.
         goal: goal stop, docking, alignment, arrival check.
         recovery: lost views, bumps, budgets, re-planning.
@@ -239,6 +243,7 @@ class NavParams:
     dt: Annotated[float, POSITIVE, "s"] = 0.2
     max_time: Annotated[float, POSITIVE, "s"] = 900.0
     match_exposure: bool = True
+    view_contrast: Annotated[float, POSITIVE_FRACTION] = VIEW_CONTRAST
     follow: FollowParams = field(default_factory=FollowParams)
     goal: GoalParams = field(default_factory=GoalParams)
     recovery: RecoveryParams = field(default_factory=RecoveryParams)
