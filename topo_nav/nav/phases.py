@@ -254,6 +254,9 @@ class NavState:
         view: the view a yield shows in its cycle records.
         goal_level, goal_views: the mean inliers of the goal's usable views while aligning,
             and their number (the arrival check's reference).
+        turn_left: while aligning, the heading off the goal's [rad] by the last usable view
+            and the turns commanded since (None before the first): a lost view does not
+            stop the turn.
         held: edges blocked by a static obstacle (the snapshots of a pause saw no change):
             not unblocked when every way is blocked, but let go past a detour round them or
             when the robot localizes farther than ``stepkit.HELD_NEAR`` from them.
@@ -298,6 +301,7 @@ class NavState:
     view: ViewComparison | None = None
     held: frozenset[tuple[int, int]] = frozenset()
     goal_level: float = 0.0
+    turn_left: float | None = None
     goal_views: int = 0
     detoured: frozenset[tuple[int, int]] = frozenset()
     bump_edge: tuple[int, int] | None = None

@@ -423,7 +423,7 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     ``dock_offset`` (times the scene's offset factor), stops improving over ``settle_cycles``
     cycles of creeping, or ``dock_time`` is spent. Then align."""
     p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
-    align = replace(s, phase=Phase.ALIGN, count=0, lost=0)
+    align = replace(s, phase=Phase.ALIGN, count=0, lost=0, turn_left=None)
     if s.count >= round(g.dock_time / p.dt):
         return align, None
     cmp = obs.views[ctx.goal]
@@ -459,29 +459,41 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
 
 def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Turn on the spot until the compass against the goal is within ``heading_tolerance``,
-    then check the arrival. A view with too few inliers (a person in front of the camera)
-    stops the turn; ``lost_cycles`` of them in a row, or no alignment in
-    :func:`align_cycles`, fail (not at the goal after all)."""
+    then check the arrival. Through a view with too few inliers the turn goes on by the turns
+    commanded since the last usable view (``turn_left``): the camera sees all round, so a
+    view that fails mid-turn (plain3 in low sun: 12 inliers, then 3 after 0.1 rad) says
+    nothing of the place, and stopping there left the robot 0.08 m from the goal, 156 deg
+    off. Once that turn is done, ``lost_cycles`` unusable views in a row (a person in front
+    of the camera), or no alignment in :func:`align_cycles`, fail (not at the goal after
+    all)."""
     g = ctx.params.goal
     goal = ctx.goal
     why = f"heading alignment at node {goal} failed"
     if s.count >= align_cycles(ctx):
         return fail(s, obs, ctx, why)
     cmp = obs.views[goal]
+    omax = ctx.params.drive.omega_max
     if not cmp.usable:
+        left = None if s.turn_left is None else s.turn_left + s.omega * ctx.params.dt
+        if left is not None and abs(left) >= g.heading_tolerance:
+            omega = float(np.clip(-g.align_gain * left, -omax, omax))
+            return act(s, ctx, "align", goal, cmp, 0.0, omega, count=s.count + 1,
+                       turn_left=left)  # fmt: skip
         lost = s.lost + 1
         if lost >= ctx.params.recovery.lost_cycles:
             return fail(replace(s, lost=lost), obs, ctx, why)
-        return act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=lost, count=s.count + 1)
+        return act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=lost, count=s.count + 1,
+                   turn_left=left)  # fmt: skip
     n = s.goal_views + 1
     s = replace(s, goal_views=n, goal_level=s.goal_level + (cmp.inliers - s.goal_level) / n)
     rotation = ph.heading_now(cmp.rotation, s.omega, obs.latency)
     if abs(rotation) < g.heading_tolerance:
-        s, cmd = act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=0, count=s.count + 1)
+        s, cmd = act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=0, count=s.count + 1,
+                     turn_left=rotation)  # fmt: skip
         return replace(s, phase=Phase.CHECK), cmd
-    omax = ctx.params.drive.omega_max
     omega = float(np.clip(-g.align_gain * rotation, -omax, omax))
-    return act(s, ctx, "align", goal, cmp, 0.0, omega, lost=0, count=s.count + 1)
+    return act(s, ctx, "align", goal, cmp, 0.0, omega, lost=0, count=s.count + 1,
+               turn_left=rotation)  # fmt: skip
 
 
 def arrival_rival(
