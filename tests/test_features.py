@@ -17,11 +17,13 @@ from topo_nav.errors import InputError
 from topo_nav.homing.features import (
     FeatureParams,
     Features,
+    dim_view_features,
     exposure_matched,
     exposure_matched_to,
     extract_features,
     match_descriptors,
     match_features,
+    view_params,
 )
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.homing.synthetic import blob_field, synthetic_panorama
@@ -315,6 +317,36 @@ def test_features_do_not_depend_on_the_opencv_thread_count():
 
 
 # --------------------------------------------------------------------------- exposure
+
+
+def test_a_lower_threshold_adds_key_points_and_keeps_those_of_the_higher(pano, feats):
+    low = extract_features(pano, view_params(FeatureParams()))  # contrast 0.02, not 0.04
+    assert len(low) > 1.5 * len(feats)
+    # every key point at 0.04 is one at 0.02, the same place, size and descriptor
+    loc_hi, loc_lo = _locations(feats), _locations(low)
+    assert _same_location(loc_hi, loc_lo).any(axis=1).all()
+    # and they are exactly those whose response passes 0.04 / n_octave_layers (3)
+    strong = dim_view_features(low, FeatureParams(), reference=len(feats))
+    assert len(strong) == len(feats)
+    assert np.array_equal(np.sort(strong.columns), np.sort(feats.columns))
+    assert np.array_equal(strong.descriptors[np.argsort(strong.columns)],
+                          feats.descriptors[np.argsort(feats.columns)])  # fmt: skip
+
+
+def test_a_dim_view_keeps_its_faint_key_points(pano, feats):
+    grey = pano if pano.ndim == 2 else pano.mean(axis=2).astype(np.uint8)
+    dark = (grey.astype(np.uint16) // 3).astype(np.uint8)  # a third of the light
+    low = extract_features(dark, view_params(FeatureParams()))
+    n_strong = len(extract_features(dark))  # what passes the keyframes' threshold
+    # fewer than 0.75 of the keyframe's (the bright view's) count pass: all of them are kept
+    assert n_strong < 0.75 * len(feats)
+    assert len(dim_view_features(low, FeatureParams(), reference=len(feats))) == len(low)
+    # against a keyframe with as few features as the dark view's strong ones: strong only
+    assert len(dim_view_features(low, FeatureParams(), reference=n_strong)) == n_strong
+    # and the faint ones match the bright keyframe: more matches than the strong ones alone
+    kept = dim_view_features(low, FeatureParams(), reference=len(feats))
+    strong = dim_view_features(low, FeatureParams(), reference=n_strong)
+    assert len(match_features(kept, feats)[0]) > 1.2 * len(match_features(strong, feats)[0])
 
 
 def test_exposure_matched_brings_back_what_a_dark_view_loses(pano):

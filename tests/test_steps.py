@@ -260,6 +260,41 @@ def test_align_fails_after_lost_cycles():
     assert s.reason == "heading alignment at node 4 failed" and s.visited == (4,)
 
 
+def test_align_turns_on_through_lost_views():
+    ctx = _ctx()
+    s = NavState(phase=Phase.ALIGN, visited=(4,), last_target=4)
+    # 1.0 rad off: -1.5 rad/s (clip of -align_gain * 1.0 at omega_max 1.5) ...
+    s, cmd = step(s, _obs((4, _view(60, rotation=1.0))), ctx)
+    assert cmd.omega == pytest.approx(-1.5)
+    lost = _obs((4, _view(3, usable=False)))
+    # ... then lost views: 1.0 - 1.5 * 0.2 = 0.7 left, turn at -1.05; 0.7 - 0.21 = 0.49,
+    # -0.735; 0.343, -0.5145; 0.2401, ... (the rest shrinks by 0.7 a cycle: 1 - 1.5 * 0.2)
+    s, cmds = _run(s, lost, ctx, 4)
+    expected = [-1.5 * 0.7 ** k for k in range(1, 5)]
+    assert [c.omega for c in cmds] == pytest.approx(expected)
+    assert s.phase is Phase.ALIGN and s.lost == 0  # turning by dead reckoning counts no loss
+    assert s.turn_left == pytest.approx(0.7**4)
+    # until 0.7 ** k < 3 deg = 0.0524 rad: k = 9 (0.0404); then still, and the losses count
+    s, cmds = _run(s, lost, ctx, 5)
+    assert cmds[-1].omega == 0.0 and cmds[-2].omega != 0.0 and s.lost == 1
+    s, _ = _run(s, lost, ctx, P.recovery.lost_cycles - 1)
+    assert s.phase is Phase.RELOCALIZE and s.reason == "heading alignment at node 4 failed"
+
+
+def test_align_is_confirmed_by_a_weak_view_that_agrees():
+    ctx = _ctx()
+    turned = NavState(phase=Phase.ALIGN, visited=(4,), last_target=4, turn_left=0.01)
+    # 6 inliers (half of min_inliers 12), its compass 0.01 rad: both within 3 deg -> check
+    s, cmd = step(turned, _obs((4, _view(6, usable=False, rotation=0.01))), ctx)
+    assert (cmd.v, cmd.omega) == (0.0, 0.0) and s.phase is Phase.CHECK
+    # 5 inliers: too weak; a compass 0.2 rad off: disagrees; no turn measured: nothing to agree
+    for s0, view in ((turned, _view(5, usable=False, rotation=0.01)),
+                     (turned, _view(6, usable=False, rotation=0.2)),
+                     (replace(turned, turn_left=None), _view(6, usable=False, rotation=0.01))):
+        s, _ = step(s0, _obs((4, view)), ctx)
+        assert s.phase is Phase.ALIGN and s.lost == 1
+
+
 def test_arrival_check_replans_from_a_rival():
     ctx = _ctx()
     s = NavState(phase=Phase.CHECK, visited=(1, 2, 3, 4), last_target=4)

@@ -49,7 +49,6 @@ from topo_nav.homing.features import (
     Features,
     extract_features,
     match_features,
-    view_params,
 )
 from topo_nav.homing.outliers import reject_outliers
 from topo_nav.homing.panorama import check_panorama
@@ -392,8 +391,7 @@ class Localizer:
 
         Args:
             panorama: uint8 (H, W) or (H, W, 3) current view.
-            features: its features (extracted with ``params.feature_params`` at
-                :func:`~topo_nav.homing.features.view_params`' contrast if None).
+            features: its features (extracted with ``params.feature_params`` if None).
             descriptor: its (G,) global descriptor (computed if None).
             among: restrict the search to these node ids.
 
@@ -409,8 +407,7 @@ class Localizer:
         if descriptor is None:
             descriptor = global_descriptor(panorama, p.descriptor_params)  # type: ignore[arg-type]
         if features is None:
-            # at the view's contrast (homing.features.VIEW_CONTRAST), as the navigator's views
-            features = extract_features(panorama, view_params(p.feature_params))  # type: ignore[arg-type]
+            features = extract_features(panorama, p.feature_params)  # type: ignore[arg-type]
         elif not isinstance(features, Features):
             raise InputError(f"expected features as Features, got {type(features).__name__}")
         cands = [

@@ -37,6 +37,7 @@ import numpy as np
 
 from topo_nav.homing.features import (
     Features,
+    dim_view_features,
     exposure_matched,
     exposure_matched_to,
     extract_features,
@@ -182,8 +183,10 @@ class Navigator:
             params = replace(params, compare=replace(params.compare, features=features),
                              localize=replace(params.localize, feature_params=features))
         self.params = params
-        # fainter key points than the keyframes': theirs dimmed under other light match again
+        # fainter key points than the keyframes' too: kept in a dim view, where they are the
+        # keyframes' own dimmed below the threshold (homing.features.dim_view_features)
         self._view_features = view_params(features, params.view_contrast)
+        self._map_features: float | None = None  # median features a keyframe of the map
         self.on_cycle = on_cycle
         self.on_view = on_view
         self.localizer = Localizer.from_map(topomap, self.params.localize, preload=True)
@@ -233,6 +236,15 @@ class Navigator:
             self._exposures[node] = float(self.thumbnail(node).mean())
         return self._exposures[node]
 
+    def feature_count(self, node: int | None) -> float:
+        """Features stored for ``node``'s keyframe, or for None the median over the map's
+        nodes: what a view's strong key points are counted against (dim or not)."""
+        if node is not None:
+            return float(len(self.keyframe(node)))
+        if self._map_features is None:
+            self._map_features = float(np.median([n.n_features for n in self.map.nodes()]))
+        return self._map_features
+
     def thumbnail(self, node: int) -> np.ndarray:
         """The grey thumbnail of ``node``'s keyframe (cached)."""
         if node not in self._thumbnails:
@@ -276,7 +288,9 @@ class Navigator:
         image = pano
         if self.params.match_exposure:  # to the node homed on, else the map's (localizing)
             image = self._exposed(pano, look.nodes[0] if look.nodes else None)
-        feats = extract_features(image, self._view_features)
+        reference = self.feature_count(look.nodes[0] if look.nodes else None)
+        feats = dim_view_features(extract_features(image, self._view_features),
+                                  self.params.compare.features, reference)  # fmt: skip
         if self.on_view is not None:
             self.on_view(pano, feats)
         views = {n: compare_views(feats, self.keyframe(n), self.params.compare)

@@ -230,8 +230,9 @@ class NavParams:
             whole to its mean (the map's median while localizing;
             :func:`~topo_nav.homing.features.exposure_matched`).
         view_contrast: a view is extracted at this fraction of the keyframes' SIFT contrast
-            threshold (:func:`~topo_nav.homing.features.view_params`): their key points dimmed
-            under other light are found again.
+            threshold (:func:`~topo_nav.homing.features.view_params`); its faint key points
+            are kept when it is dim (:func:`~topo_nav.homing.features.dim_view_features`):
+            they are the keyframes' own, dimmed under other light.
         follow: steering and node passing.
         goal: goal stop, docking, alignment, arrival check.
         recovery: lost views, bumps, budgets, re-planning.

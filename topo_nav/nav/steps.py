@@ -463,9 +463,9 @@ def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     commanded since the last usable view (``turn_left``): the camera sees all round, so a
     view that fails mid-turn (plain3 in low sun: 12 inliers, then 3 after 0.1 rad) says
     nothing of the place, and stopping there left the robot 0.08 m from the goal, 156 deg
-    off. Once that turn is done, ``lost_cycles`` unusable views in a row (a person in front
-    of the camera), or no alignment in :func:`align_cycles`, fail (not at the goal after
-    all)."""
+    off. Once that turn is done a weak view that agrees confirms it (:func:`_weakly_aligned`);
+    else ``lost_cycles`` unusable views in a row (a person in front of the camera), or no
+    alignment in :func:`align_cycles`, fail (not at the goal after all)."""
     g = ctx.params.goal
     goal = ctx.goal
     why = f"heading alignment at node {goal} failed"
@@ -475,6 +475,9 @@ def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     omax = ctx.params.drive.omega_max
     if not cmp.usable:
         left = None if s.turn_left is None else s.turn_left + s.omega * ctx.params.dt
+        if left is not None and _weakly_aligned(cmp, left, ctx):
+            s, cmd = act(s, ctx, "align", goal, cmp, 0.0, 0.0, count=s.count + 1, turn_left=left)
+            return replace(s, phase=Phase.CHECK), cmd
         if left is not None and abs(left) >= g.heading_tolerance:
             omega = float(np.clip(-g.align_gain * left, -omax, omax))
             return act(s, ctx, "align", goal, cmp, 0.0, omega, count=s.count + 1,
@@ -494,6 +497,16 @@ def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     omega = float(np.clip(-g.align_gain * rotation, -omax, omax))
     return act(s, ctx, "align", goal, cmp, 0.0, omega, lost=0, count=s.count + 1,
                turn_left=rotation)  # fmt: skip
+
+
+def _weakly_aligned(cmp: ViewComparison, left: float, ctx: NavContext) -> bool:
+    """A view too weak to steer by (at least half ``min_inliers``) still confirms the
+    alignment when its compass and the turns commanded since the last usable view
+    (``left``) both put the heading within ``heading_tolerance``: two measures that agree
+    (plain3 in low sun: 10-11 inliers at the goal, its compass 0.5 deg off)."""
+    tol = ctx.params.goal.heading_tolerance
+    weak = 2 * cmp.inliers >= ctx.params.compare.min_inliers
+    return weak and abs(cmp.rotation) < tol and abs(left) < 2 * tol
 
 
 def arrival_rival(
