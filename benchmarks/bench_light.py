@@ -8,7 +8,11 @@ of the keyframe it was taken at) and the median inliers against their own keyfra
 - ``as they come``: the navigator without exposure matching;
 - ``exposure matched``: each view's grey levels scaled to the mean of its keyframe's thumbnail
   (``topo_nav.homing.features.exposure_matched``; what ``NavParams.match_exposure`` does);
-- ``CLAHE``: keyframes and views equalized (``FeatureParams(equalize=2.0)``).
+- ``CLAHE``: keyframes and views equalized (``FeatureParams(equalize=2.0)``);
+- ``sector matched``: per-sector exposure (``exposure_matched_to``);
+- ``sector + faint``: that, and the view extracted at half the keyframes' contrast threshold,
+  its faint key points kept when it is dim (``view_params``, ``dim_view_features``: what the
+  navigator does).
 
 The figures of docs/teach.md ("Exposure matched to the keyframe") come from it.
 
@@ -40,9 +44,11 @@ def measure(world: str, route: str, keep: int = 200) -> dict:
     from sim.world import World, resolve_spec
     from topo_nav.homing.features import (
         NAV_FEATURES,
+        dim_view_features,
         exposure_matched,
         exposure_matched_to,
         extract_features,
+        view_params,
     )
     from topo_nav.nav.keyframe import CompareParams, compare_views
     from topo_nav.nav.localize import Localizer, global_descriptor
@@ -65,14 +71,18 @@ def measure(world: str, route: str, keep: int = 200) -> dict:
             views[light] = [w.render_panorama(n.gt_pose[0] + 0.15, n.gt_pose[1] + 0.1,
                                               n.gt_pose[2] + TURN) for n in nodes]  # fmt: skip
     clahe = replace(NAV_FEATURES, equalize=2.0)
+    def sector(p, i):
+        return exposure_matched_to(p, thumbs[i], TURN)
+
     ways = {
-        "as they come": (NAV_FEATURES, lambda p, i: p),
-        "exposure matched": (NAV_FEATURES, lambda p, i: exposure_matched(p, means[i])),
-        "CLAHE": (clahe, lambda p, i: p),
-        "sector matched": (NAV_FEATURES, lambda p, i: exposure_matched_to(p, thumbs[i], TURN)),
+        "as they come": (NAV_FEATURES, lambda p, i: p, False),
+        "exposure matched": (NAV_FEATURES, lambda p, i: exposure_matched(p, means[i]), False),
+        "CLAHE": (clahe, lambda p, i: p, False),
+        "sector matched": (NAV_FEATURES, sector, False),
+        "sector + faint": (NAV_FEATURES, sector, True),
     }
     out: dict = {"world": world, "route": route, "keep": keep, "nodes": len(nodes), "ways": {}}
-    for way, (fp, prepare) in ways.items():
+    for way, (fp, prepare, faint) in ways.items():
         kf = [keep_strongest(extract_features(p, fp), keep) for p in keyframes]
         desc = np.stack([global_descriptor(p) for p in keyframes])
         loc = Localizer([n.id for n in nodes], desc, kf, graph=graph)
@@ -81,7 +91,11 @@ def measure(world: str, route: str, keep: int = 200) -> dict:
         for light in LIGHTS:
             ok, inliers = 0, []
             for i, (n, p) in enumerate(zip(nodes, views[light], strict=True)):
-                f = extract_features(prepare(p, i), fp)
+                if faint:
+                    f = dim_view_features(extract_features(prepare(p, i), view_params(fp)), fp,
+                                          len(kf[i]))  # fmt: skip
+                else:
+                    f = extract_features(prepare(p, i), fp)
                 r = loc.localize(features=f, descriptor=global_descriptor(p))
                 ok += bool(r.localized and abs(r.node - n.id) <= 3)
                 inliers.append(compare_views(f, kf[i], cp).inliers)

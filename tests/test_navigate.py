@@ -230,6 +230,27 @@ def test_arrival_check_names_the_node_the_robot_is_really_at(cell_map):
         assert nav.arrival_rival(3) is None and nav.arrival_rival(10) is None
 
 
+def test_views_keep_faint_key_points_except_against_the_goal(cell_map):
+    from dataclasses import replace
+
+    from topo_nav.nav.phases import Look
+
+    pano = _render(0.0, 0.0, 0.0)  # node 1's place, the teach light: not a dim view
+    strong = len(extract_features(pano))  # the keyframes' threshold, 0.04
+    faint = len(extract_features(pano, replace(P.compare.features, contrast_threshold=0.02)))
+    assert faint > strong
+    seen = []
+    with TopoMap.open(cell_map, readonly=True) as m:
+        nav = Navigator(m, PoselessRobot((0.0, 0.0, 0.0)), on_view=lambda p, f: seen.append(f))
+        nav._goal = 3  # what goto("G") sets (white box: the run's goal)
+        nav.observe(Look((1, 2)))  # following: the faint key points too
+        nav.observe(Look((3, 2)))  # against the goal: as the keyframes were extracted
+        nav.observe(Look(localize=True))  # localizing: the faint ones too
+    assert [len(f) for f in seen] == [faint, strong, faint]
+    # (not dim against the goal: its keyframe has fewer than strong / 0.75 features)
+    assert strong >= 0.75 * len(nav.keyframe(3))
+
+
 def test_cycles_carry_the_progress_along_the_path(cell_map):
     # the plain route 1 -> 2 -> 3: every cycle after the plan says 3 nodes in the path; the
     # count of nodes reached only grows, from 0 (homing on node 1) to 3 (stopped at the goal)
