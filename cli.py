@@ -502,6 +502,9 @@ def goto(
     camera_thread: Annotated[bool, typer.Option(
         help="Render the next frame while the last is processed (faster; frames one control "
              "period old, as from a real camera).")] = False,
+    odometry: Annotated[bool, typer.Option(
+        help="Give the navigator wheel odometry (its arrival check weighs it against the "
+             "map's).")] = True,
     steer: Annotated[Steer, typer.Option(
         help="What steers between nodes: bearings (bearing parallax) or a homing law "
              "(docs/teach.md compares them).")] = Steer.bearings,
@@ -519,7 +522,8 @@ def goto(
 
     nav = NavParams(compare=CompareParams(steer_method=steer.value))
     opts = GotoOptions(start=_parse_pose(start) if start else None, people=people,
-                       seed=seed, trajectory=trajectory, pipelined=camera_thread, nav=nav,
+                       seed=seed, trajectory=trajectory, odometry=odometry,
+                       pipelined=camera_thread, nav=nav,
                        conditions=goto_conditions(lighting, kidnap, obstacle, camera))
     target_id: int | str = int(target) if target.isdigit() else target
     with _progress("goto", "node") as progress:

@@ -396,7 +396,8 @@ class GotoOptions:
         seed: seed of the people and of the odometry noise.
         pos_tol: success radius [m]; heading_tol: success heading tolerance [rad].
         trajectory: CSV file with one row per control cycle.
-        odometry: let the navigator have wheel odometry.
+        odometry: let the navigator have wheel odometry (default, as a real robot's wheel
+            encoders; the arrival check weighs it, :mod:`topo_nav.nav.anchor`).
         pipelined: the camera renders the next frame while the navigator processes the last
             one (:class:`sim.robot.SimRobot`, one control period of latency, as a real
             camera); False (default) renders each frame on demand, at the current pose.
@@ -410,7 +411,7 @@ class GotoOptions:
     pos_tol: float = 0.25
     heading_tol: float = math.radians(15.0)
     trajectory: Path | None = None
-    odometry: bool = False
+    odometry: bool = True
     pipelined: bool = False
     nav: NavParams = field(default_factory=NavParams)
     robot: RobotParams | None = None

@@ -50,7 +50,7 @@ from topo_nav.nav.localize import Localizer, global_descriptor
 from topo_nav.nav.map import TopoMap
 from topo_nav.nav.params import FollowParams, GoalParams, NavParams, RecoveryParams
 from topo_nav.nav.phases import NavContext, NavState, Observation, follow_command, node_passed
-from topo_nav.nav.robot import BumpBearing, Bumper, FrameLatency, Robot
+from topo_nav.nav.robot import BumpBearing, Bumper, FrameLatency, Odometry, Robot
 from topo_nav.nav.scene import scene_scale
 from topo_nav.nav.steps import arrival_rival, check_nodes, needs, step
 
@@ -201,6 +201,7 @@ class Navigator:
         self._bumper = robot if isinstance(robot, Bumper) else None
         self._bearing = robot if isinstance(robot, BumpBearing) else None
         self._latency = robot if isinstance(robot, FrameLatency) else None
+        self._odometry = robot if isinstance(robot, Odometry) else None
         self.frames = 0  # panoramas processed
         self._last_crc: int | None = None  # of the last panorama: a stale frame repeats it
         self._snapshot: np.ndarray | None = None  # grey panorama of the last snapshot look
@@ -269,8 +270,9 @@ class Navigator:
         collided = bool(self._bumper.collided()) if self._bumper is not None else False
         bearing = self._bearing.bump_bearing() if collided and self._bearing is not None \
             else None
+        odometry = tuple(self._odometry.odometry()) if self._odometry is not None else None
         if look is None:
-            return Observation(collided=collided, bump_bearing=bearing)
+            return Observation(collided=collided, bump_bearing=bearing, odometry=odometry)
         self.frames += 1
         pano = self.robot.panorama()
         change = None
@@ -280,7 +282,8 @@ class Navigator:
                 change = sector_change(self._snapshot, grey, look.sector)
             self._snapshot = grey
             if not look.nodes and not look.localize:
-                return Observation(collided=collided, bump_bearing=bearing, change=change)
+                return Observation(collided=collided, bump_bearing=bearing, change=change,
+                                   odometry=odometry)
         # a dropped or frozen frame: the very same image again (zlib.crc32 of 300 KB: ~0.1 ms)
         crc = zlib.crc32(np.ascontiguousarray(pano).data)
         stale, self._last_crc = crc == self._last_crc, crc
@@ -314,7 +317,7 @@ class Navigator:
                 views[candidate] = compare_views(feats, self.keyframe(candidate),
                                                  self.params.compare)  # fmt: skip
         return Observation(views, localized, collided, bearing, latency, stale, change,
-                           candidate, candidates)  # fmt: skip
+                           candidate, candidates, odometry)  # fmt: skip
 
     def arrival_rival(self, goal: int) -> int | None:
         """The arrival check at ``goal`` from the current view: a node that matches clearly

@@ -226,6 +226,26 @@ class Track:
 
 
 @dataclass(frozen=True)
+class Anchor:
+    """Where the robot was localized and its odometry there (:mod:`topo_nav.nav.anchor`).
+
+    Attributes:
+        node: the node localized at (None: the next localization is a new anchor).
+        x, y: the odometry position there [m].
+        path: odometry path length since [m].
+        last: the last odometry position seen (x, y) [m].
+        resets: times the anchor was let go (at most ``anchor.MAX_RESETS``).
+    """
+
+    node: int | None = None
+    x: float = 0.0
+    y: float = 0.0
+    path: float = 0.0
+    last: tuple[float, float] | None = None
+    resets: int = 0
+
+
+@dataclass(frozen=True)
 class NavState:
     """Everything that changes during a run (replaced, never mutated).
 
@@ -254,6 +274,7 @@ class NavState:
         view: the view a yield shows in its cycle records.
         goal_level, goal_views: the mean inliers of the goal's usable views while aligning,
             and their number (the arrival check's reference).
+        anchor: the odometry anchor of the arrival check (:mod:`topo_nav.nav.anchor`).
         turn_left: while aligning, the heading off the goal's [rad] by the last usable view
             and the turns commanded since (None before the first): a lost view does not
             stop the turn.
@@ -302,6 +323,7 @@ class NavState:
     held: frozenset[tuple[int, int]] = frozenset()
     goal_level: float = 0.0
     turn_left: float | None = None
+    anchor: Anchor = field(default_factory=Anchor)
     goal_views: int = 0
     detoured: frozenset[tuple[int, int]] = frozenset()
     bump_edge: tuple[int, int] | None = None
@@ -363,6 +385,7 @@ class Observation:
             ``views``), or None.
         candidates: a global localization's shortlist, ``(node, inliers)`` pairs (the
             evidence of :mod:`topo_nav.nav.sequence`); empty when none was asked.
+        odometry: the robot's odometry pose (x [m], y [m], theta [rad]), None without.
     """
 
     views: Mapping[int, ViewComparison] = field(default_factory=dict)
@@ -374,6 +397,7 @@ class Observation:
     change: float | None = None
     candidate: int | None = None
     candidates: tuple[tuple[int, int], ...] = ()
+    odometry: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)

@@ -24,8 +24,8 @@ import numpy as np
 from topo_nav.errors import DegenerateInputError
 from topo_nav.homing.drive import turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
+from topo_nav.nav import anchor, sequence
 from topo_nav.nav import phases as ph
-from topo_nav.nav import sequence
 from topo_nav.nav.keyframe import ViewComparison, toward_keyframe
 from topo_nav.nav.phases import Look, NavContext, NavState, Observation, Phase
 from topo_nav.nav.plan import plan_path
@@ -583,4 +583,11 @@ def step(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     Returns:
         ``(state, command)``; command None: nothing to do, take the next step at once.
     """
-    return _STEPS[s.phase](s, obs, ctx)
+    after, cmd = _STEPS[s.phase](s, obs, ctx)
+    after = anchor.follow_up(s, after, obs, ctx)
+    if after.phase is Phase.DONE and s.phase is Phase.CHECK:
+        why = anchor.arrival_doubt(after, obs, ctx)
+        if why is not None:  # a look-alike of the goal where the wheels never went
+            after = replace(after, checks=after.checks + 1, visited=after.visited[:-1])
+            return fail(after, obs, ctx, why, near=False)
+    return after, cmd

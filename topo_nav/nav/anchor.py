@@ -1,0 +1,103 @@
+"""The odometry anchor: is the place the views call the goal where the wheels went?
+
+Places that look alike defeat every check made of views: in random5 under low sun a robot lost
+after ten bumps stood by the north wall, 9.3 m from the goal, and its view matched the goal's
+keyframe better than any other node (40 inliers; the nearest rival 30), its compass "aligned"
+while it faced the other way. It reported "reached". Wheel odometry, when the robot has it,
+tells: the robot had driven 2.5 m (straight-line) from where it was first localized, and the
+map's odometry puts the goal 8.3 m from there.
+
+So the navigator keeps an *anchor*: the node it was first localized at and the odometry pose
+there. An arrival is confirmed only when the straight-line distance the odometry went from the
+anchor agrees with the one the map's odometry gives from the anchor node to the goal (both on
+one route, one odometry frame), within :data:`SLACK` plus :data:`DRIFT` of the odometry path
+since (what wheel odometry drifts). The distance, not the vector: the map's frame and the
+robot's differ by an unknown rigid motion.
+
+A kidnapping moves the robot without the wheels: the odometry no longer says where it is
+relative to the anchor. The navigator cannot tell a kidnapping from a look-alike by views
+alone, but it can tell how the view went: carried away, the robot's view of the node it follows
+vanishes from one frame to the next (usable, then under :data:`VANISH` of its level), or
+its compass jumps; lost among look-alikes, the views fade. After a vanished or jumped view the
+next localization is a new anchor -- once (:data:`MAX_RESETS`): a kidnapping is rare, and a
+robot whose view jumps again and again is lost among look-alikes, not carried off each time.
+In that random5 run the compass jumped four times, each time against a look-alike, and the
+last new anchor was the goal's look-alike itself. A robot without odometry, or a goal on
+another route than the anchor, is not checked.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from topo_nav.nav.phases import Anchor, NavContext, NavState, Observation, Phase
+
+__all__ = ["DRIFT", "MAX_RESETS", "SLACK", "arrival_doubt", "follow_up"]
+
+#: Distance disagreement always allowed [m]: a localization can pick a node a few keyframes
+#: from where the robot is and still follow on (the office kidnapped: re-localized at a node
+#: 2 m from where it was set down, reached; the odometry said 7.8 m to the goal, the map 5.6);
+#: the look-alikes this is for lie farther (random5: 1.7 m against 8.6).
+SLACK = 2.5
+#: ... plus this fraction of the odometry path driven since the anchor (wheel odometry drifts
+#: a few per cent of the distance; bumps and detours slip).
+DRIFT = 0.1
+#: A view vanished when, unusable right after usable ones, it has less than this fraction of
+#: their level (office kidnapped: 26 inliers, then 6).
+VANISH = 0.5
+#: Times in a run a vanished or jumped view lets go of the anchor.
+MAX_RESETS = 1
+
+
+def _moved(a: Anchor, odo: tuple[float, float, float]) -> Anchor:
+    x, y = float(odo[0]), float(odo[1])
+    step = 0.0 if a.last is None else math.hypot(x - a.last[0], y - a.last[1])
+    return replace(a, path=a.path + step, last=(x, y))
+
+
+def _vanished(before: NavState, obs: Observation, ctx: NavContext) -> bool:
+    """The first unusable view of the followed node, under :data:`VANISH` of the level."""
+    if before.phase is not Phase.FOLLOW or before.lost or not before.path:
+        return False
+    view = obs.views.get(before.path[before.k])
+    if view is None or view.usable:
+        return False
+    level = before.track.level
+    return level >= ctx.params.compare.min_inliers and view.inliers < VANISH * level
+
+
+def follow_up(before: NavState, after: NavState, obs: Observation, ctx: NavContext) -> NavState:
+    """The anchor after one step from ``before`` to ``after``: the odometry path grows; a view
+    that vanished or jumped lets go of the anchor (once a run); a localization with none takes
+    one."""
+    if obs.odometry is None:
+        return after
+    a = _moved(after.anchor, obs.odometry)
+    jumped = after.reason != before.reason and after.reason.startswith("the view jumped")
+    if a.node is not None and a.resets < MAX_RESETS and (jumped or _vanished(before, obs, ctx)):
+        a = replace(a, node=None, resets=a.resets + 1)
+    planned = before.phase in (Phase.LOCALIZE, Phase.RELOCALIZE) and after.path and (
+        after.phase is Phase.FOLLOW)
+    if planned and a.node is None:
+        a = Anchor(after.path[0], float(obs.odometry[0]), float(obs.odometry[1]), 0.0,
+                   (float(obs.odometry[0]), float(obs.odometry[1])), a.resets)  # fmt: skip
+    return replace(after, anchor=a)
+
+
+def arrival_doubt(s: NavState, obs: Observation, ctx: NavContext) -> str | None:
+    """Why the odometry doubts an arrival at the goal, or None (consistent, or not checked)."""
+    a = s.anchor
+    if obs.odometry is None or a.node is None:
+        return None
+    g, n = ctx.graph.nodes[ctx.goal], ctx.graph.nodes[a.node]
+    if g.get("route") is None or g.get("route") != n.get("route"):
+        return None
+    if any(k not in d for d in (g, n) for k in ("x", "y")):
+        return None
+    expected = math.hypot(g["x"] - n["x"], g["y"] - n["y"])
+    went = math.hypot(float(obs.odometry[0]) - a.x, float(obs.odometry[1]) - a.y)
+    if abs(went - expected) <= SLACK + DRIFT * a.path:
+        return None
+    return (f"not at the goal: {went:.1f} m from node {a.node} by odometry, "
+            f"{expected:.1f} m by the map")  # fmt: skip
