@@ -230,25 +230,30 @@ def test_arrival_check_names_the_node_the_robot_is_really_at(cell_map):
         assert nav.arrival_rival(3) is None and nav.arrival_rival(10) is None
 
 
-def test_views_keep_faint_key_points_except_against_the_goal(cell_map):
+def test_a_view_keeps_its_faint_key_points_only_when_dim(cell_map):
     from dataclasses import replace
 
     from topo_nav.nav.phases import Look
 
-    pano = _render(0.0, 0.0, 0.0)  # node 1's place, the teach light: not a dim view
+    pano = _render(0.0, 0.0, 0.0)  # node 1's place
     strong = len(extract_features(pano))  # the keyframes' threshold, 0.04
     faint = len(extract_features(pano, replace(P.compare.features, contrast_threshold=0.02)))
-    assert faint > strong
+    dark = (pano.astype(np.uint16) // 3).astype(np.uint8)  # a third of the light
+    dark_faint = len(extract_features(dark, replace(P.compare.features, contrast_threshold=0.02)))
+    assert faint > strong and dark_faint > len(extract_features(dark))
     seen = []
     with TopoMap.open(cell_map, readonly=True) as m:
-        nav = Navigator(m, PoselessRobot((0.0, 0.0, 0.0)), on_view=lambda p, f: seen.append(f))
-        nav._goal = 3  # what goto("G") sets (white box: the run's goal)
-        nav.observe(Look((1, 2)))  # following: the faint key points too
-        nav.observe(Look((3, 2)))  # against the goal: as the keyframes were extracted
-        nav.observe(Look(localize=True))  # localizing: the faint ones too
-    assert [len(f) for f in seen] == [faint, strong, faint]
-    # (not dim against the goal: its keyframe has fewer than strong / 0.75 features)
-    assert strong >= 0.75 * len(nav.keyframe(3))
+        for view in (pano, dark):
+            robot = PoselessRobot((0.0, 0.0, 0.0))
+            robot.panorama = lambda v=view: v
+            # no exposure matching: the dark view stays dark
+            nav = Navigator(m, robot, NavParams(match_exposure=False),
+                            on_view=lambda p, f: seen.append(len(f)))  # fmt: skip
+            nav.observe(Look((1, 2)))
+        # (node 1's keyframe is that very view: not dim; the dark one has fewer than 0.75 of
+        # its strong key points)
+        assert len(extract_features(dark)) < 0.75 * len(nav.keyframe(1)) <= strong
+    assert seen == [strong, dark_faint]
 
 
 def test_cycles_carry_the_progress_along_the_path(cell_map):

@@ -291,13 +291,11 @@ class Navigator:
         image = pano
         if self.params.match_exposure:  # to the node homed on, else the map's (localizing)
             image = self._exposed(pano, look.nodes[0] if look.nodes else None)
-        feats = extract_features(image, self._view_features)  # faint key points too
-        if look.nodes and look.nodes[0] == self._goal:
-            # the goal's stop weighs small scale differences, and faint key points of noise
-            # tilt them: against the goal (and its rivals) a view is as the keyframes were
-            # extracted, unless it is dim (office with camera noise: "reached" 0.29 m off)
-            feats = dim_view_features(feats, self.params.compare.features,
-                                      self.feature_count(self._goal))  # fmt: skip
+        # the faint key points only in a dim view: in others they add little but noise (the
+        # office with camera noise stopped 0.29 m off its goal, "reached", with them)
+        reference = self.feature_count(look.nodes[0] if look.nodes else None)
+        feats = dim_view_features(extract_features(image, self._view_features),
+                                  self.params.compare.features, reference)  # fmt: skip
         if self.on_view is not None:
             self.on_view(pano, feats)
         views = {n: compare_views(feats, self.keyframe(n), self.params.compare)
