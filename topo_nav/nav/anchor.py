@@ -4,8 +4,8 @@ Places that look alike defeat every check made of views: in random5 under low su
 after ten bumps stood by the north wall, 9.3 m from the goal, and its view matched the goal's
 keyframe better than any other node (40 inliers; the nearest rival 30), its compass "aligned"
 while it faced the other way. It reported "reached". Wheel odometry, when the robot has it,
-tells: the robot had driven 2.5 m (straight-line) from where it was first localized, and the
-map's odometry puts the goal 8.3 m from there.
+tells: the robot stood 1.7 m (straight-line, by odometry) from where it had been localized at
+node 5, and the map's odometry puts the goal 8.6 m from node 5.
 
 So the navigator keeps an *anchor*: the node it was first localized at and the odometry pose
 there. An arrival is confirmed only when the straight-line distance the odometry went from the
@@ -33,7 +33,7 @@ from dataclasses import replace
 
 from topo_nav.nav.phases import Anchor, NavContext, NavState, Observation, Phase
 
-__all__ = ["DRIFT", "MAX_RESETS", "SLACK", "arrival_doubt", "follow_up"]
+__all__ = ["DRIFT", "MAX_RESETS", "SLACK", "VANISH", "arrival_doubt", "follow_up"]
 
 #: Distance disagreement always allowed [m]: a localization can pick a node a few keyframes
 #: from where the robot is and still follow on (the office kidnapped: re-localized at a node
