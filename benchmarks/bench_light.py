@@ -44,12 +44,11 @@ def measure(world: str, route: str, keep: int = 200) -> dict:
     from sim.world import World, resolve_spec
     from topo_nav.homing.features import (
         NAV_FEATURES,
-        dim_view_features,
-        exposure_matched,
+            exposure_matched,
         exposure_matched_to,
         extract_features,
-        view_params,
-    )
+        )
+    from topo_nav.homing.viewfeatures import dim_view_features, view_params
     from topo_nav.nav.keyframe import CompareParams, compare_views
     from topo_nav.nav.localize import Localizer, global_descriptor
     from topo_nav.nav.map import TopoMap, keep_strongest

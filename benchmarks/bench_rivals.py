@@ -28,11 +28,10 @@ def rivals(map_path: str, pose: tuple[float, float, float], goal: str, lighting:
     from sim.spec import parse_lighting
     from sim.world import World, resolve_spec
     from topo_nav.homing.features import (
-        dim_view_features,
-        exposure_matched,
+            exposure_matched,
         extract_features,
-        view_params,
-    )
+        )
+    from topo_nav.homing.viewfeatures import dim_view_features, view_params
     from topo_nav.nav.keyframe import CompareParams, compare_views, map_features
     from topo_nav.nav.map import TopoMap
 

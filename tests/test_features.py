@@ -17,16 +17,15 @@ from topo_nav.errors import InputError
 from topo_nav.homing.features import (
     FeatureParams,
     Features,
-    dim_view_features,
     exposure_matched,
     exposure_matched_to,
     extract_features,
     match_descriptors,
     match_features,
-    view_params,
 )
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.homing.synthetic import blob_field, synthetic_panorama
+from topo_nav.homing.viewfeatures import dim_view_features, view_params
 
 W, H = 1014, 172
 

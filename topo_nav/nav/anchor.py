@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from topo_nav.nav.phases import Anchor, NavContext, NavState, Observation, Phase
+from topo_nav.nav.phases import JUMPED, Anchor, NavContext, NavState, Observation, Phase
 
 __all__ = ["DRIFT", "MAX_RESETS", "SLACK", "VANISH", "arrival_doubt", "follow_up"]
 
@@ -74,7 +74,7 @@ def follow_up(before: NavState, after: NavState, obs: Observation, ctx: NavConte
     if obs.odometry is None:
         return after
     a = _moved(after.anchor, obs.odometry)
-    jumped = after.reason != before.reason and after.reason.startswith("the view jumped")
+    jumped = after.reason != before.reason and after.reason.startswith(JUMPED)
     if a.node is not None and a.resets < MAX_RESETS and (jumped or _vanished(before, obs, ctx)):
         a = replace(a, node=None, resets=a.resets + 1)
     planned = before.phase in (Phase.LOCALIZE, Phase.RELOCALIZE) and after.path and (

@@ -37,13 +37,12 @@ import numpy as np
 
 from topo_nav.homing.features import (
     Features,
-    dim_view_features,
     exposure_matched,
     exposure_matched_to,
     extract_features,
-    view_params,
 )
 from topo_nav.homing.panorama import bearing_of_column, wrap_angle
+from topo_nav.homing.viewfeatures import dim_view_features, view_params
 from topo_nav.nav import phases
 from topo_nav.nav.keyframe import ViewComparison, compare_views, map_features
 from topo_nav.nav.localize import Localizer, global_descriptor
@@ -184,7 +183,7 @@ class Navigator:
                              localize=replace(params.localize, feature_params=features))
         self.params = params
         # fainter key points than the keyframes' too: kept in a dim view, where they are the
-        # keyframes' own dimmed below the threshold (homing.features.dim_view_features)
+        # keyframes' own dimmed below the threshold (homing.viewfeatures.dim_view_features)
         self._view_features = view_params(features, params.view_contrast)
         self._map_features: float | None = None  # median features a keyframe of the map
         self.on_cycle = on_cycle

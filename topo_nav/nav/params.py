@@ -35,7 +35,7 @@ from topo_nav.checks import (
     checked,
 )
 from topo_nav.homing.drive import DriveParams
-from topo_nav.homing.features import VIEW_CONTRAST
+from topo_nav.homing.viewfeatures import VIEW_CONTRAST
 from topo_nav.nav.keyframe import CompareParams
 from topo_nav.nav.localize import LocalizeParams
 
@@ -230,8 +230,8 @@ class NavParams:
             whole to its mean (the map's median while localizing;
             :func:`~topo_nav.homing.features.exposure_matched`).
         view_contrast: a view is extracted at this fraction of the keyframes' SIFT contrast
-            threshold (:func:`~topo_nav.homing.features.view_params`); its faint key points
-            are kept when it is dim (:func:`~topo_nav.homing.features.dim_view_features`):
+            threshold (:func:`~topo_nav.homing.viewfeatures.view_params`); its faint key points
+            are kept when it is dim (:func:`~topo_nav.homing.viewfeatures.dim_view_features`):
             they are the keyframes' own, dimmed under other light.
         follow: steering and node passing.
         goal: goal stop, docking, alignment, arrival check.

@@ -225,6 +225,10 @@ class Track:
                        cycles=self.cycles + 1)  # fmt: skip
 
 
+#: How a failure on a jumped view begins (``steps._follow``; the odometry anchor lets go on it).
+JUMPED = "the view jumped"
+
+
 @dataclass(frozen=True)
 class Anchor:
     """Where the robot was localized and its odometry there (:mod:`topo_nav.nav.anchor`).

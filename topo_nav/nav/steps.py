@@ -226,7 +226,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     track, jumped = (track, False) if obs.stale else track.jumped(cmp, p)
     if jumped:
         return fail(replace(s, track=track), obs, ctx,
-                    f"the view jumped against node {target} (moved?)", near=False)
+                    f"{ph.JUMPED} against node {target} (moved?)", near=False)
     back = backward(ctx, path, k)
     track = track.update(cmp, back, f.smoothing, f.lateral_clip)
     s = replace(s, lost=0, track=track)
