@@ -76,34 +76,67 @@ def test_a_localization_takes_an_anchor_and_the_path_grows():
     assert s4.anchor.node == 2
 
 
-def test_a_vanished_view_lets_go_of_the_anchor_a_fading_one_does_not():
+def test_a_vanished_view_makes_the_anchor_suspect_a_fading_one_does_not():
     ctx = _ctx()
     held = Anchor(node=1, x=0.0, y=0.0, path=2.0, last=(2.0, 0.0))
     # following node 3 at a level of 60 inliers
     s = NavState(phase=Phase.FOLLOW, path=(1, 2, 3, 4), k=2, anchor=held,
                  track=Track(level=60.0, cycles=10))  # fmt: skip
-    # 6 inliers: unusable and under VANISH (0.5) x 60 = 30 -> carried away?
+    # 6 inliers: unusable and under VANISH (0.5) x 60 = 30 -> carried away? The anchor is
+    # kept (the pass check still weighs it) but suspect
     lost = replace(s, lost=1)
-    assert anchor.follow_up(s, lost, _at(2.0, v3=_view(6)), ctx).anchor.node is None
+    vanished = anchor.follow_up(s, lost, _at(2.0, v3=_view(6)), ctx).anchor
+    assert vanished.node == 1 and vanished.suspect and vanished.resets == 0
     # at a level of 11 (fading already, under min_inliers 12): 5 is no vanishing
     fading = replace(s, track=Track(level=11.0, cycles=10))
-    assert anchor.follow_up(fading, lost, _at(2.0, v3=_view(5)), ctx).anchor.node == 1
+    assert not anchor.follow_up(fading, lost, _at(2.0, v3=_view(5)), ctx).anchor.suspect
     # nor is 10 after a level of 18 (10 >= 0.5 x 18)
     level18 = replace(s, track=Track(level=18.0, cycles=10))
-    assert anchor.follow_up(level18, lost, _at(2.0, v3=_view(10)), ctx).anchor.node == 1
+    assert not anchor.follow_up(level18, lost, _at(2.0, v3=_view(10)), ctx).anchor.suspect
     # a second lost view in a row is not a vanishing either (the first one was)
-    assert anchor.follow_up(lost, lost, _at(2.0, v3=_view(6)), ctx).anchor.node == 1
-    # a jump of the compass lets go too (the reason the follow step fails with)
+    assert not anchor.follow_up(lost, lost, _at(2.0, v3=_view(6)), ctx).anchor.suspect
+    # a jump of the compass makes it suspect too (the reason the follow step fails with)
     jumped = replace(s, phase=Phase.LOCALIZE, reason="the view jumped against node 3 (moved?)")
     let_go = anchor.follow_up(s, jumped, _at(2.0, v3=_view(40)), ctx)
-    assert let_go.anchor.node is None
-    # and then the next localization is the new anchor
+    assert let_go.anchor.suspect
+    # and then the next localization is the new anchor, counted as a reset
     s2 = anchor.follow_up(let_go, replace(let_go, phase=Phase.FOLLOW, path=(3, 4), k=0),
                           _at(2.0), ctx)  # fmt: skip
     assert s2.anchor.node == 3 and s2.anchor.path == 0.0 and s2.anchor.resets == 1
+    assert not s2.anchor.suspect
     # once a run: the next jump keeps the anchor (lost among look-alikes, not kidnapped again)
     again = replace(s2, phase=Phase.LOCALIZE, reason="the view jumped against node 4 (moved?)")
-    assert anchor.follow_up(s2, again, _at(2.0, v4=_view(40)), ctx).anchor.node == 3
+    assert not anchor.follow_up(s2, again, _at(2.0, v4=_view(40)), ctx).anchor.suspect
+
+
+def test_a_node_passed_where_the_wheels_never_went_relocalizes_globally():
+    ctx = _ctx()
+    a = Anchor(node=1, x=0.0, y=0.0, path=1.0, last=(0.5, 0.0))
+    # homing on node 3 (map: 2.0 m from node 1) and passing it: node 4 is the better view
+    # now (ph.node_passed, its inlier rule), the odometry 0.5 m from the anchor
+    s = _following_3(a)
+    obs = _at(0.5, v3=_view(20), v4=_view(80))
+    s2, cmd = step(s, obs, ctx)
+    # 0.5 against 2.0: off by 1.5 <= 2.5 + 0.1 * 1.0: no doubt, node 3 passed
+    assert s2.phase is Phase.FOLLOW and s2.k == 3, s2
+    # the same views with the anchor's odometry at x = -4.5 (carried 4.5 m without the
+    # wheels): went 5.0 m, the map says 2.0, off by 3.0 > 2.5 + 0.1 * 1.0 = 2.6
+    far = replace(a, x=-4.5)
+    s3, cmd = step(_following_3(far), obs, ctx)
+    assert s3.phase is Phase.LOCALIZE and s3.last_target is None, s3
+    assert s3.reason == "passed node 3 5.0 m from node 1 by odometry, 2.0 m by the map"
+    assert s3.anchor.node is None and s3.anchor.resets == 1 and cmd.v == 0.0
+    # the anchor taken again already (resets at MAX_RESETS): not checked, node 3 passed
+    spent = replace(far, resets=anchor.MAX_RESETS)
+    s4, _ = step(_following_3(spent), obs, ctx)
+    assert s4.phase is Phase.FOLLOW and s4.k == 3
+
+
+def _following_3(a: Anchor) -> NavState:
+    """Homing on node 3 of 1-2-3-4 for a while, driven 1.0 m along it (past ``min_driven``,
+    half its 1 m edge), node 4's error small already."""
+    return NavState(phase=Phase.FOLLOW, path=(1, 2, 3, 4), k=2, anchor=a, visited=(1, 2),
+                    track=Track(along=-0.2, cycles=20, driven=1.0, level=60.0))  # fmt: skip
 
 
 def test_a_doubted_arrival_relocalizes_globally():

@@ -137,6 +137,7 @@ def test_a_static_obstacle_is_held_and_a_detour_goes_round_it():
     # (the bump was on the left)
     s, _ = step(s, _obs(), ctx)
     assert s.phase is Phase.DETOUR and s.sign == -1.0 and (1, 2) in s.held
+    assert s.just_held == (1, 2)  # the next plan starts on its near side
     # the legs, by hand: turn 70 deg at 0.8 rad/s = 7.6 -> 8 cycles; 0.6 m at 0.15 m/s = 20
     # cycles; turn back 8; 1.0 m at 0.15 m/s = 33.3 -> 33
     cmds = []
@@ -192,6 +193,40 @@ def test_a_held_edge_far_from_where_the_robot_localizes_is_let_go():
     assert near.phase is Phase.FAILED and near.reason.startswith("blocked"), near.reason
     far, _ = step(replace(s, last_target=1), _obs((1, _view(80))), ctx)
     assert far.phase is Phase.FOLLOW and far.path == (1, 2, 3, 4, 5, 6) and not far.held
+
+
+def test_just_past_a_held_edge_the_plan_starts_on_its_near_side():
+    # a loop 1-2-3-4-5-6-1 of 1 m edges, goal 4; (2, 3) held: the robot drove from 2 to 3,
+    # met the obstacle and backed off towards 2. Localized at 3 (the view matches 3 as well):
+    # 3 is nearer 3 than 2 without the edge (0 m against 4 m round the loop) and within
+    # HELD_NEAR of 3, so the plan starts at 2 and goes the other way round: 2-1-6-5-4
+    g = nx.Graph()
+    for a in range(1, 7):
+        g.add_edge(a, a % 6 + 1, cost=1.0, kind="route")
+    ctx = NavContext(g, 4, P)
+    held = frozenset({(2, 3)})
+    s = NavState(phase=Phase.RELOCALIZE, last_target=3, blocked=held, held=held,
+                 just_held=(2, 3))  # fmt: skip
+    s2, _ = step(s, _obs((3, _view(80))), ctx)
+    assert s2.phase is Phase.FOLLOW and s2.path == (2, 1, 6, 5, 4), s2.path
+    # the next plan (the robot went on, round the loop): from where it is localized
+    assert s2.just_held is None
+    s2b, _ = step(replace(s2, phase=Phase.RELOCALIZE, last_target=3), _obs((3, _view(80))), ctx)
+    assert s2b.path == (3, 4)
+    # localized at 2 (its own side): from 2, the same way round
+    s3, _ = step(replace(s, last_target=2), _obs((2, _view(80))), ctx)
+    assert s3.path == (2, 1, 6, 5, 4)
+    # at 5: 2 m from 3 (within HELD_NEAR) and 3 m from 2 without the edge: the robot cannot
+    # be past the obstacle it backed off from, so from 2 as well
+    s4, _ = step(replace(s, last_target=5), _obs((5, _view(80))), ctx)
+    assert s4.path == (2, 1, 6, 5, 4)
+    # at 6, 3 m from 3 (beyond HELD_NEAR): not just past the edge, planned from 6
+    s4, _ = step(replace(s, last_target=6), _obs((6, _view(80))), ctx)
+    assert s4.path == (6, 5, 4)
+    # the edge held the other way, (3, 2): the robot is on 3's side; from 3 on to 4
+    s5, _ = step(replace(s, held=frozenset({(3, 2)}), blocked=frozenset({(3, 2)}),
+                         just_held=(3, 2)), _obs((3, _view(80))), ctx)  # fmt: skip
+    assert s5.path == (3, 4)
 
 
 def test_a_detour_that_bumps_ends_and_keeps_the_edge_held():

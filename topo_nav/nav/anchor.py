@@ -33,7 +33,7 @@ from dataclasses import replace
 
 from topo_nav.nav.phases import JUMPED, Anchor, NavContext, NavState, Observation, Phase
 
-__all__ = ["DRIFT", "MAX_RESETS", "SLACK", "VANISH", "arrival_doubt", "follow_up"]
+__all__ = ["DRIFT", "MAX_RESETS", "SLACK", "VANISH", "arrival_doubt", "follow_up", "pass_doubt"]
 
 #: Distance disagreement always allowed [m]: a localization can pick a node a few keyframes
 #: from where the robot is and still follow on (the office kidnapped: re-localized at a node
@@ -76,21 +76,24 @@ def follow_up(before: NavState, after: NavState, obs: Observation, ctx: NavConte
     a = _moved(after.anchor, obs.odometry)
     jumped = after.reason != before.reason and after.reason.startswith(JUMPED)
     if a.node is not None and a.resets < MAX_RESETS and (jumped or _vanished(before, obs, ctx)):
-        a = replace(a, node=None, resets=a.resets + 1)
+        a = replace(a, suspect=True)
     planned = before.phase in (Phase.LOCALIZE, Phase.RELOCALIZE) and after.path and (
         after.phase is Phase.FOLLOW)
-    if planned and a.node is None:
+    if planned and (a.node is None or a.suspect):
         a = Anchor(after.path[0], float(obs.odometry[0]), float(obs.odometry[1]), 0.0,
-                   (float(obs.odometry[0]), float(obs.odometry[1])), a.resets)  # fmt: skip
+                   (float(obs.odometry[0]), float(obs.odometry[1])),
+                   a.resets + int(a.suspect))  # fmt: skip
     return replace(after, anchor=a)
 
 
-def arrival_doubt(s: NavState, obs: Observation, ctx: NavContext) -> str | None:
-    """Why the odometry doubts an arrival at the goal, or None (consistent, or not checked)."""
+def _doubt(s: NavState, node: int, obs: Observation, ctx: NavContext) -> tuple[float, float] | None:
+    """``(went, expected)`` [m] when the odometry from the anchor disagrees with the map's from
+    the anchor node to ``node``; None when they agree or nothing is checked (no odometry, no
+    anchor, another route, a node without a pose)."""
     a = s.anchor
     if obs.odometry is None or a.node is None:
         return None
-    g, n = ctx.graph.nodes[ctx.goal], ctx.graph.nodes[a.node]
+    g, n = ctx.graph.nodes[node], ctx.graph.nodes[a.node]
     if g.get("route") is None or g.get("route") != n.get("route"):
         return None
     if any(k not in d for d in (g, n) for k in ("x", "y")):
@@ -99,5 +102,33 @@ def arrival_doubt(s: NavState, obs: Observation, ctx: NavContext) -> str | None:
     went = math.hypot(float(obs.odometry[0]) - a.x, float(obs.odometry[1]) - a.y)
     if abs(went - expected) <= SLACK + DRIFT * a.path:
         return None
-    return (f"not at the goal: {went:.1f} m from node {a.node} by odometry, "
-            f"{expected:.1f} m by the map")  # fmt: skip
+    return went, expected
+
+
+def arrival_doubt(s: NavState, obs: Observation, ctx: NavContext) -> str | None:
+    """Why the odometry doubts an arrival at the goal, or None (consistent, or not checked)."""
+    d = _doubt(s, ctx.goal, obs, ctx)
+    if d is None:
+        return None
+    return (f"not at the goal: {d[0]:.1f} m from node {s.anchor.node} by odometry, "
+            f"{d[1]:.1f} m by the map")  # fmt: skip
+
+
+def pass_doubt(s: NavState, node: int, obs: Observation, ctx: NavContext) -> NavState | None:
+    """The state after passing ``node`` where the wheels never went, or None (consistent, not
+    checked, or the anchor already let go :data:`MAX_RESETS` times: then it may itself be a
+    look-alike's, and only arrivals are checked against it).
+
+    A kidnapping the views did not notice: random5, carried 2.2 m at 15 s, went on
+    "following" nodes 19-25 among look-alikes (12-49 inliers) while it drove north, away
+    from them; at node 24 it met the north wall, held the edge and ended "blocked". The
+    odometry said 0.8 m from node 1, the map 7.2 m. The anchor is let go, the reason set:
+    the caller fails the edge and localizes globally."""
+    a = s.anchor
+    if a.resets >= MAX_RESETS:
+        return None
+    d = _doubt(s, node, obs, ctx)
+    if d is None:
+        return None
+    why = f"passed node {node} {d[0]:.1f} m from node {a.node} by odometry, {d[1]:.1f} m by the map"
+    return replace(s, anchor=Anchor(resets=a.resets + 1), reason=why)

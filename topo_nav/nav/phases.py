@@ -238,7 +238,8 @@ class Anchor:
         x, y: the odometry position there [m].
         path: odometry path length since [m].
         last: the last odometry position seen (x, y) [m].
-        resets: times the anchor was let go (at most ``anchor.MAX_RESETS``).
+        resets: times the anchor was let go or taken again (at most ``anchor.MAX_RESETS``).
+        suspect: a view vanished or jumped since: the next localization takes a new anchor.
     """
 
     node: int | None = None
@@ -247,6 +248,7 @@ class Anchor:
     path: float = 0.0
     last: tuple[float, float] | None = None
     resets: int = 0
+    suspect: bool = False
 
 
 @dataclass(frozen=True)
@@ -285,6 +287,8 @@ class NavState:
         held: edges blocked by a static obstacle (the snapshots of a pause saw no change):
             not unblocked when every way is blocked, but let go past a detour round them or
             when the robot localizes farther than ``stepkit.HELD_NEAR`` from them.
+        just_held: the edge held last, as driven (from, to), until the next plan: that plan
+            starts on its near side (``stepkit.behind_hold``).
         detoured: edges a detour was tried on.
         bump_edge: the edge of the last bump ahead (None after any other failure) ...
         bump_at: ... and the bump's bearing in the robot frame [rad] (None: unknown).
@@ -325,6 +329,7 @@ class NavState:
     count: int = 0
     view: ViewComparison | None = None
     held: frozenset[tuple[int, int]] = frozenset()
+    just_held: tuple[int, int] | None = None
     goal_level: float = 0.0
     turn_left: float | None = None
     anchor: Anchor = field(default_factory=Anchor)

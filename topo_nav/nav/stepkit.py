@@ -11,6 +11,8 @@ import math
 from dataclasses import replace
 from typing import Any
 
+import networkx as nx
+
 from topo_nav.errors import DegenerateInputError
 from topo_nav.nav import phases as ph
 from topo_nav.nav.keyframe import BEARINGS, ViewComparison
@@ -23,6 +25,7 @@ __all__ = [
     "act",
     "at_goal",
     "backward",
+    "behind_hold",
     "budget",
     "fail",
     "left",
@@ -77,10 +80,38 @@ def replan(s: NavState, ctx: NavContext) -> NavState:
 HELD_NEAR = 2.0
 
 
+def behind_hold(graph: nx.Graph, node: int, edge: tuple[int, int] | None) -> int:
+    """The node to plan from when localized at ``node`` right after ``edge`` was held: its
+    first node ``a`` (the robot met the obstacle driving from ``a`` to ``b`` and backed off,
+    towards ``a``) when ``node`` lies on ``b``'s side (nearer ``b`` than ``a`` without the
+    edge) within ``HELD_NEAR`` of ``b``; else ``node``.
+
+    A view there matches ``b`` as well as ``a``: in the corridor loop's east corridor, an
+    obstacle from 0.23 m past node 18 over node 19, the robot backed off from each bump and
+    was localized at node 19, and the path from 19 went on north through the obstacle, held
+    edge by held edge, until the run ended "blocked" with the west corridor open. Only the
+    plan right after the hold: a robot that went round by another route is on ``b``'s side."""
+    if edge is None:
+        return node
+    a, b = edge
+    if a not in graph or b not in graph or node not in within(graph, b, HELD_NEAR):
+        return node
+    view = nx.restricted_view(graph, [], [(a, b)])
+    dist = nx.single_source_dijkstra_path_length(view, node, weight=_graph_cost)
+    return a if dist.get(b, math.inf) < dist.get(a, math.inf) else node
+
+
+def _graph_cost(_a: int, _b: int, e: dict[str, Any]) -> float:
+    return 0.0 if e.get("kind") == "loop_closure" else float(e.get("cost", 1.0))
+
+
 def planned(s: NavState, node: int, ctx: NavContext) -> NavState:
     """Localized at ``node``: plan to the goal leaving out blocked edges (all of them again
-    if every way is blocked: the blockage may have moved), and follow."""
-    s = replace(s, start_node=node if s.start_node is None else s.start_node)
+    if every way is blocked: the blockage may have moved), and follow; from the near side of
+    a held edge when ``node`` is just past it (:func:`behind_hold`)."""
+    if s.just_held in s.held:
+        node = behind_hold(ctx.graph, node, s.just_held)
+    s = replace(s, start_node=node if s.start_node is None else s.start_node, just_held=None)
     blocked = s.blocked
     try:
         path = plan_path(ctx.graph, node, ctx.goal, blocked=blocked)

@@ -357,7 +357,7 @@ def _pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         s = replace(s, count=0, bump_edge=None, pause_change=None)
         if edge is None or change is None or change >= r.static_change:
             return replan(s, ctx), None
-        s = replace(s, held=s.held | {edge})
+        s = replace(s, held=s.held | {edge}, just_held=edge)
         if not r.detour or edge in s.detoured or not s.path or _round_about(s, edge, ctx):
             return replan(s, ctx), None
         # away from the bump: an obstacle on the left (bearing > 0) is passed on the right
@@ -585,6 +585,10 @@ def step(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """
     after, cmd = _STEPS[s.phase](s, obs, ctx)
     after = anchor.follow_up(s, after, obs, ctx)
+    if s.phase is Phase.FOLLOW and len(after.visited) > len(s.visited):
+        doubted = anchor.pass_doubt(after, after.visited[-1], obs, ctx)
+        if doubted is not None:  # carried off unnoticed: the wheels never went there
+            return fail(doubted, obs, ctx, doubted.reason, near=False)
     if after.phase is Phase.DONE and s.phase is Phase.CHECK:
         why = anchor.arrival_doubt(after, obs, ctx)
         if why is not None:  # a look-alike of the goal where the wheels never went
