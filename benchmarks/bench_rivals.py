@@ -8,7 +8,7 @@ the nodes by inliers: a look-alike of the goal shows as the goal near the top at
 it. The figures of docs/teach.md ("The arrival is checked against wheel odometry") come from it.
 
 Run: ``python benchmarks/bench_rivals.py MAP --pose 7.5,9.79,0.49 --goal E0
-[--lighting low_sun] [--faint] [--top 8]``.
+[--lighting low_sun] [--faint] [--top 8] [--obstacle x,y,r ...]``.
 """
 
 from __future__ import annotations
@@ -23,14 +23,13 @@ import _timing  # noqa: F401  (thread settings before numpy)
 
 
 def rivals(map_path: str, pose: tuple[float, float, float], goal: str, lighting: str | None,
-           faint: bool) -> tuple[int, list[tuple[int, int, float]]]:  # fmt: skip
+           faint: bool, obstacles: tuple[str, ...] = ()
+           ) -> tuple[int, list[tuple[int, int, float]]]:  # fmt: skip
     """``(goal id, [(node, inliers, scale error), ...])`` sorted by inliers, best first."""
+    from sim.conditions import obstacle_cylinder, parse_obstacle
     from sim.spec import parse_lighting
     from sim.world import World, resolve_spec
-    from topo_nav.homing.features import (
-            exposure_matched,
-        extract_features,
-        )
+    from topo_nav.homing.features import exposure_matched, extract_features
     from topo_nav.homing.viewfeatures import dim_view_features, view_params
     from topo_nav.nav.keyframe import CompareParams, compare_views, map_features
     from topo_nav.nav.map import TopoMap
@@ -42,6 +41,9 @@ def rivals(map_path: str, pose: tuple[float, float, float], goal: str, lighting:
         spec = resolve_spec(m.meta["world"])
         if lighting:
             spec = replace(spec, light=parse_lighting(lighting, spec.light))
+        if obstacles:
+            added = tuple(obstacle_cylinder(parse_obstacle(o)) for o in obstacles)
+            spec = replace(spec, cylinders=tuple(spec.cylinders) + added)
         with World(spec) as w:
             pano = w.render_panorama(*pose)
         view = extract_features(exposure_matched(pano, float(m.thumbnail(goal_id).mean())),
@@ -64,11 +66,13 @@ def main() -> None:
     ap.add_argument("--lighting", default=None, help="a lighting preset (low_sun, dusk, ...)")
     ap.add_argument("--faint", action="store_true", help="keep every faint key point")
     ap.add_argument("--top", type=int, default=8, help="nodes to print")
+    ap.add_argument("--obstacle", action="append", default=[],
+                    help="a new cylinder x,y,r [m], as goto's (repeatable)")
     a = ap.parse_args()
     pose = tuple(float(v) for v in a.pose.split(","))
     if len(pose) != 3:
         ap.error(f"expected --pose x,y,theta, got {a.pose!r}")
-    goal, rows = rivals(a.map, pose, a.goal, a.lighting, a.faint)
+    goal, rows = rivals(a.map, pose, a.goal, a.lighting, a.faint, tuple(a.obstacle))
     rank = [r[0] for r in rows].index(goal) + 1
     print(f"goal {goal}: rank {rank} of {len(rows)}")
     for node, inliers, error in rows[: a.top]:

@@ -8,8 +8,11 @@ Phases (:class:`Phase`) and their transitions:
 - ``LOCALIZE``: global appearance-only localization, up to :data:`LOCALIZE_ATTEMPTS` looks;
   between them the robot homes slowly on the best candidate when its view is usable (off the
   route, after a kidnapping, inliers grow as it nears a node), else turns a little.
-  Localized -> plan -> ``FOLLOW``; not -> ``WAIT`` while ``relocalize_attempts`` remain (and
-  time), else ``FAILED`` ("not localized").
+  Localized -> plan -> ``FOLLOW``; not -> ``RETRACE`` the first time, when there is a place
+  to go back to (:mod:`topo_nav.nav.retrace`); else ``WAIT`` while ``relocalize_attempts``
+  remain (and time), else ``FAILED`` ("not localized").
+- ``RETRACE``: drive by wheel odometry back to where the last strong view was seen while
+  following -> ``LOCALIZE``; a bump fails.
 - ``WAIT``: stand still ``relocalize_wait`` (a person in front of the camera moves on) ->
   ``LOCALIZE``.
 - ``RELOCALIZE``: after a failure, the node near the last one homed on (within 3 hops) whose
@@ -109,6 +112,7 @@ class Phase(enum.Enum):
 
     LOCALIZE = "localize"
     WAIT = "wait"
+    RETRACE = "retrace"
     RELOCALIZE = "relocalize"
     FOLLOW = "follow"
     YIELD = "yield"
@@ -287,6 +291,10 @@ class NavState:
         held: edges blocked by a static obstacle (the snapshots of a pause saw no change):
             not unblocked when every way is blocked, but let go past a detour round them or
             when the robot localizes farther than ``stepkit.HELD_NEAR`` from them.
+        good: the odometry position (x, y) [m] where the node followed last was seen best
+            (None: none yet, or no odometry) ...
+        good_view: ... that node and its inliers there ...
+        retraced: ... and the times the robot went back to it (``retrace.MAX_RETRACES``).
         just_held: the edge held last, as driven (from, to), until the next plan: that plan
             starts on its near side (``stepkit.behind_hold``).
         detoured: edges a detour was tried on.
@@ -329,6 +337,9 @@ class NavState:
     count: int = 0
     view: ViewComparison | None = None
     held: frozenset[tuple[int, int]] = frozenset()
+    good: tuple[float, float] | None = None
+    good_view: tuple[int, int] = (-1, 0)
+    retraced: int = 0
     just_held: tuple[int, int] | None = None
     goal_level: float = 0.0
     turn_left: float | None = None
