@@ -503,8 +503,8 @@ def goto(
         help="Render the next frame while the last is processed (faster; frames one control "
              "period old, as from a real camera).")] = False,
     odometry: Annotated[bool, typer.Option(
-        help="Give the navigator wheel odometry (its arrival check weighs it against the "
-             "map's).")] = True,
+        help="Give the navigator wheel odometry (weighed against the map's at arrivals and "
+             "node passes; drives back to the last good view before 'not localized').")] = True,
     steer: Annotated[Steer, typer.Option(
         help="What steers between nodes: bearings (bearing parallax) or a homing law "
              "(docs/teach.md compares them).")] = Steer.bearings,

@@ -397,7 +397,7 @@ class GotoOptions:
         pos_tol: success radius [m]; heading_tol: success heading tolerance [rad].
         trajectory: CSV file with one row per control cycle.
         odometry: let the navigator have wheel odometry (default, as a real robot's wheel
-            encoders; the arrival check weighs it, :mod:`topo_nav.nav.anchor`).
+            encoders; :mod:`topo_nav.nav.anchor` and :mod:`topo_nav.nav.retrace` use it).
         pipelined: the camera renders the next frame while the navigator processes the last
             one (:class:`sim.robot.SimRobot`, one control period of latency, as a real
             camera); False (default) renders each frame on demand, at the current pose.
