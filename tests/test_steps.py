@@ -194,34 +194,6 @@ def test_lost_coasts_at_half_speed_then_stops_then_fails():
     assert s.phase is Phase.RELOCALIZE and s.replans == 1 and s.reason == "5 inliers to node 2"
 
 
-def test_weak_views_that_agree_with_the_compass_creep_on_by_it():
-    ctx = _ctx()
-    # homing on node 2, the compass expected at 0.1 rad (the last usable views' and turns)
-    s = _following(k=1, follow_v=0.2, track=Track(compass=0.1, cycles=5, level=40.0))
-    # 8 inliers (>= 12 / 2), compass 0.3: 0.2 from the expected (<= WEAK_COMPASS 0.35) -> on
-    # course: creep at 0.5 x cruise 0.25 = 0.125 m/s, steering by the view's compass only
-    # (heading 0.3, no lateral): turn 1.5 x -0.3 = -0.45 rad/s, drive 0.125 cos(0.3)
-    weak = _obs((2, _view(8, usable=False, rotation=0.3)), (3, _view(4, usable=False)))
-    s1, cmd = step(s, weak, ctx)
-    assert cmd.label == "weak" and s1.lost == 0 and s1.weak == 1
-    assert cmd.omega == pytest.approx(-0.45) and cmd.v == pytest.approx(0.125 * math.cos(0.3))
-    # the expected compass turns with the command: 0.1 - 0.45 x 0.2 = 0.01
-    assert s1.track.compass == pytest.approx(0.01)
-    # a compass 0.5 from the expected, or 5 inliers (< 6), is lost as before
-    for view in (_view(8, usable=False, rotation=0.6), _view(5, usable=False, rotation=0.1)):
-        s2, cmd = step(s, _obs((2, view), (3, _view(4, usable=False))), ctx)
-        assert cmd.label == "lost" and s2.lost == 1
-    # a usable view clears the count; WEAK_CYCLES (40) in a row and the next is lost
-    s3, _ = step(replace(s1, weak=7), _obs((2, _view(40)), (3, _view(10, usable=False))), ctx)
-    assert s3.weak == 0
-    s4, cmd = step(replace(s, weak=40), weak, ctx)
-    assert cmd.label == "lost" and s4.lost == 1
-    # at the goal (node 4, the last), slowly: min_speed 0.05 m/s
-    at_goal = _following(k=3, track=Track(compass=0.0, cycles=5, level=40.0))
-    _, cmd = step(at_goal, _obs((4, _view(8, usable=False, rotation=0.0))), ctx)
-    assert cmd.label == "weak" and cmd.v == pytest.approx(0.05)
-
-
 # --------------------------------------------------------------------------- the goal
 
 

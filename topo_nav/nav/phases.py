@@ -20,13 +20,12 @@ Phases (:class:`Phase`) and their transitions:
 - ``FOLLOW``: home along the planned path node by node (recorded as 'follow', and 'converge'
   on the goal); a node is passed by :func:`node_passed` or at once across a loop closure; a
   view with too few inliers coasts at half speed for ``coast_cycles`` (recorded as 'lost'),
-  ``lost_cycles`` of them fail; a weak one whose compass agrees with the one expected creeps
-  on by it (recorded as 'weak', up to ``steps.WEAK_CYCLES`` in a row). The goal stop ->
-  ``DOCK`` (bearing steering) or ``ALIGN``; a bump from the side -> ``YIELD``; a bump ahead or
-  the edge over its budget blocks the edge and fails; out of time fails. A view that jumps
-  (the compass moves far beyond the turn commanded while the inliers fall, or on a strong view
-  and the next view agrees, or the inliers collapse: the robot was carried away) fails too,
-  and localization starts again globally (a stale frame, the same image again, is not judged).
+  ``lost_cycles`` of them fail. The goal stop -> ``DOCK`` (bearing steering) or ``ALIGN``; a
+  bump from the side -> ``YIELD``; a bump ahead or the edge over its budget blocks the edge and
+  fails; out of time fails. A view that jumps (the compass moves far beyond the turn commanded
+  while the inliers fall, or on a strong view and the next view agrees, or the inliers
+  collapse: the robot was carried away) fails too, and
+  localization starts again globally (a stale frame, the same image again, is not judged).
 - ``YIELD``: stand still ``yield_wait`` -> ``FOLLOW``.
 - ``BACK_OFF``: (after any failure whose last step bumped) reverse ``back_off`` away from the
   bump, the other way once if still touching -> ``PAUSE``.
@@ -275,7 +274,6 @@ class NavState:
         path: the planned path (node ids); k: index of the node homed on.
         track: running means against ``path[k]``.
         lost: consecutive unusable views (following or aligning).
-        weak: views in a row too weak to steer by whose compass agreed (``steps._on_course``).
         yields: side bumps waited out on this edge.
         edge_start: when the robot started on the edge into ``path[k]`` [s] ...
         edge_budget: ... and the time it may take [s].
@@ -329,7 +327,6 @@ class NavState:
     k: int = 0
     track: Track = field(default_factory=Track)
     lost: int = 0
-    weak: int = 0
     yields: int = 0
     edge_start: float = 0.0
     edge_budget: float = 0.0

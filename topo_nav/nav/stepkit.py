@@ -109,12 +109,19 @@ def planned(s: NavState, node: int, ctx: NavContext) -> NavState:
     """Localized at ``node``: plan to the goal leaving out blocked edges (all of them again
     if every way is blocked: the blockage may have moved), and follow; from the near side of
     a held edge when ``node`` is just past it (:func:`behind_hold`)."""
-    if s.just_held in s.held:
-        node = behind_hold(ctx.graph, node, s.just_held)
-    s = replace(s, start_node=node if s.start_node is None else s.start_node, just_held=None)
+    near = behind_hold(ctx.graph, node, s.just_held) if s.just_held in s.held else node
+    s = replace(s, start_node=near if s.start_node is None else s.start_node, just_held=None)
     blocked = s.blocked
     try:
-        path = plan_path(ctx.graph, node, ctx.goal, blocked=blocked)
+        try:
+            path = plan_path(ctx.graph, near, ctx.goal, blocked=blocked)
+        except DegenerateInputError:
+            if near == node:
+                raise
+            # no way from the near side: from where the robot localized after all (plain3 with
+            # an obstacle: past it by the detour, a wall met beside the route held the edge
+            # behind the robot, and planning from its near side ended "blocked")
+            path = plan_path(ctx.graph, node, ctx.goal, blocked=blocked)
     except DegenerateInputError as exc:
         if not blocked:
             return replace(s, phase=Phase.FAILED, reason=f"no path: {exc}")

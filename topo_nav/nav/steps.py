@@ -211,19 +211,6 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     target = path[k]
     last = k == len(path) - 1 or left(ctx, path, k) < g.goal_merge
     s = replace(s, k=k, track=track, last_target=target)
-    if not cmp.usable and s.weak < WEAK_CYCLES and _on_course(cmp, track, ctx):
-        # too few inliers to steer by, but the compass agrees with the one expected: still
-        # along the route (plain3 in low sun: 9-13 inliers a view for metres of sunlit plain
-        # wall); creep on by the taught heading, no lateral correction (at the goal, slowly:
-        # only a usable view stops there)
-        back = backward(ctx, path, k)
-        heading = float(wrap_angle(ph.heading_now(cmp.rotation, s.omega, obs.latency)
-                                   - (math.pi if back else 0.0)))  # fmt: skip
-        speed = f.min_speed if last else WEAK_SPEED * f.cruise
-        v, omega = ph.follow_command(heading, 0.0, speed, p)
-        track = replace(track.turned(omega, p.dt), driven=track.driven + v * p.dt)
-        return act(s, ctx, "weak", target, cmp, v, omega, weak=s.weak + 1, follow_v=v,
-                   track=track)  # fmt: skip
     if not cmp.usable:
         lost = s.lost + 1
         if lost >= r.lost_cycles:
@@ -240,7 +227,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
                     f"{ph.JUMPED} against node {target} (moved?)", near=False)
     back = backward(ctx, path, k)
     track = track.update(cmp, back, f.smoothing, f.lateral_clip)
-    s = replace(s, lost=0, weak=0, track=track)
+    s = replace(s, lost=0, track=track)
     # the goal is abeam or behind, and the robot is or has been near it (the error grows
     # again once it has driven past: the frame it stopped on may already be beyond). Reached
     # over a loop closure, the node just passed is the goal's own place seen from another
@@ -288,21 +275,6 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         if s.best < g.settle_error * fe and s.since >= g.settle_cycles:
             s = at_goal(s, ctx)
     return s, cmd
-
-
-#: Weak views in a row the robot creeps on by (:func:`_on_course`), at this fraction of the
-#: cruise speed; a view this weak has at least half ``min_inliers`` and a compass within
-#: ``WEAK_COMPASS`` [rad] of the one expected.
-WEAK_CYCLES, WEAK_SPEED, WEAK_COMPASS = 40, 0.5, 0.35
-
-
-def _on_course(cmp: ViewComparison, track: ph.Track, ctx: NavContext) -> bool:
-    """A view too weak to steer by that still says the robot faces along the route: at least
-    half ``min_inliers``, its compass within ``WEAK_COMPASS`` of the one expected (the last
-    usable views' and the turns commanded since)."""
-    if track.compass is None or cmp.inliers < 0.5 * ctx.params.compare.min_inliers:
-        return False
-    return abs(float(wrap_angle(cmp.rotation - track.compass))) <= WEAK_COMPASS
 
 
 def _settle(s: NavState, error: float, ctx: NavContext) -> NavState:
