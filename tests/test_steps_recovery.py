@@ -138,14 +138,15 @@ def test_a_static_obstacle_is_held_and_a_detour_goes_round_it():
     s, _ = step(s, _obs(), ctx)
     assert s.phase is Phase.DETOUR and s.sign == -1.0 and (1, 2) in s.held
     assert s.just_held == (1, 2)  # the next plan starts on its near side
-    # the legs, by hand: turn 70 deg at 0.8 rad/s = 7.6 -> 8 cycles; 0.6 m at 0.15 m/s = 20
-    # cycles; turn back 8; 1.0 m at 0.15 m/s = 33.3 -> 33
+    # the legs, by hand: turn 70 deg at 0.8 rad/s = 7.6 -> 8 cycles; sideways, met 0.3 rad
+    # off ahead, 0.6 m x (1 - sin 0.3 + 0.2) = 0.543 m at 0.15 m/s = 18.1 -> 18 cycles; turn
+    # back 8; 1.0 m at 0.15 m/s = 33.3 -> 33
     cmds = []
     while s.phase is Phase.DETOUR:
         s, cmd = step(s, _obs(), ctx)
         if cmd is not None:
             cmds.append((cmd.v, cmd.omega))
-    legs = [(0.0, -0.8)] * 8 + [(0.15, 0.0)] * 20 + [(0.0, 0.8)] * 8 + [(0.15, 0.0)] * 33
+    legs = [(0.0, -0.8)] * 8 + [(0.15, 0.0)] * 18 + [(0.0, 0.8)] * 8 + [(0.15, 0.0)] * 33
     assert cmds == legs
     # then homing on node 2 again, the edge no longer blocked (the robot is past it)
     assert s.phase is Phase.FOLLOW and s.path[s.k] == 2
@@ -234,6 +235,18 @@ def test_just_past_a_held_edge_the_plan_starts_on_its_near_side():
         chain.add_edge(a, a + 1, cost=1.0, kind="route")
     s6, _ = step(s, _obs((3, _view(80))), NavContext(chain, 4, P))
     assert s6.phase is Phase.FOLLOW and s6.path == (3, 4), s6
+
+
+def test_the_detour_steps_aside_less_the_more_the_obstacle_was_met_from_the_side():
+    from topo_nav.nav.bumps import detour_side
+
+    # dead ahead, or unknown: the whole 0.6 m; at 50 deg: 0.6 x (1 - 0.766 + 0.2) = 0.260;
+    # at 80 deg (1 - 0.985 + 0.2 = 0.215 < SIDE_MIN 0.35): 0.6 x 0.35 = 0.21; either side
+    assert detour_side(0.6, 0.0) == pytest.approx(0.6)
+    assert detour_side(0.6, None) == 0.6
+    assert detour_side(0.6, math.radians(50)) == pytest.approx(0.2604, abs=1e-4)
+    assert detour_side(0.6, math.radians(-50)) == pytest.approx(0.2604, abs=1e-4)
+    assert detour_side(0.6, math.radians(80)) == pytest.approx(0.21)
 
 
 def test_a_detour_that_bumps_ends_and_keeps_the_edge_held():

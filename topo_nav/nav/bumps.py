@@ -7,6 +7,7 @@ Pure step functions over :class:`~topo_nav.nav.phases.NavState` values, as in
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 from topo_nav.errors import DegenerateInputError
@@ -15,7 +16,8 @@ from topo_nav.nav.phases import NavContext, NavState, Observation, Phase
 from topo_nav.nav.plan import plan_path
 from topo_nav.nav.stepkit import Step, act, budget, fail, path_cost, replan
 
-__all__ = ["DETOUR_TURN", "back_off", "detour", "pause", "pause_cycles"]
+__all__ = ["DETOUR_TURN", "SIDE_MARGIN", "SIDE_MIN", "back_off", "detour", "detour_side", "pause",
+           "pause_cycles"]
 
 def back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Move ``back_off`` metres away from the bump slowly (backward, unless the bump was
@@ -80,6 +82,26 @@ def _round_about(s: NavState, edge: tuple[int, int], ctx: NavContext) -> bool:
 DETOUR_TURN = 0.8
 
 
+#: The detour's sideways leg is at least this fraction of ``detour_side`` ...
+SIDE_MIN = 0.35
+#: ... and this fraction more than the obstacle's offset from the heading line asks.
+SIDE_MARGIN = 0.2
+
+
+def detour_side(full: float, bearing: float | None) -> float:
+    """The detour's sideways leg [m]: ``full`` for an obstacle met dead ahead, shorter the
+    more it was met from the side, since the robot is that much beside it already.
+
+    A bump at bearing ``b`` puts the obstacle's centre ``(R + r) |sin b|`` beside the robot's
+    heading line (robot radius R, obstacle radius r; backing off straight keeps it); passing
+    it needs ``R + r`` and a margin. So the leg is ``full * (1 - |sin b| + SIDE_MARGIN)``,
+    at least ``SIDE_MIN * full``, at most ``full``. random3 met an obstacle 50 deg to its
+    right beside a wall and the full 0.6 m leg (0.56 m sideways) took it into the wall."""
+    if bearing is None:
+        return full
+    return full * min(1.0, max(SIDE_MIN, 1.0 - abs(math.sin(bearing)) + SIDE_MARGIN))
+
+
 def detour(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Round a static obstacle: turn away from it, drive aside, turn back, drive past; then
     home on the same node again (the edge is no longer blocked: the robot is past it). A bump
@@ -90,7 +112,8 @@ def detour(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         s = replace(s, bump_edge=edge, bump_at=obs.bump_bearing)
         return fail(s, obs, ctx, f"the detour round the obstacle on edge {edge} bumped")
     turn = max(1, round(r.detour_angle / (DETOUR_TURN * p.dt)))
-    legs = (turn, max(1, round(r.detour_side / (r.detour_speed * p.dt))), turn,
+    side = detour_side(r.detour_side, s.bump_at)
+    legs = (turn, max(1, round(side / (r.detour_speed * p.dt))), turn,
             max(1, round(r.detour_pass / (r.detour_speed * p.dt))))  # fmt: skip
     if s.count >= legs[s.leg]:
         if s.leg + 1 < len(legs):
