@@ -24,6 +24,11 @@ robot whose view jumps again and again is lost among look-alikes, not carried of
 In that random5 run the compass jumped four times, each time against a look-alike, and the
 last new anchor was the goal's look-alike itself. A robot without odometry, or a goal on
 another route than the anchor, is not checked.
+
+Until then the anchor is weighed at every node passed as well (:func:`pass_doubt`): a
+kidnapping the views missed shows as nodes passed where the wheels never went. A vanished
+view only makes the anchor suspect, since a robot that follows on after it never localizes
+again to take a new one.
 """
 
 from __future__ import annotations
@@ -46,7 +51,7 @@ DRIFT = 0.1
 #: A view vanished when, unusable right after usable ones, it has less than this fraction of
 #: their level (office kidnapped: 26 inliers, then 6).
 VANISH = 0.5
-#: Times in a run a vanished or jumped view lets go of the anchor.
+#: Times in a run the anchor is let go or taken again (a vanished or jumped view, a pass doubted).
 MAX_RESETS = 1
 
 
@@ -69,8 +74,8 @@ def _vanished(before: NavState, obs: Observation, ctx: NavContext) -> bool:
 
 def follow_up(before: NavState, after: NavState, obs: Observation, ctx: NavContext) -> NavState:
     """The anchor after one step from ``before`` to ``after``: the odometry path grows; a view
-    that vanished or jumped lets go of the anchor (once a run); a localization with none takes
-    one."""
+    that vanished or jumped makes it suspect (once a run); a localization with none, or with a
+    suspect one, takes a new one."""
     if obs.odometry is None:
         return after
     a = _moved(after.anchor, obs.odometry)
@@ -121,9 +126,9 @@ def pass_doubt(s: NavState, node: int, obs: Observation, ctx: NavContext) -> Nav
 
     A kidnapping the views did not notice: random5, carried 2.2 m at 15 s, went on
     "following" nodes 19-25 among look-alikes (12-49 inliers) while it drove north, away
-    from them; at node 24 it met the north wall, held the edge and ended "blocked". The
-    odometry said 0.8 m from node 1, the map 7.2 m. The anchor is let go, the reason set:
-    the caller fails the edge and localizes globally."""
+    from them; at node 25 it met the north wall, held the edge and ended "blocked". Now, at
+    node 22: 2.2 m from node 1 by odometry, 5.2 m by the map. The anchor is let go, the
+    reason set: the caller fails the edge and localizes globally."""
     a = s.anchor
     if a.resets >= MAX_RESETS:
         return None
