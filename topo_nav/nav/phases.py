@@ -11,8 +11,8 @@ Phases (:class:`Phase`) and their transitions:
   Localized -> plan -> ``FOLLOW``; not -> ``RETRACE`` the first time, when there is a place
   to go back to (:mod:`topo_nav.nav.retrace`); else ``WAIT`` while ``relocalize_attempts``
   remain (and time), else ``FAILED`` ("not localized").
-- ``RETRACE``: drive by wheel odometry back to where the last strong view was seen while
-  following -> ``LOCALIZE``; a bump fails.
+- ``RETRACE``: drive by wheel odometry back to where the node followed last was seen best
+  -> ``RELOCALIZE`` (``LOCALIZE`` without a last target); a bump fails.
 - ``WAIT``: stand still ``relocalize_wait`` (a person in front of the camera moves on) ->
   ``LOCALIZE``.
 - ``RELOCALIZE``: after a failure, the node near the last one homed on (within 3 hops) whose

@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 
 import networkx as nx
 
-__all__ = ["Belief", "SequenceRule", "decide", "update", "within"]
+__all__ = ["Belief", "SequenceRule", "decide", "place_cost", "update", "within"]
 
 
 @dataclass(frozen=True)
@@ -94,6 +94,12 @@ _REACH: weakref.WeakKeyDictionary[nx.Graph, dict[tuple[int, float], frozenset[in
 )
 
 
+def place_cost(_a: int, _b: int, edge: dict) -> float:
+    """An edge's length between places [m], as a networkx weight: its ``cost``, 0 for a loop
+    closure (two views of one place)."""
+    return 0.0 if edge.get("kind") == "loop_closure" else float(edge.get("cost", 1.0))
+
+
 def within(graph: nx.Graph, node: int, radius: float) -> frozenset[int]:
     """Nodes at most ``radius`` [m] from ``node`` along the graph (edge ``cost``; a loop
     closure costs 0), ``node`` included; cached per graph."""
@@ -104,9 +110,7 @@ def within(graph: nx.Graph, node: int, radius: float) -> frozenset[int]:
             cache[key] = frozenset({int(node)})
         else:
             cache[key] = frozenset(nx.single_source_dijkstra_path_length(
-                graph, node, cutoff=radius,
-                weight=lambda _a, _b, e: 0.0 if e.get("kind") == "loop_closure"
-                else float(e.get("cost", 1.0))))  # fmt: skip
+                graph, node, cutoff=radius, weight=place_cost))
     return cache[key]
 
 

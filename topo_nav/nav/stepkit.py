@@ -18,7 +18,7 @@ from topo_nav.nav import phases as ph
 from topo_nav.nav.keyframe import BEARINGS, ViewComparison
 from topo_nav.nav.phases import Command, NavContext, NavState, Observation, Phase
 from topo_nav.nav.plan import plan_path
-from topo_nav.nav.sequence import Belief, within
+from topo_nav.nav.sequence import Belief, place_cost, within
 
 __all__ = [
     "Step",
@@ -97,12 +97,23 @@ def behind_hold(graph: nx.Graph, node: int, edge: tuple[int, int] | None) -> int
     if a not in graph or b not in graph or node not in within(graph, b, HELD_NEAR):
         return node
     view = nx.restricted_view(graph, [], [(a, b)])
-    dist = nx.single_source_dijkstra_path_length(view, node, weight=_graph_cost)
+    dist = nx.single_source_dijkstra_path_length(view, node, weight=place_cost)
     return a if dist.get(b, math.inf) < dist.get(a, math.inf) else node
 
 
-def _graph_cost(_a: int, _b: int, e: dict[str, Any]) -> float:
-    return 0.0 if e.get("kind") == "loop_closure" else float(e.get("cost", 1.0))
+def _path_from(ctx: NavContext, starts: tuple[int, ...],
+               blocked: frozenset[tuple[int, int]]) -> list[int]:  # fmt: skip
+    """The planned path from the first of ``starts`` that has one.
+
+    Raises:
+        DegenerateInputError: none has (the last one's).
+    """
+    for start in starts[:-1]:
+        try:
+            return plan_path(ctx.graph, start, ctx.goal, blocked=blocked)
+        except DegenerateInputError:
+            pass
+    return plan_path(ctx.graph, starts[-1], ctx.goal, blocked=blocked)
 
 
 def planned(s: NavState, node: int, ctx: NavContext) -> NavState:
@@ -112,16 +123,12 @@ def planned(s: NavState, node: int, ctx: NavContext) -> NavState:
     near = behind_hold(ctx.graph, node, s.just_held) if s.just_held in s.held else node
     s = replace(s, start_node=near if s.start_node is None else s.start_node, just_held=None)
     blocked = s.blocked
+    # no way on from the near side: from where the robot localized after all (plain3 with an
+    # obstacle: past it by the detour, a wall met beside the route held the edge behind the
+    # robot, and planning from its near side ended "blocked")
+    starts = (near, node) if near != node else (node,)
     try:
-        try:
-            path = plan_path(ctx.graph, near, ctx.goal, blocked=blocked)
-        except DegenerateInputError:
-            if near == node:
-                raise
-            # no way from the near side: from where the robot localized after all (plain3 with
-            # an obstacle: past it by the detour, a wall met beside the route held the edge
-            # behind the robot, and planning from its near side ended "blocked")
-            path = plan_path(ctx.graph, node, ctx.goal, blocked=blocked)
+        path = _path_from(ctx, starts, blocked)
     except DegenerateInputError as exc:
         if not blocked:
             return replace(s, phase=Phase.FAILED, reason=f"no path: {exc}")

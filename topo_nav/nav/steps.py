@@ -98,7 +98,7 @@ def check_nodes(s: NavState, ctx: NavContext) -> tuple[int, ...]:
         return ()
     near = nx.single_source_dijkstra_path_length(
         ctx.graph, ctx.goal, cutoff=g.check_radius,
-        weight=lambda _a, _b, e: 0.0 if e.get("kind") == "loop_closure" else e["cost"],
+        weight=sequence.place_cost,
     )  # fmt: skip
     return tuple(n for n, d in near.items() if d > g.check_min_distance)
 
