@@ -15,6 +15,9 @@
   an obstacle with room round it, camera effects), 3 maps of the field, warehouse and plain
   families x 6 and two blocked routes: 69 runs.
 - ``generalize-smoke``: its 4 conditions on the smoke suite's short route, for CI.
+- ``holdout``: generalize's runs in 6 worlds no threshold was chosen in (``random:11``,
+  ``random:12``, ``random:18``, ``field:4``, ``warehouse:4``, ``plain:4``): 42 runs. A change
+  tuned on generalize is checked here for what it costs elsewhere.
 """
 
 from __future__ import annotations
@@ -122,10 +125,10 @@ _GENERAL: list[tuple[str, str, tuple[str, ...], tuple[float, float], str]] = [
 #: identical racks, plain rooms and a corridor of identical doors; ``random:2`` routes (taught
 #: with seed = the world's), the detour point at 45 % of the length, 6 runs each (no people,
 #: one lighting preset less).
-_NEW_FAMILIES: list[tuple[str, str, tuple[str, ...], tuple[float, float]]] = [
-    ("field3", "field:3", ("random:2",), (4.49, 9.15)),
-    ("warehouse2", "warehouse:2", ("random:2",), (2.21, 11.4)),
-    ("plain3", "plain:3", ("random:2",), (16.32, 5.35)),
+_NEW_FAMILIES: list[tuple[str, str, tuple[float, float]]] = [
+    ("field3", "field:3", (4.49, 9.15)),
+    ("warehouse2", "warehouse:2", (2.21, 11.4)),
+    ("plain3", "plain:3", (16.32, 5.35)),
 ]  # fmt: skip
 
 
@@ -142,6 +145,38 @@ def _general_runs(seed: int, detour: tuple[float, float], third: str) -> list[di
     ]
 
 
+#: holdout's maps: worlds of every family whose seeds no session tuned on, routes as in
+#: generalize (``random:3`` in the random family, ``random:2`` in the others, taught with seed =
+#: the world's), the detour point at 45 % of the route's length, the third lighting preset.
+_HOLDOUT: list[tuple[str, str, tuple[float, float], str | None]] = [
+    ("random11", "random:11", (6.35, 1.52), "warm"),
+    ("random12", "random:12", (5.96, 1.92), "side"),
+    ("random18", "random:18", (10.84, 1.68), "dim"),
+    ("field4", "field:4", (6.9, 17.02), None),
+    ("warehouse4", "warehouse:4", (20.48, 18.35), None),
+    ("plain4", "plain:4", (12.69, 5.43), None),
+]  # fmt: skip
+
+
+def _family_doc(cid: str, world: str, detour: tuple[float, float], third: str | None) -> dict:
+    """A map of ``world`` (seeded by the world's number) and generalize's runs: 8 with a third
+    lighting preset, else the 6 without people and the third preset."""
+    seed = int(world.split(":")[1])
+    runs = _general_runs(seed, detour, third or "dim")
+    if third is None:
+        runs = [r for r in runs if r["name"] not in ("people", "dim")]
+    n = 3 if world.startswith("random:") else 2
+    return {"id": cid, "world": world, "routes": [f"random:{n}"], "teach_seed": seed,
+            "run": runs}  # fmt: skip
+
+
+def holdout() -> tuple[Case, ...]:
+    """generalize's conditions in 6 worlds never tuned on: 3 random layouts x 8 runs, a field,
+    a warehouse and plain rooms x 6 runs (42 runs)."""
+    docs = [_family_doc(*row) for row in _HOLDOUT]
+    return parse_cases({"case": docs}, source="suite holdout")
+
+
 def generalize() -> tuple[Case, ...]:
     """Teach in one world, repeat under other conditions: 6 maps (3 bundled worlds, 3 random)
     x 8 runs (static, people, 3 lighting presets, a kidnapping at 15 s, an obstacle on the
@@ -154,11 +189,7 @@ def generalize() -> tuple[Case, ...]:
         seed = int(world.split(":")[1]) if world.startswith("random:") else 0
         docs.append({"id": cid, "world": world, "routes": list(routes), "teach_seed": seed,
                      "run": _general_runs(seed, detour, third)})  # fmt: skip
-    for cid, world, routes, detour in _NEW_FAMILIES:
-        seed = int(world.split(":")[1])
-        runs = [r for r in _general_runs(seed, detour, "dim") if r["name"] not in ("people", "dim")]
-        docs.append({"id": cid, "world": world, "routes": list(routes), "teach_seed": seed,
-                     "run": runs})  # fmt: skip
+    docs += [_family_doc(cid, world, detour, None) for cid, world, detour in _NEW_FAMILIES]
     docs[0]["run"].append({
         "name": "blocked", "obstacles": "9.25,3.0,0.6",
         "expect_fail": "the only taught route is blocked: the navigator should stop, 'blocked'"})
@@ -180,7 +211,7 @@ def generalize_smoke() -> tuple[Case, ...]:
 
 
 SUITES = {"smoke": smoke, "standard": standard, "full": full, "generalize": generalize,
-          "generalize-smoke": generalize_smoke}
+          "generalize-smoke": generalize_smoke, "holdout": holdout}
 
 
 def suite(name: str) -> tuple[Case, ...]:
