@@ -102,7 +102,8 @@ def _print_summary(summary: dict[str, Any], files: dict[str, Path]) -> None:
 def sweep(
     suite_or_file: Annotated[str, typer.Argument(
         metavar="SUITE_OR_FILE",
-        help="A built-in suite (smoke: at most 4 short runs, for CI; standard; full) or a TOML "
+        help="A built-in suite (smoke: at most 4 short runs, for CI; standard; full; generalize; "
+             "holdout: generalize's conditions in worlds never tuned on) or a TOML "
              "cases file (docs/sweep-cases.md).")],
     out: Annotated[Path, typer.Option(
         help="Folder for report.json, report.md, junit.xml, the pictures and runs/ (one file "

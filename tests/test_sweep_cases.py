@@ -437,5 +437,10 @@ def test_generalize_suites():
     assert {c.family for c in cases} >= {"office", "two_rooms", "corridor_loop", "random", "field",
                                          "warehouse", "plain"}
     assert any(r.expect_fail and r.obstacles for _, r in runs)  # the blocked only route
+    # holdout: the same conditions in worlds of every family that generalize does not use
+    held = suite("holdout")
+    assert {r.condition for _, r in _runs(held)} == conditions
+    assert {c.family for c in held} == {"random", "field", "warehouse", "plain"}
+    assert not {c.world for c in held} & {c.world for c in cases}
     small = _runs(suite("generalize-smoke"))
     assert len(small) <= 5 and {r.condition for _, r in small} >= {"kidnap", "obstacle"}
