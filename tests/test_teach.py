@@ -272,6 +272,27 @@ def test_a_closure_across_routes_is_checked_by_odometry_through_one_joining_them
         assert t.observe(_unrelated(3), (0.0, 2.5, 1.57)).closures == (3 + min(m.node_ids()),)
 
 
+def test_a_closure_within_a_route_joins_one_place_not_two_legs_of_a_u(tmp_path):
+    # one route out east along y = 0 (places 0-3, 1 m apart) and back west along y = 1.0
+    # (its own places): place 1's view seen again 1.0 m from where it was taught, 5.0 m of
+    # route later (2 m on east, 1 m across, 2 m back), is refused: more than 0.5 m + 5 % of
+    # 5.0 m = 0.75 m (closure_place_gap; the old bound, 1.5 m, joined them)
+    def route_back(back_y: float):
+        with TopoMap.create(tmp_path / f"u{back_y}.db") as m:
+            t = Teacher(m)
+            for k in range(4):
+                t.observe(_unrelated(k), (1.0 * k, 0.0, 0.0), force=k == 0)
+            t.observe(_unrelated(70), (3.0, back_y, 3.14))
+            t.observe(_unrelated(71), (2.0, back_y, 3.14))
+            return t.observe(_unrelated(1), (1.0, back_y, 3.14)), min(m.node_ids())
+
+    u, _ = route_back(1.0)
+    assert u.node is not None and u.closures == ()
+    # the same 0.4 m apart (a route that comes back along its own way): joined
+    near, first = route_back(0.4)
+    assert near.closures == (1 + first,)
+
+
 def _faint(pano: np.ndarray, gain: float) -> np.ndarray:
     """The panorama with its contrast scaled by ``gain`` round mid-grey (a plain wall)."""
     return np.clip((pano.astype(np.float64) - 128.0) * gain + 128.0, 0, 255).astype(np.uint8)

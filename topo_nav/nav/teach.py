@@ -86,6 +86,13 @@ class TeachParams:
             (see ``closure_odometry_drift``).
         closure_odometry_drift: across routes, odometry's drift allowed on top of
             ``closure_max_odometry_gap``, as a fraction of the distances the check spans.
+        closure_place_gap: within one route, the two nodes' odometry poses may be at most this
+            far apart [m], plus ``closure_odometry_drift`` of the route driven between them
+            (and never more than ``closure_max_odometry_gap``): a closure is one place.
+            random11's U-shaped route closed its two legs 1.36 m apart (2.5 m of route
+            between them), and the repeat crossed the U's open side into a wall; random12's
+            start and end, 1.0-1.4 m apart. The closures of generalize's maps that join one
+            place are at most 0.45 m apart.
         keyframe_inlier_fraction: ... or fewer than this fraction of the most inliers a view
             had against the last keyframe (the lower of the two thresholds applies, never below
             twice ``compare.min_inliers``).
@@ -110,6 +117,7 @@ class TeachParams:
     closure_cost: Annotated[float, NON_NEGATIVE, "m"] = 0.3
     closure_max_odometry_gap: Annotated[float, POSITIVE, "m"] = 1.5
     closure_odometry_drift: Annotated[float, NON_NEGATIVE] = 0.05
+    closure_place_gap: Annotated[float, NON_NEGATIVE, "m"] = 0.5
 
     def __post_init__(self) -> None:
         if self.keyframe_inliers <= self.compare.min_inliers:
@@ -376,10 +384,10 @@ class Teacher:
         if not loc.localized or loc.node is None:
             return ()
         # one route, one odometry frame: a look-alike farther than odometry allows is another
-        # place (two alike rooms), not a loop
+        # place (two alike rooms, the two legs of a U in one room), not a loop
         here, there = self._route_odom.get(node), self._route_odom.get(loc.node)
         if here is not None and there is not None and (
-            math.dist(here[:2], there[:2]) > self.params.closure_max_odometry_gap
+            math.dist(here[:2], there[:2]) > self._route_gap(loc.node)
         ):
             return ()
         # another route, another odometry frame; a closure already joining the two routes (a
@@ -388,6 +396,15 @@ class Teacher:
             return ()
         self.map.add_edge(node, loc.node, self.params.closure_cost, kind="loop_closure")
         return (loc.node,)
+
+    def _route_gap(self, other: int) -> float:
+        """The farthest [m] the new node's odometry may be from ``other``'s (this route) for a
+        loop closure between them: ``closure_place_gap`` plus ``closure_odometry_drift`` of
+        the route driven between them, at most ``closure_max_odometry_gap``."""
+        p = self.params
+        apart = self._along - dict(self._route_nodes).get(other, 0.0)
+        return min(p.closure_max_odometry_gap,
+                   p.closure_place_gap + p.closure_odometry_drift * abs(apart))  # fmt: skip
 
     def _gap_through_closures(self, node: int, other: int) -> float:
         """How far apart [m] ``node`` (this route) and ``other`` (an earlier route's) must at
