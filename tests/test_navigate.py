@@ -22,7 +22,6 @@ from topo_nav.nav.keyframe import ViewComparison, route_frame
 from topo_nav.nav.localize import global_descriptor
 from topo_nav.nav.map import TopoMap, keep_strongest
 from topo_nav.nav.navigate import Navigator, NavParams, follow_command, node_passed
-from topo_nav.nav.phases import pass_debt
 from topo_nav.nav.robot import FakeRobot
 
 W, H = 360, 64
@@ -88,16 +87,6 @@ def test_node_passed_rules():
     lost = {"min_driven": 0.3, "lost_pass": True}
     assert not node_passed(_view(5, False), _view(40), 1.0, 0, 0, P, driven=0.14, **lost)[0]
     assert node_passed(_view(5, False), _view(40), 1.0, 0, 0, P, driven=0.15, **lost)[0]
-
-
-def test_pass_debt():
-    # debt + edge - driven, between 0 and the cap: a node of a 0.4 m edge passed after 0.1 m
-    # leaves 0.3 m; the next one, 0.4 m, passed after 0.5 m: 0.3 + 0.4 - 0.5 = 0.2 m
-    assert pass_debt(0.0, 0.4, 0.1, 0.5) == pytest.approx(0.3)
-    assert pass_debt(0.3, 0.4, 0.5, 0.5) == pytest.approx(0.2)
-    assert pass_debt(0.3, 0.4, 0.1, 0.5) == 0.5  # 0.6, capped
-    assert pass_debt(0.1, 0.4, 1.2, 0.5) == 0.0  # a detour: no credit
-    assert pass_debt(0.2, 0.0, 0.0, 0.5) == pytest.approx(0.2)  # a loop closure: unchanged
 
 
 # --------------------------------------------------------------------------- the cell world

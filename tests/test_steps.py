@@ -455,41 +455,15 @@ def test_out_of_time():
 
 
 def test_two_lost_views_in_a_row_pass_one_node_then_wait():
-    # path 1-2-3-4, edges 0.5 m. Node 2's view lost, node 3's usable: passed at once, with
-    # nothing driven on node 2: a pass debt of its whole edge, 0.5 m (the cap, pass_debt).
-    # min_driven into node 3 is then 0.25 + 0.5 = 0.75 m. Node 3's view lost the very next
-    # cycle, node 4's usable: not passed before 0.375 m driven (half of it): a lost view,
-    # coasting on node 3
+    # path 1-2-3-4, edges 0.5 m: min_driven 0.25 m into node 3. Node 2's view lost, node 3's
+    # usable: passed at once. Node 3's view lost the very next cycle, node 4's usable: not
+    # passed before 0.125 m driven (half of it): a lost view, coasting on node 3
     ctx = _ctx()
     s, _ = step(_following(k=1), _obs((2, _view(5, usable=False)), (3, _view(40))), ctx)
-    assert s.path[s.k] == 3 and s.track.lost_pass and s.track.debt == pytest.approx(0.5)
+    assert s.path[s.k] == 3 and s.track.lost_pass
     s2, cmd = step(s, _obs((3, _view(5, usable=False)), (4, _view(40))), ctx)
     assert s2.path[s2.k] == 3 and s2.lost == 1 and cmd.v >= 0.0
-    views = _obs((3, _view(5, usable=False)), (4, _view(40)))
-    s3, _ = step(replace(s, track=replace(s.track, driven=0.37)), views, ctx)
-    assert s3.path[s3.k] == 3
-    # once 0.375 m has been driven homing on node 3, the same views pass it
-    s3, _ = step(replace(s, track=replace(s.track, driven=0.38)), views, ctx)
+    # once 0.125 m has been driven homing on node 3, the same views pass it
+    s3, _ = step(replace(s, track=replace(s.track, driven=0.13)),
+                 _obs((3, _view(5, usable=False)), (4, _view(40))), ctx)  # fmt: skip
     assert s3.path[s3.k] == 4
-
-
-def test_nodes_passed_early_make_the_next_wait():
-    # path 1-2-3-4, edges 0.5 m; the next node has more inliers every cycle (look-alike
-    # views), so the inlier rule passes each node as soon as min_driven allows. Node 2 after
-    # 0.25 m (half its edge): 0.25 m less than its edge, the debt. Node 3 then not before
-    # 0.25 + 0.25 = 0.5 m driven on it
-    ctx = _ctx()
-    views2 = _obs((2, _view(40)), (3, _view(50)))
-    s = replace(_following(k=1), track=Track(driven=0.25, ahead=P.follow.pass_cycles))
-    s, _ = step(s, views2, ctx)
-    assert s.path[s.k] == 3 and s.track.debt == pytest.approx(0.25)
-    views3 = _obs((3, _view(40)), (4, _view(50)))
-    ahead = replace(s.track, ahead=P.follow.pass_cycles, cycles=5)
-    s_early, _ = step(replace(s, track=replace(ahead, driven=0.45)), views3, ctx)
-    assert s_early.path[s_early.k] == 3
-    s_on, _ = step(replace(s, track=replace(ahead, driven=0.55)), views3, ctx)
-    # passed after 0.55 m: 0.25 + 0.55 = 0.8 m driven for 1.0 m of edges, a debt of 0.2 m
-    assert s_on.path[s_on.k] == 4 and s_on.track.debt == pytest.approx(0.2)
-    # after 0.8 m: 1.05 m driven, the debt paid (never below 0)
-    s_late, _ = step(replace(s, track=replace(ahead, driven=0.8)), views3, ctx)
-    assert s_late.path[s_late.k] == 4 and s_late.track.debt == 0.0

@@ -69,9 +69,7 @@ class FollowParams:
         min_node_cycles: cycles on a node before its along-route error can pass it (and
             before the goal can be reached by its along-route error).
         pass_fraction: no node is passed (but for a lost view) before the robot has been
-            commanded forward this fraction of the edge into it, ...
-        pass_debt: ... plus what it has driven less than the edges of the nodes passed since
-            the plan began, at most this much (:func:`~topo_nav.nav.phases.pass_debt`) [m].
+            commanded forward this fraction of the edge into it.
     """
 
     cruise: Annotated[float, POSITIVE, "m/s"] = 0.25
@@ -89,7 +87,6 @@ class FollowParams:
     pass_cycles: Annotated[int, POSITIVE_COUNT] = 2
     min_node_cycles: Annotated[int, COUNT] = 3
     pass_fraction: Annotated[float, FRACTION] = 0.5
-    pass_debt: Annotated[float, NON_NEGATIVE, "m"] = 0.5
 
 
 @dataclass(frozen=True)

@@ -155,9 +155,6 @@ class Track:
             second view that agrees with the jump confirms it (:meth:`jumped`).
         lost_pass: the node before was passed on a lost view: this one is not, until the
             robot has driven half as far as the other rules ask (:func:`node_passed`).
-        debt: how much less the robot has driven than the map's edges of the nodes passed
-            since the plan began [m], at least 0 and at most ``pass_debt``: it adds to the
-            distance to drive before this node can be passed (:func:`pass_debt`).
     """
 
     along: float = math.inf
@@ -172,14 +169,12 @@ class Track:
     next_error: float = math.inf
     lost_pass: bool = False
     suspect: float | None = None
-    debt: float = 0.0
 
-    def next_node(self, lost_pass: bool = False, debt: float = 0.0) -> Track:
+    def next_node(self, lost_pass: bool = False) -> Track:
         """The track of the next node: the lateral error carries over (same route), and the
         last view's error against it (it was the next node) is its last error; ``lost_pass``:
-        this node was passed on a lost view; ``debt``: see :func:`pass_debt`."""
-        return Track(lateral=self.lateral, last_error=self.next_error, lost_pass=lost_pass,
-                     debt=debt)  # fmt: skip
+        this node was passed on a lost view."""
+        return Track(lateral=self.lateral, last_error=self.next_error, lost_pass=lost_pass)
 
     def turned(self, omega: float, dt: float) -> Track:
         """The expected compass after turning at ``omega`` [rad/s] for ``dt`` [s]."""
@@ -557,27 +552,6 @@ def node_passed(
     if ahead >= f.pass_cycles:
         return True, ahead
     return cycles >= f.min_node_cycles and along < f.pass_along, ahead
-
-
-def pass_debt(debt: float, edge: float, driven: float, cap: float) -> float:
-    """The pass debt after passing a node: ``debt + edge - driven``, clipped to ``[0, cap]``.
-
-    Each node may be passed after half its edge (``pass_fraction``), so a robot whose
-    rules fire early (look-alike views, dim or noisy ones) passes nodes faster than it moves,
-    and the node it homes on runs ahead of it: random3 with camera effects passed 7 nodes
-    0.2-0.3 m apart each while its nodes were 0.3-0.5 m apart, and homed on the goal 2.2 m
-    before it, 0.45 m beside the route. The debt carries what was passed early to the next
-    node, which waits that much longer. It never goes below 0 (a detour or a late pass is no
-    credit for passing later nodes early) nor above ``cap`` (a corner cut, or a closure
-    crossed, makes the robot wait at most that much more).
-
-    Args:
-        debt: the debt before [m].
-        edge: the map's length of the edge into the node passed [m] (0 for a loop closure).
-        driven: distance commanded forward while homing on it [m].
-        cap: the largest debt [m].
-    """
-    return float(np.clip(debt + edge - driven, 0.0, cap))
 
 
 def heading_now(rotation: float, omega: float, latency: float) -> float:

@@ -27,7 +27,6 @@ __all__ = [
     "backward",
     "behind_hold",
     "budget",
-    "edge_into",
     "fail",
     "left",
     "min_driven",
@@ -176,21 +175,14 @@ def budget(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
     return r.edge_time_min + r.edge_time_per_m * float(cost)
 
 
-def edge_into(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
-    """The map's length [m] of the edge into ``path[k]`` (0 for the first node and a loop
-    closure: one place)."""
+def min_driven(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
+    """Distance [m] to drive on node ``path[k]`` before it can be passed: half its edge."""
     if k == 0:
         return 0.0
     edge = ctx.edge(path[k - 1], path[k])
     if edge.get("kind") == "loop_closure":
         return 0.0
-    return float(edge.get("cost", 0.0))
-
-
-def min_driven(ctx: NavContext, path: tuple[int, ...], k: int, debt: float = 0.0) -> float:
-    """Distance [m] to drive on node ``path[k]`` before it can be passed: half its edge, plus
-    the pass debt (:func:`~topo_nav.nav.phases.pass_debt`)."""
-    return ctx.params.follow.pass_fraction * edge_into(ctx, path, k) + debt
+    return ctx.params.follow.pass_fraction * float(edge.get("cost", 0.0))
 
 
 def backward(ctx: NavContext, path: tuple[int, ...], k: int) -> bool:

@@ -33,7 +33,6 @@ from topo_nav.nav.stepkit import (
     at_goal,
     backward,
     budget,
-    edge_into,
     fail,
     left,
     min_driven,
@@ -194,7 +193,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     if k < len(path) - 1:
         nxt = obs.views[path[k + 1]]
         passed, ahead = ph.node_passed(cmp, nxt, track.along, track.cycles, track.ahead, p,
-                                    track.driven, min_driven(ctx, path, k, track.debt),
+                                    track.driven, min_driven(ctx, path, k),
                                     track.lost_pass)  # fmt: skip
         track = replace(track, ahead=ahead)
         # a loop closure joins two views of one place: on to the other route at once
@@ -203,8 +202,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             # node k is behind: home on k + 1 from this very view
             s = replace(s, visited=(*s.visited, path[k]), bumps=0, edge_start=s.t,
                         edge_budget=budget(ctx, path, k + 1), yields=0)  # fmt: skip
-            debt = ph.pass_debt(track.debt, edge_into(ctx, path, k), track.driven, f.pass_debt)
-            k, cmp, track = k + 1, nxt, track.next_node(passed and not cmp.usable, debt)
+            k, cmp, track = k + 1, nxt, track.next_node(lost_pass=passed and not cmp.usable)
         else:
             track = replace(track, next_error=nxt.error if nxt.usable else math.inf)
     # a node less than goal_merge before the goal is the goal's own place (a route's end is
