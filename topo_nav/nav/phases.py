@@ -306,6 +306,8 @@ class NavState:
         dock_mean: running mean of the docking offset (keyframe frame), None before the first.
         dock_best, dock_since: its smallest size and cycles of creeping since it improved.
         dock_v: the last docking speed [m/s].
+        dock_size, dock_error: the last docking view's smoothed offset size and scale error
+            (inf before the first): the docking's tests weigh two views in a row.
         sequence: the looks of this localization so far (:mod:`topo_nav.nav.sequence`);
             fresh at every re-plan.
     """
@@ -355,6 +357,8 @@ class NavState:
     dock_best: float = math.inf
     dock_since: int = 0
     dock_v: float = 0.0
+    dock_size: float = math.inf
+    dock_error: float = math.inf
     sequence: Belief = field(default_factory=Belief)
 
     @property

@@ -327,8 +327,15 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     keyframe by bearing parallax (keyframe frame, so turning does not disturb its running mean)
     says which way the goal lies; the robot turns toward it, or away when backing is the
     shorter turn, and creeps at ``dock_speed`` until the smoothed offset is below
-    ``dock_offset`` (times the scene's offset factor), stops improving over ``settle_cycles``
-    cycles of creeping, or ``dock_time`` is spent. Then align."""
+    ``dock_offset`` (times the scene's offset factor) while the scale error is below
+    ``goal_near_error`` (times the error factor), the offset stops improving over
+    ``settle_cycles`` cycles of creeping, or ``dock_time`` is spent. Then align.
+
+    Both measures weigh two views in a row (the larger of the two counts), the offset's
+    progress too. 0.4 m from a goal, with 30 inliers, one view's offset swings by 0.1 about
+    its mean of 0.06 (random:11, kidnapped beside its goal): one view's swing had pulled the
+    running mean below 0.025 and the robot reported "reached" 0.36 m off, its scale error
+    still 0.05-0.15 (at an arrival 0.01-0.08)."""
     p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
     align = replace(s, phase=Phase.ALIGN, count=0, lost=0, turn_left=None)
     if s.count >= round(g.dock_time / p.dt):
@@ -342,13 +349,16 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         prev = np.array(s.dock_mean)
         mean = prev + f.smoothing * (cmp.offset - prev)
     size = float(np.hypot(*mean))
+    pair = max(size, s.dock_size)
+    error = max(cmp.error, s.dock_error)
     best, since = s.dock_best, s.dock_since
     if s.dock_v != 0.0:  # progress counts while creeping: the turn toward the goal is noise
-        if size < best - 1e-3:
-            best, since = size, 0
+        if pair < best - 1e-3:
+            best, since = pair, 0
         else:
             since += 1
-    if size < g.dock_offset * ctx.scale.offset_factor or since >= g.settle_cycles:
+    near = pair < g.dock_offset * ctx.scale.offset_factor
+    if (near and error < g.goal_near_error * ctx.scale.error_factor) or since >= g.settle_cycles:
         return align, None
     # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
     ux, uy = toward_keyframe(mean, ph.heading_now(cmp.rotation, s.omega, obs.latency))
@@ -361,7 +371,7 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     v = sign * g.dock_speed if abs(angle) < math.radians(20.0) else 0.0
     return act(s, ctx, "dock", ctx.goal, cmp, v, omega, count=s.count + 1,
                 dock_mean=(float(mean[0]), float(mean[1])), dock_best=best, dock_since=since,
-                dock_v=v)  # fmt: skip
+                dock_v=v, dock_size=size, dock_error=cmp.error)  # fmt: skip
 
 
 def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
