@@ -233,9 +233,22 @@ def test_dock_backs_up_to_a_goal_behind_and_ends_below_dock_offset():
     s, cmd = step(s, _obs((4, _view(60, offset=(0.0, 0.0)))), ctx)
     # ... (an all-zero offset means no estimate: docking ends there, on to the alignment)
     assert cmd is None and s.phase is Phase.ALIGN
+    # below dock_offset 0.025 (0.02) on two views in a row, the scale error below
+    # goal_near_error 0.07 (0.05) on both: docked. One view is not enough
     s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
-    s, cmd = step(s, _obs((4, _view(60, offset=(0.02, 0.0)))), ctx)
-    assert cmd is None and s.phase is Phase.ALIGN  # 0.02 < dock_offset 0.025
+    near = _obs((4, _view(60, offset=(0.02, 0.0), error=0.05)))
+    s, cmd = step(s, near, ctx)
+    assert cmd.label == "dock" and s.phase is Phase.DOCK
+    s, cmd = step(s, near, ctx)
+    assert cmd is None and s.phase is Phase.ALIGN
+    # the offset as small, but the scale error of 0.5 says the goal is still some way off (the
+    # offset's mean can swing through zero by noise): docking goes on
+    s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
+    s, _ = _run(s, _obs((4, _view(60, offset=(0.02, 0.0), error=0.5))), ctx, 5)
+    assert s.phase is Phase.DOCK
+    # a small error on one view of the two does not do either
+    s, _ = step(replace(s, dock_error=0.5), near, ctx)
+    assert s.phase is Phase.DOCK
 
 
 def test_align_ends_within_heading_tolerance():

@@ -136,7 +136,7 @@ def test_a_static_obstacle_is_held_and_a_detour_goes_round_it():
     # nothing changed round the bump in 2 s: static. Held, and one detour, on the right
     # (the bump was on the left)
     s, _ = step(s, _obs(), ctx)
-    assert s.phase is Phase.DETOUR and s.sign == -1.0 and (1, 2) in s.held
+    assert s.phase is Phase.DETOUR and s.detour_plan.side == -1.0 and (1, 2) in s.held
     assert s.just_held == (1, 2)  # the next plan starts on its near side
     # the legs, by hand: turn 70 deg at 0.8 rad/s = 7.6 -> 8 cycles; sideways, met 0.3 rad
     # off ahead, 0.6 m x (1 - sin 0.3 + 0.2) = 0.543 m at 0.15 m/s = 18.1 -> 18 cycles; turn
@@ -257,6 +257,55 @@ def test_a_detour_that_bumps_ends_and_keeps_the_edge_held():
     s, _ = step(s, _obs(collided=True, bearing=0.0), ctx)
     assert s.phase is Phase.BACK_OFF and s.bump_edge == (1, 2) and (1, 2) in s.held
     assert "detour" in s.reason
+
+
+def _detour_cmds(s: NavState, ctx: NavContext) -> tuple[NavState, list[tuple[float, float]]]:
+    cmds = []
+    while s.phase is Phase.DETOUR:
+        s, cmd = step(s, _obs(), ctx)
+        if cmd is not None:
+            cmds.append((cmd.v, cmd.omega))
+    return s, cmds
+
+
+def test_a_detour_that_bumps_goes_round_the_other_side_once():
+    ctx = _ctx()
+    s, _ = step(_bumped_ahead(bearing=0.3, change=0.0), _obs(), ctx)
+    assert s.phase is Phase.DETOUR and s.detour_plan.side == -1.0  # right, as above
+    # turn right 8 cycles at 0.8 rad/s (heading -1.28 rad), 10 of the 18 sideways cycles
+    # (0.3 m; the step between two legs commands nothing), then a wall
+    s, _ = _run(s, _obs(), ctx, 19)
+    s, _ = step(s, _obs(collided=True, bearing=0.0), ctx)
+    assert s.phase is Phase.BACK_OFF and s.bumps == 1
+    # backed off 0.3 m along the heading -1.28: back where the detour began, (0, 0), heading
+    # -1.28; the pause after a second bump in a row: 2 x 4 s = 40 cycles, nothing moved
+    s, _ = _run(s, _obs(), ctx, 11)
+    assert s.phase is Phase.PAUSE and s.bumps == 2
+    assert s.detour_pose == pytest.approx((0.0, 0.0, -1.28), abs=1e-9)
+    s, _ = _run(s, Observation(change=0.0), ctx, 41)
+    assert s.phase is Phase.DETOUR and s.detour_plan.side == 1.0 and (1, 2) in s.held
+    # the other side, by hand: turn from -1.28 to +70 deg (1.2217 rad): 2.5017 rad at 0.8
+    # rad/s = 15.6 -> 16 cycles; to 0.6 sin 70 deg = 0.564 m left of the start line from 0:
+    # 0.564 / sin 70 deg = 0.6 m, 20 cycles at 0.15 m/s; turn back 70 deg, 8 cycles; pass to
+    # where the first detour would have ended, 0.6 cos 70 deg + 1.0 = 1.205 m ahead, from
+    # 0.6 cos 70 deg = 0.205 m: 1.0 m, 33 cycles
+    s, cmds = _detour_cmds(s, ctx)
+    assert cmds == [(0.0, 0.8)] * 16 + [(0.15, 0.0)] * 20 + [(0.0, -0.8)] * 8 + [(0.15, 0.0)] * 33
+    assert s.phase is Phase.FOLLOW and (1, 2) not in s.held and (1, 2) in s.detoured_twice
+
+
+def test_a_detour_that_bumps_on_both_sides_re_plans():
+    ctx = _ctx()
+    s, _ = step(_bumped_ahead(bearing=0.3, change=0.0), _obs(), ctx)
+    for _ in range(2):  # the first side, then the other: each bumps at its 5th cycle
+        assert s.phase is Phase.DETOUR
+        s, _ = _run(s, _obs(), ctx, 5)
+        s, _ = step(s, _obs(collided=True, bearing=0.0), ctx)
+        assert s.phase is Phase.BACK_OFF
+        s, _ = _run(s, _obs(), ctx, 11)
+        s, _ = _run(s, Observation(change=0.0), ctx, 61)
+    # no third detour: the edge stays held, re-plan near it
+    assert s.phase is Phase.RELOCALIZE and (1, 2) in s.held and (1, 2) in s.detoured_twice
 
 
 def test_a_failed_localization_homes_on_its_best_candidate():

@@ -11,13 +11,14 @@ import math
 from dataclasses import replace
 
 from topo_nav.errors import DegenerateInputError
+from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav import phases as ph
-from topo_nav.nav.phases import NavContext, NavState, Observation, Phase
+from topo_nav.nav.phases import DetourPlan, NavContext, NavState, Observation, Phase
 from topo_nav.nav.plan import plan_path
 from topo_nav.nav.stepkit import Step, act, budget, fail, path_cost, replan
 
-__all__ = ["DETOUR_TURN", "SIDE_MARGIN", "SIDE_MIN", "back_off", "detour", "detour_side", "pause",
-           "pause_cycles"]
+__all__ = ["DETOUR_TURN", "SIDE_MARGIN", "SIDE_MIN", "back_off", "detour", "detour_side",
+           "first_side", "other_side", "pause", "pause_cycles"]
 
 def back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Move ``back_off`` metres away from the bump slowly (backward, unless the bump was
@@ -25,8 +26,9 @@ def back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     p = ctx.params
     n = max(1, round(p.recovery.back_off / (ph.BACK_OFF_SPEED * p.dt)))
     if s.count < n:
-        return act(s, ctx, "back_off", None, None, s.sign * ph.BACK_OFF_SPEED, 0.0,
-                    count=s.count + 1)  # fmt: skip
+        v = s.sign * ph.BACK_OFF_SPEED
+        return act(s, ctx, "back_off", None, None, v, 0.0, count=s.count + 1,
+                   detour_pose=_moved(s.detour_pose, v, 0.0, p.dt))  # fmt: skip
     if s.leg == 0 and obs.collided:
         return replace(s, leg=1, sign=-s.sign, count=0), None
     return replace(s, phase=Phase.PAUSE, bumps=s.bumps + 1, count=0), None
@@ -54,12 +56,24 @@ def pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         if edge is None or change is None or change >= r.static_change:
             return replan(s, ctx), None
         s = replace(s, held=s.held | {edge}, just_held=edge)
-        if not r.detour or edge in s.detoured or not s.path or _round_about(s, edge, ctx):
+        pose, s = s.detour_pose, replace(s, detour_pose=None)
+        if not r.detour or not s.path:
+            return replan(s, ctx), None
+        if edge in s.detoured:
+            # the detour round this obstacle bumped (a wall on that side): once, the other side
+            if pose is None or edge in s.detoured_twice:
+                return replan(s, ctx), None
+            legs = other_side(pose, -s.detour_plan.side, ctx)
+            return replace(s, phase=Phase.DETOUR, leg=0, detour_plan=legs, bump_edge=edge,
+                           detoured_twice=s.detoured_twice | {edge},
+                           detour_pose=pose), None  # fmt: skip
+        if _round_about(s, edge, ctx):
             return replan(s, ctx), None
         # away from the bump: an obstacle on the left (bearing > 0) is passed on the right
         side = -1.0 if s.bump_at is not None and s.bump_at > 0 else 1.0
-        return replace(s, phase=Phase.DETOUR, leg=0, sign=side, detoured=s.detoured | {edge},
-                       bump_edge=edge), None  # fmt: skip
+        legs = first_side(side, detour_side(r.detour_side, s.bump_at), ctx)
+        return replace(s, phase=Phase.DETOUR, leg=0, detour_plan=legs, bump_edge=edge,
+                       detoured=s.detoured | {edge}, detour_pose=(0.0, 0.0, 0.0)), None  # fmt: skip
     return act(s, ctx, "back_off", None, None, 0.0, 0.0, count=s.count + 1)
 
 
@@ -102,27 +116,73 @@ def detour_side(full: float, bearing: float | None) -> float:
     return full * min(1.0, max(SIDE_MIN, 1.0 - abs(math.sin(bearing)) + SIDE_MARGIN))
 
 
+def first_side(side: float, length: float, ctx: NavContext) -> DetourPlan:
+    """The detour from where the robot backed off the bump: turn ``detour_angle`` to
+    ``side`` (+1 left), drive ``length`` aside, turn back, drive ``detour_pass``."""
+    r, dt = ctx.params.recovery, ctx.params.dt
+    turn = _turn(side * r.detour_angle, dt)
+    back = _turn(-side * r.detour_angle, dt)
+    return DetourPlan(side, (turn, _drive(length, r.detour_speed, dt), back,
+                             _drive(r.detour_pass, r.detour_speed, dt)))  # fmt: skip
+
+
+def other_side(pose: tuple[float, float, float], side: float, ctx: NavContext) -> DetourPlan:
+    """The second detour, to ``side``, from ``pose`` (where the first one's bump and the
+    back-off left the robot, by the commands since the first began, in the frame the robot
+    had there: x ahead, y left): turn to ``detour_angle`` on ``side``, drive until as far
+    beside the start line as the first would have gone (``detour_side``) on this side, turn
+    back to the start heading, and drive on to where the first would have ended.
+
+    plain:4's obstacle, met head-on in a corridor 1.2 m wide, was detoured to the north, where
+    0.3 m was left to the wall; 0.75 m were free to the south. The run ended "blocked"."""
+    r, dt = ctx.params.recovery, ctx.params.dt
+    x, y, h = pose
+    a = r.detour_angle
+    aside = side * r.detour_side * math.sin(a) - y  # still to go sideways (sign: side)
+    length = max(0.0, aside * side) / math.sin(a)
+    end = r.detour_side * math.cos(a) + r.detour_pass  # the first plan's end, ahead
+    ahead = x + length * math.cos(a)
+    turn = _turn(float(wrap_angle(side * a - h)), dt)
+    back = _turn(-side * a, dt)
+    return DetourPlan(side, (turn, _drive(length, r.detour_speed, dt), back,
+                             _drive(max(end - ahead, 0.5 * r.detour_pass), r.detour_speed, dt)))
+
+
+def _turn(angle: float, dt: float) -> tuple[float, float, int]:
+    return 0.0, math.copysign(DETOUR_TURN, angle), max(1, round(abs(angle) / (DETOUR_TURN * dt)))
+
+
+def _drive(length: float, speed: float, dt: float) -> tuple[float, float, int]:
+    return speed, 0.0, max(1, round(length / (speed * dt)))
+
+
+def _moved(pose: tuple[float, float, float] | None, v: float, omega: float,
+           dt: float) -> tuple[float, float, float] | None:
+    """``pose`` after one command (None stays None)."""
+    if pose is None:
+        return None
+    x, y, h = pose
+    return x + v * dt * math.cos(h), y + v * dt * math.sin(h), h + omega * dt
+
+
 def detour(s: NavState, obs: Observation, ctx: NavContext) -> Step:
-    """Round a static obstacle: turn away from it, drive aside, turn back, drive past; then
-    home on the same node again (the edge is no longer blocked: the robot is past it). A bump
-    on the way ends the detour (the edge stays held)."""
-    p, r = ctx.params, ctx.params.recovery
+    """Round a static obstacle by the legs of ``s.detour_plan`` (:func:`first_side`, or
+    :func:`other_side` after that one bumped); then home on the same node again (the edge is
+    no longer blocked: the robot is past it). A bump on the way ends the detour (the edge
+    stays held; the pose the commands put the robot at is kept for the other side)."""
     edge = s.bump_edge
     if obs.collided:
         s = replace(s, bump_edge=edge, bump_at=obs.bump_bearing)
         return fail(s, obs, ctx, f"the detour round the obstacle on edge {edge} bumped")
-    turn = max(1, round(r.detour_angle / (DETOUR_TURN * p.dt)))
-    side = detour_side(r.detour_side, s.bump_at)
-    legs = (turn, max(1, round(side / (r.detour_speed * p.dt))), turn,
-            max(1, round(r.detour_pass / (r.detour_speed * p.dt))))  # fmt: skip
-    if s.count >= legs[s.leg]:
+    legs = s.detour_plan.legs
+    if s.count >= legs[s.leg][2]:
         if s.leg + 1 < len(legs):
             return replace(s, leg=s.leg + 1, count=0), None
         done = frozenset({edge}) if edge is not None else frozenset()
         s = replace(s, blocked=s.blocked - done, held=s.held - done, bump_edge=None, count=0,
-                    leg=0)  # fmt: skip
+                    leg=0, detour_pose=None)  # fmt: skip
         return replace(s, phase=Phase.FOLLOW, track=ph.Track(), lost=0, edge_start=s.t,
                        edge_budget=budget(ctx, s.path, s.k), follow_v=0.0), None  # fmt: skip
-    v, omega = {0: (0.0, s.sign * DETOUR_TURN), 1: (r.detour_speed, 0.0),
-                2: (0.0, -s.sign * DETOUR_TURN), 3: (r.detour_speed, 0.0)}[s.leg]  # fmt: skip
-    return act(s, ctx, "detour", None, None, v, omega, count=s.count + 1)
+    v, omega, _ = legs[s.leg]
+    return act(s, ctx, "detour", None, None, v, omega, count=s.count + 1,
+               detour_pose=_moved(s.detour_pose, v, omega, ctx.params.dt))

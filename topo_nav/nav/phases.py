@@ -37,8 +37,10 @@ Phases (:class:`Phase`) and their transitions:
   (``stepkit.HELD_NEAR``), and the robot tries one
   ``DETOUR`` round it; a person's edge may be unblocked again when no other way is left.
 - ``DETOUR``: turn ``detour_angle`` away from the bump, drive ``detour_side``, turn back, drive
-  ``detour_pass``, then home on the same node again; a bump on the way ends the detour (and,
-  with the edge held and no other route, the run: "blocked").
+  ``detour_pass``, then home on the same node again; a bump on the way ends the detour, and
+  after its back-off and pause the robot tries the other side once, from where the commands
+  put it (``bumps.other_side``); a bump there too ends it (and, with the edge held and no
+  other route, the run: "blocked").
 - ``DOCK``: close the last centimetres by the bearing-parallax offset -> ``ALIGN``.
 - ``ALIGN``: turn on the spot by the compass -> ``CHECK``; lost -> fails.
 - ``CHECK``: the arrival check: a rival node matching clearly better than the goal (in this
@@ -73,6 +75,7 @@ from topo_nav.nav.sequence import Belief
 __all__ = [
     "LOCALIZE_ATTEMPTS",
     "Command",
+    "DetourPlan",
     "Look",
     "NavContext",
     "NavState",
@@ -105,6 +108,19 @@ RELOCALIZE_HOPS = 3
 SNAPSHOT_CYCLES = (1, 11)
 #: Backing-off speed after a bump [m/s].
 BACK_OFF_SPEED = 0.15
+
+
+@dataclass(frozen=True)
+class DetourPlan:
+    """A detour's legs, blind (by the commands, not the views).
+
+    Attributes:
+        side: +1 round the obstacle's left, -1 its right.
+        legs: ``(v [m/s], omega [rad/s], cycles)`` each: turn aside, drive, turn back, pass.
+    """
+
+    side: float = 1.0
+    legs: tuple[tuple[float, float, int], ...] = ()
 
 
 class Phase(enum.Enum):
@@ -297,7 +313,11 @@ class NavState:
         retraced: ... and the times the robot went back to it (``retrace.MAX_RETRACES``).
         just_held: the edge held last, as driven (from, to), until the next plan: that plan
             starts on its near side (``stepkit.behind_hold``).
-        detoured: edges a detour was tried on.
+        detoured: edges a detour was tried on; detoured_twice: ... on both sides.
+        detour_plan: the legs of the detour under way (or last).
+        detour_pose: where the commands since the detour began put the robot, in the frame it
+            had then (x ahead, y left, heading) [m, m, rad]; kept through a bump of the detour
+            and its back-off (None otherwise).
         bump_edge: the edge of the last bump ahead (None after any other failure) ...
         bump_at: ... and the bump's bearing in the robot frame [rad] (None: unknown).
         pause_change: the largest change between two of the pause's snapshots in a row (None
@@ -357,6 +377,9 @@ class NavState:
     dock_best: float = math.inf
     dock_since: int = 0
     dock_v: float = 0.0
+    detour_plan: DetourPlan = field(default_factory=DetourPlan)
+    detour_pose: tuple[float, float, float] | None = None
+    detoured_twice: frozenset[tuple[int, int]] = frozenset()
     dock_size: float = math.inf
     dock_error: float = math.inf
     sequence: Belief = field(default_factory=Belief)
