@@ -46,17 +46,17 @@ def pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     between two in a row counts: a person who stood still for the first two seconds, in
     two_rooms_corner with people, had been held as a static obstacle and the run ended
     "blocked"): a static obstacle holds the edge, and one detour round it is tried first,
-    unless a taught way round is about as short."""
+    unless a taught way round is about as short; after that detour bumps, one more round the
+    other side (:func:`other_side`)."""
     r = ctx.params.recovery
     if obs.change is not None and s.count > ph.SNAPSHOT_CYCLES[0]:
         s = replace(s, pause_change=max(obs.change, s.pause_change or 0.0))
     if s.count >= pause_cycles(s, ctx):
-        edge, change = s.bump_edge, s.pause_change
-        s = replace(s, count=0, bump_edge=None, pause_change=None)
+        edge, change, pose = s.bump_edge, s.pause_change, s.detour_pose
+        s = replace(s, count=0, bump_edge=None, pause_change=None, detour_pose=None)
         if edge is None or change is None or change >= r.static_change:
             return replan(s, ctx), None
         s = replace(s, held=s.held | {edge}, just_held=edge)
-        pose, s = s.detour_pose, replace(s, detour_pose=None)
         if not r.detour or not s.path:
             return replan(s, ctx), None
         if edge in s.detoured:
