@@ -371,9 +371,26 @@ def test_one_lucky_view_under_the_goal_error_does_not_stop():
     s = _following(k=3, track=Track(along=1.0, cycles=5, last_error=0.1))
     s1, cmd = step(s, _obs((4, _view(60, error=0.005))), ctx)
     assert s1.phase is Phase.FOLLOW and cmd.label == "converge"
-    assert s1.best == pytest.approx(0.005)  # the settling weighs single views
+    assert s1.best == pytest.approx(0.1)  # the settling weighs the larger of the two too
     s2, cmd = step(s1, _obs((4, _view(60, error=0.008))), ctx)
     assert cmd is None and s2.phase is Phase.DOCK
+
+
+def test_one_lucky_view_is_not_near_for_the_stop_behind_the_goal():
+    # random:11 kidnapped 0.36 m past its goal: the first view's error 0.015 (the one before
+    # it: none), the next 0.2, the goal behind (along < 0). The best error is the larger of two
+    # in a row: inf, then 0.2, never below goal_near_error 0.07: no stop. (With the single
+    # view's 0.015 as the best, the second view stopped: "reached" 0.36 m off.)
+    ctx = _ctx()
+    s = _following(k=3, track=Track(along=-0.5, cycles=1))
+    s, cmd = step(s, _obs((4, _view(60, error=0.015, along=-1.0))), ctx)
+    assert s.phase is Phase.FOLLOW and s.best == math.inf
+    s, cmd = step(s, _obs((4, _view(60, error=0.2, along=-1.0))), ctx)
+    assert s.track.cycles >= P.follow.min_node_cycles and s.track.along < 0
+    assert s.phase is Phase.FOLLOW and cmd.label == "converge" and s.best == pytest.approx(0.2)
+    # a view under 0.07 on the goal itself, though, stops behind it
+    s, cmd = step(s, _obs((4, _view(60, error=0.05, along=-1.0))), ctx)
+    assert cmd is None and s.phase is Phase.DOCK
 
 
 # --------------------------------------------------------------------------- failures

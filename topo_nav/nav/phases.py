@@ -93,9 +93,11 @@ LOCALIZE_ATTEMPTS = 12
 LOCALIZE_TURN = 0.5
 #: Views in a row whose largest scale error the goal stop on ``goal_error`` weighs: one view
 #: can be luck where the features are far (field3 in low sun: 0.0036 at 0.46 m from the goal,
-#: a false success; the error per metre there is 0.05). The stop behind the goal once near,
-#: and the settling, weigh single views: 0.3 m past the office goal the error swings 0.05-0.2
-#: from view to view; weighing pairs there, the robot stopped late, 0.80 m past, "reached".
+#: a false success; the error per metre there is 0.05). The settling, and the best error
+#: that says the robot has been near, weigh pairs too (field:4 in low sun settled on one view
+#: of 0.0066, 0.7 m short: a false success; with pairs reached 0.08 m off). The stop behind
+#: the goal weighs the view it is on alone: 0.3 m past the office goal the error swings
+#: 0.05-0.2 from view to view, and weighing pairs there too the robot stopped 0.80 m past.
 GOAL_VIEWS = 2
 #: Speed of homing on the best candidate between failed localization looks [m/s].
 APPROACH_SPEED = 0.15
@@ -294,7 +296,8 @@ class NavState:
         edge_start: when the robot started on the edge into ``path[k]`` [s] ...
         edge_budget: ... and the time it may take [s].
         follow_v: the last forward speed commanded while following [m/s] (coasting halves it).
-        best, since: the goal's best scale error on this approach and cycles since it improved.
+        best, since: the goal's best scale error on this approach (the larger of two views in a
+            row) and cycles since it improved.
         bumps: bumps in a row without reaching a new node.
         count: cycles spent in a timed phase (wait, yield, back-off leg, pause, dock, align).
         view: the view a yield shows in its cycle records.

@@ -234,8 +234,8 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     # route, perhaps the other way round: following the goal's heading from there drives away
     # from it (random1 in warm light: 1.9 m), docking closes the few decimetres either way
     closure = last and k > 0 and ctx.edge(path[k - 1], path[k]).get("kind") == "loop_closure"
-    # "on the goal" weighs two views in a row (ph.GOAL_VIEWS); "behind it, and was near" and
-    # the settling one: the error of a view 0.3 m past a goal swings 0.05-0.2 from view to view
+    # "on the goal", the settling and "was near" weigh two views in a row (ph.GOAL_VIEWS);
+    # "behind it" the view it is on: 0.3 m past a goal the error swings 0.05-0.2 view to view
     error = max(cmp.error, track.last_error)
     track = replace(track, last_error=cmp.error)
     s = replace(s, track=track)
@@ -271,7 +271,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     s, cmd = act(s, ctx, "converge" if last else "follow", target, cmp, v, omega,
                   follow_v=v, track=track)  # fmt: skip
     if last:
-        s = _settle(s, cmp.error, ctx)
+        s = _settle(s, error, ctx)
         if s.best < g.settle_error * fe and s.since >= g.settle_cycles:
             s = at_goal(s, ctx)
     return s, cmd
