@@ -251,6 +251,31 @@ def test_dock_backs_up_to_a_goal_behind_and_ends_below_dock_offset():
     assert s.phase is Phase.DOCK
 
 
+def test_dock_that_stalls_far_from_the_goal_goes_on_until_its_time():
+    ctx = _ctx()
+    # an offset of 0.1 that does not shrink (4 x dock_offset 0.025), the scale error 0.05
+    # below goal_near_error 0.07: stalled after settle_cycles 15 of creeping, but farther than
+    # STALL_OFFSET 2 x 0.025 = 0.05: docking goes on ...
+    far = _obs((4, _view(60, offset=(0.1, 0.0), error=0.05)))
+    s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
+    s, cmds = _run(s, far, ctx, 40)
+    assert s.phase is Phase.DOCK and s.dock_since >= P.goal.settle_cycles
+    assert all(c.v == pytest.approx(-P.goal.dock_speed) for c in cmds)  # backing to it
+    # ... until dock_time 15 s = 75 cycles are spent
+    s, _ = _run(s, far, ctx, 35)
+    assert s.phase is Phase.DOCK
+    s, cmd = step(s, far, ctx)
+    assert cmd is None and s.phase is Phase.ALIGN
+    # stalled at 0.04 (< 0.05): the first cycle starts the creep, the second sets the best
+    # (two views in a row: 0.04), 15 more without progress end it, on the 17th
+    near = _obs((4, _view(60, offset=(0.04, 0.0), error=0.05)))
+    s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
+    s, _ = _run(s, near, ctx, 16)
+    assert s.phase is Phase.DOCK
+    s, cmd = step(s, near, ctx)
+    assert cmd is None and s.phase is Phase.ALIGN
+
+
 def test_align_ends_within_heading_tolerance():
     ctx = _ctx()
     s = NavState(phase=Phase.ALIGN, visited=(4,))

@@ -321,21 +321,29 @@ def _yield(s: NavState, obs: Observation, ctx: NavContext) -> Step:
 # --------------------------------------------------------------------------- at the goal
 
 
+#: Docking that has stopped improving ends only below this many times its offset limit
+#: (nearer, the offset's noise hides the progress; farther, the goal is not reached yet).
+STALL_OFFSET = 2.0
+
+
 def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Close the last few centimetres to the goal. The goal stop fires on the along-route
     criterion, often 0.1-0.3 m off (ahead, behind or beside). The robot's offset from the goal
     keyframe by bearing parallax (keyframe frame, so turning does not disturb its running mean)
     says which way the goal lies; the robot turns toward it, or away when backing is the
     shorter turn, and creeps at ``dock_speed`` until the smoothed offset is below
-    ``dock_offset`` (times the scene's offset factor) while the scale error is below
-    ``goal_near_error`` (times the error factor), the offset stops improving over
-    ``settle_cycles`` cycles of creeping, or ``dock_time`` is spent. Then align.
+    ``dock_offset`` (times the scene's offset factor), or has stopped improving over
+    ``settle_cycles`` cycles of creeping below :data:`STALL_OFFSET` times that, while the
+    scale error is below ``goal_near_error`` (times the error factor); or until ``dock_time``
+    is spent. Then align.
 
     Both measures weigh two views in a row (the larger of the two counts), the offset's
     progress too. 0.4 m from a goal, with 30 inliers, one view's offset swings by 0.1 about
     its mean of 0.06 (random:11, kidnapped beside its goal): one view's swing had pulled the
     running mean below 0.025 and the robot reported "reached" 0.36 m off, its scale error
-    still 0.05-0.15 (at an arrival 0.01-0.08)."""
+    still 0.05-0.15 (at an arrival 0.01-0.08). A stall alone ended docking 0.6 m from the
+    goal there (offset 0.12, progress hidden in its noise) and 0.58 m short in field:4 under
+    low sun (0.057 against 0.009): both "reached", false successes."""
     p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
     align = replace(s, phase=Phase.ALIGN, count=0, lost=0, turn_left=None)
     if s.count >= round(g.dock_time / p.dt):
@@ -357,8 +365,9 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             best, since = pair, 0
         else:
             since += 1
-    near = pair < g.dock_offset * ctx.scale.offset_factor
-    if (near and error < g.goal_near_error * ctx.scale.error_factor) or since >= g.settle_cycles:
+    limit = g.dock_offset * ctx.scale.offset_factor
+    near = pair < limit or (since >= g.settle_cycles and pair < STALL_OFFSET * limit)
+    if near and error < g.goal_near_error * ctx.scale.error_factor:
         return align, None
     # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
     ux, uy = toward_keyframe(mean, ph.heading_now(cmp.rotation, s.omega, obs.latency))
