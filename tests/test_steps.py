@@ -261,11 +261,17 @@ def test_dock_that_stalls_far_from_the_goal_goes_on_until_its_time():
     s, cmds = _run(s, far, ctx, 40)
     assert s.phase is Phase.DOCK and s.dock_since >= P.goal.settle_cycles
     assert all(c.v == pytest.approx(-P.goal.dock_speed) for c in cmds)  # backing to it
-    # ... until dock_time 15 s = 75 cycles are spent
+    # ... until dock_time 15 s = 75 cycles are spent; still 0.1 off (> 0.05): not at the
+    # goal, re-localize near it (an arrival check: the goal is no longer visited)
+    s = replace(s, visited=(4,), last_target=4)
     s, _ = _run(s, far, ctx, 35)
     assert s.phase is Phase.DOCK
-    s, cmd = step(s, far, ctx)
-    assert cmd is None and s.phase is Phase.ALIGN
+    s2, cmd = step(s, far, ctx)
+    assert s2.phase is Phase.RELOCALIZE and s2.checks == 1 and s2.visited == ()
+    assert s2.reason.startswith("not at the goal: docking at node 4")
+    # after max_checks 2 of those, the time's end aligns as before
+    s3, cmd = step(replace(s, checks=P.goal.max_checks), far, ctx)
+    assert cmd is None and s3.phase is Phase.ALIGN
     # stalled at 0.04 (< 0.05): the first cycle starts the creep, the second sets the best
     # (two views in a row: 0.04), 15 more without progress end it, on the 17th
     near = _obs((4, _view(60, offset=(0.04, 0.0), error=0.05)))

@@ -335,7 +335,9 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     ``dock_offset`` (times the scene's offset factor), or has stopped improving over
     ``settle_cycles`` cycles of creeping below :data:`STALL_OFFSET` times that, while the
     scale error is below ``goal_near_error`` (times the error factor); or until ``dock_time``
-    is spent. Then align.
+    is spent. Then align; but out of time with the offset still above :data:`STALL_OFFSET`
+    times its limit the goal is not reached: fail, re-localize near it (counted as an arrival
+    check, at most ``max_checks`` per run).
 
     Both measures weigh two views in a row (the larger of the two counts), the offset's
     progress too. 0.4 m from a goal, with 30 inliers, one view's offset swings by 0.1 about
@@ -343,10 +345,17 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     running mean below 0.025 and the robot reported "reached" 0.36 m off, its scale error
     still 0.05-0.15 (at an arrival 0.01-0.08). A stall alone ended docking 0.6 m from the
     goal there (offset 0.12, progress hidden in its noise) and 0.58 m short in field:4 under
-    low sun (0.057 against 0.009): both "reached", false successes."""
+    low sun (0.057 against 0.009): both "reached", false successes. field:4 kidnapped docked
+    for its 15 s from 1.4 m short of the goal and stopped 0.75 m short, "reached"."""
     p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
     align = replace(s, phase=Phase.ALIGN, count=0, lost=0, turn_left=None)
+    limit = g.dock_offset * ctx.scale.offset_factor
     if s.count >= round(g.dock_time / p.dt):
+        if s.dock_size > STALL_OFFSET * limit and s.checks < g.max_checks:
+            # out of time still far by the offset: not at the goal yet (an arrival check)
+            s = replace(s, checks=s.checks + 1, visited=s.visited[:-1])
+            return fail(s, obs, ctx, f"not at the goal: docking at node {ctx.goal} ended with "
+                        f"the offset {s.dock_size:.3f} (limit {limit:.3f})")  # fmt: skip
         return align, None
     cmp = obs.views[ctx.goal]
     if not cmp.usable or not cmp.offset.any():
@@ -365,7 +374,6 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             best, since = pair, 0
         else:
             since += 1
-    limit = g.dock_offset * ctx.scale.offset_factor
     near = pair < limit or (since >= g.settle_cycles and pair < STALL_OFFSET * limit)
     if near and error < g.goal_near_error * ctx.scale.error_factor:
         return align, None
