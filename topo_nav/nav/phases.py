@@ -329,8 +329,8 @@ class NavState:
         dock_mean: running mean of the docking offset (keyframe frame), None before the first.
         dock_best, dock_since: its smallest size and cycles of creeping since it improved.
         dock_v: the last docking speed [m/s].
-        dock_size, dock_error: the last docking view's smoothed offset size and scale error
-            (inf before the first): the docking's tests weigh two views in a row.
+        dock_error: the last docking view's scale error (inf before the first): docking's
+            tests weigh two views in a row (the offset's by ``dock_mean``).
         sequence: the looks of this localization so far (:mod:`topo_nav.nav.sequence`);
             fresh at every re-plan.
     """
@@ -383,7 +383,6 @@ class NavState:
     detour_plan: DetourPlan = field(default_factory=DetourPlan)
     detour_pose: tuple[float, float, float] | None = None
     detoured_twice: frozenset[tuple[int, int]] = frozenset()
-    dock_size: float = math.inf
     dock_error: float = math.inf
     sequence: Belief = field(default_factory=Belief)
 

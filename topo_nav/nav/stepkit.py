@@ -211,5 +211,5 @@ def at_goal(s: NavState, ctx: NavContext) -> NavState:
     return replace(
         s, phase=Phase.DOCK if dock else Phase.ALIGN, visited=(*s.visited, ctx.goal), count=0,
         lost=0, dock_mean=None, dock_best=math.inf, dock_since=0, dock_v=0.0,
-        dock_size=math.inf, dock_error=math.inf, goal_level=0.0, goal_views=0, turn_left=None,
+        dock_error=math.inf, goal_level=0.0, goal_views=0, turn_left=None,
     )  # fmt: skip

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import replace
+from typing import Any
 
 import networkx as nx
 import numpy as np
@@ -350,12 +351,12 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
     align = replace(s, phase=Phase.ALIGN, count=0, lost=0, turn_left=None)
     limit = g.dock_offset * ctx.scale.offset_factor
+    last = math.inf if s.dock_mean is None else float(np.hypot(*s.dock_mean))
     if s.count >= round(g.dock_time / p.dt):
-        if s.dock_size > STALL_OFFSET * limit and s.checks < g.max_checks:
+        if last > STALL_OFFSET * limit and s.checks < g.max_checks:
             # out of time still far by the offset: not at the goal yet (an arrival check)
-            s = replace(s, checks=s.checks + 1, visited=s.visited[:-1])
-            return fail(s, obs, ctx, f"not at the goal: docking at node {ctx.goal} ended with "
-                        f"the offset {s.dock_size:.3f} (limit {limit:.3f})")  # fmt: skip
+            return not_arrived(s, obs, ctx, f"not at the goal: docking at node {ctx.goal} "
+                               f"ended with the offset {last:.3f} (limit {limit:.3f})")  # fmt: skip
         return align, None
     cmp = obs.views[ctx.goal]
     if not cmp.usable or not cmp.offset.any():
@@ -366,7 +367,7 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         prev = np.array(s.dock_mean)
         mean = prev + f.smoothing * (cmp.offset - prev)
     size = float(np.hypot(*mean))
-    pair = max(size, s.dock_size)
+    pair = max(size, last)
     error = max(cmp.error, s.dock_error)
     best, since = s.dock_best, s.dock_since
     if s.dock_v != 0.0:  # progress counts while creeping: the turn toward the goal is noise
@@ -388,7 +389,7 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     v = sign * g.dock_speed if abs(angle) < math.radians(20.0) else 0.0
     return act(s, ctx, "dock", ctx.goal, cmp, v, omega, count=s.count + 1,
                 dock_mean=(float(mean[0]), float(mean[1])), dock_best=best, dock_since=since,
-                dock_v=v, dock_size=size, dock_error=cmp.error)  # fmt: skip
+                dock_v=v, dock_error=cmp.error)  # fmt: skip
 
 
 def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
@@ -463,6 +464,14 @@ def arrival_rival(
     return rival
 
 
+def not_arrived(s: NavState, obs: Observation, ctx: NavContext, why: str, near: bool = True,
+                **changes: Any) -> Step:
+    """An arrival found false (an arrival check): one check more, the goal no longer
+    visited, fail (``near``: re-localize near the last target)."""
+    s = replace(s, checks=s.checks + 1, visited=s.visited[:-1], **changes)
+    return fail(s, obs, ctx, why, near=near)
+
+
 def _check(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """The arrival check: a node lying more than ``check_min_distance`` from the goal that the
     view is clearly nearer than the goal means the robot stopped at the wrong place: fail,
@@ -481,8 +490,8 @@ def _check(s: NavState, obs: Observation, ctx: NavContext) -> Step:
                           s.goal_level) if nodes else None  # fmt: skip
     if rival is None:
         return replace(s, phase=Phase.DONE, reason="reached"), None
-    s = replace(s, checks=s.checks + 1, visited=s.visited[:-1], last_target=rival)
-    return fail(s, obs, ctx, f"not at the goal: node {rival} matches the view better")
+    return not_arrived(s, obs, ctx, f"not at the goal: node {rival} matches the view better",
+                       last_target=rival)
 
 
 def _over(s: NavState, obs: Observation, ctx: NavContext) -> Step:
@@ -527,6 +536,5 @@ def step(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     if after.phase is Phase.DONE and s.phase is Phase.CHECK:
         why = anchor.arrival_doubt(after, obs, ctx)
         if why is not None:  # a look-alike of the goal where the wheels never went
-            after = replace(after, checks=after.checks + 1, visited=after.visited[:-1])
-            return fail(after, obs, ctx, why, near=False)
+            return not_arrived(after, obs, ctx, why, near=False)
     return after, cmd
