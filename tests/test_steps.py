@@ -229,10 +229,10 @@ def test_dock_backs_up_to_a_goal_behind_and_ends_below_dock_offset():
     s, cmd = step(s, _obs((4, _view(60, offset=(0.3, 0.0)))), ctx)
     assert cmd.label == "dock" and cmd.v == pytest.approx(-P.goal.dock_speed)
     assert cmd.omega == pytest.approx(0.0, abs=1e-12) and s.dock_mean == pytest.approx((0.3, 0))
-    # smoothed offset 0.3 + 0.3 * (0.0 - 0.3) = 0.21 still > dock_offset 0.025 ...
+    # an all-zero offset means no estimate: the robot holds still, the mean kept (0.3)
     s, cmd = step(s, _obs((4, _view(60, offset=(0.0, 0.0)))), ctx)
-    # ... (an all-zero offset means no estimate: docking ends there, on to the alignment)
-    assert cmd is None and s.phase is Phase.ALIGN
+    assert (cmd.label, cmd.v, cmd.omega) == ("dock", 0.0, 0.0) and s.phase is Phase.DOCK
+    assert s.dock_mean == pytest.approx((0.3, 0))
     # below dock_offset 0.025 (0.02) on two views in a row, the scale error below
     # goal_near_error 0.07 (0.05) on both: docked. One view is not enough
     s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
@@ -280,6 +280,26 @@ def test_dock_that_stalls_far_from_the_goal_goes_on_until_its_time():
     assert s.phase is Phase.DOCK
     s, cmd = step(s, near, ctx)
     assert cmd is None and s.phase is Phase.ALIGN
+
+
+def test_dock_holds_still_through_unusable_views():
+    ctx = _ctx()
+    s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
+    s, cmd = step(s, _obs((4, _view(60, offset=(0.3, 0.0)))), ctx)  # backing to the goal
+    assert cmd.v == pytest.approx(-P.goal.dock_speed)
+    # a view with too few inliers says nothing of the goal: stand still, not "arrived";
+    # lost_cycles 8 in a row at most: 7 still cycles ...
+    lost = _obs((4, _view(3, usable=False)))
+    s, cmds = _run(s, lost, ctx, P.recovery.lost_cycles - 1)
+    assert all((c.label, c.v, c.omega) == ("dock", 0.0, 0.0) for c in cmds)
+    assert s.phase is Phase.DOCK and s.count == P.recovery.lost_cycles
+    # ... a usable view again: docking goes on from its mean, 0.3 + 0.3 * (0.25 - 0.3) = 0.285
+    s2, cmd = step(s, _obs((4, _view(60, offset=(0.25, 0.0)))), ctx)
+    assert cmd.v == pytest.approx(-P.goal.dock_speed) and s2.lost == 0
+    assert s2.dock_mean == pytest.approx((0.285, 0.0))
+    # ... or an 8th unusable view in a row: on to the alignment (which decides)
+    s3, cmd = step(s, lost, ctx)
+    assert cmd is None and s3.phase is Phase.ALIGN
 
 
 def test_align_ends_within_heading_tolerance():

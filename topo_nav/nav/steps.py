@@ -360,7 +360,13 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         return align, None
     cmp = obs.views[ctx.goal]
     if not cmp.usable or not cmp.offset.any():
-        return align, None
+        # a view too weak to steer by says nothing of where the goal is: hold still through
+        # it, ``lost_cycles`` in a row at most (then align, which decides)
+        lost = s.lost + 1
+        if lost >= ctx.params.recovery.lost_cycles:
+            return align, None
+        return act(s, ctx, "dock", ctx.goal, cmp, 0.0, 0.0, count=s.count + 1, lost=lost,
+                   dock_v=0.0)  # fmt: skip
     if s.dock_mean is None:
         mean = cmp.offset.copy()
     else:
@@ -389,7 +395,7 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     v = sign * g.dock_speed if abs(angle) < math.radians(20.0) else 0.0
     return act(s, ctx, "dock", ctx.goal, cmp, v, omega, count=s.count + 1,
                 dock_mean=(float(mean[0]), float(mean[1])), dock_best=best, dock_since=since,
-                dock_v=v, dock_error=cmp.error)  # fmt: skip
+                dock_v=v, dock_error=cmp.error, lost=0)  # fmt: skip
 
 
 def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
