@@ -87,6 +87,13 @@ def test_node_passed_rules():
     lost = {"min_driven": 0.3, "lost_pass": True}
     assert not node_passed(_view(5, False), _view(40), 1.0, 0, 0, P, driven=0.14, **lost)[0]
     assert node_passed(_view(5, False), _view(40), 1.0, 0, 0, P, driven=0.15, **lost)[0]
+    # where the parallax is weak the along rule waits for min_along; the inlier rule and a
+    # lost view do not
+    weak = {"min_driven": 0.3, "min_along": 0.8}
+    assert not node_passed(_view(60), _view(50), -0.5, 20, 0, P, driven=0.79, **weak)[0]
+    assert node_passed(_view(60), _view(50), -0.5, 20, 0, P, driven=0.8, **weak)[0]
+    assert node_passed(_view(50), _view(60), 1.0, 20, 5, P, driven=0.3, **weak)[0]
+    assert node_passed(_view(5, False), _view(40), 1.0, 0, 0, P, driven=0.0, **weak)[0]
 
 
 # --------------------------------------------------------------------------- the cell world

@@ -20,6 +20,7 @@ import pytest
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
 from topo_nav.nav.phases import Command, Look, NavContext, NavState, Observation, Phase, Track
+from topo_nav.nav.stepkit import min_along
 from topo_nav.nav.steps import needs, step
 
 P = NavParams()
@@ -533,6 +534,27 @@ def test_out_of_time():
     # a failure with no time left gives up at once
     assert s.phase is Phase.FAILED and s.reason == "gave up after 0 re-plans: out of time"
     assert cmd.wait is False
+
+
+def test_a_node_on_an_edge_of_weak_parallax_is_passed_by_its_sign_later():
+    # path 1-2-3-4, edges 0.5 m, pass_fraction 0.5. Edge 2-3 of parallax strength 0.2: the
+    # along rule waits for 0.5 * (0.5 + 0.5 * 0.8) = 0.45 m driven on node 3, not 0.25
+    strength = {(2, 3): 0.2}
+    ctx = replace(_ctx(), parallax=lambda a, b: strength.get((min(a, b), max(a, b))))
+    behind = _obs((3, _view(60, along=-1.0)), (4, _view(50)))  # node 3 "behind", fewer ahead
+    s = _following(k=2, track=Track(from_pass=True, cycles=5, along=-1.0, driven=0.44))
+    s2, _ = step(s, behind, ctx)
+    # the cycle's forward command is added after the rule: 0.44 < 0.45, still on node 3
+    assert s2.path[s2.k] == 3
+    s3, _ = step(replace(s, track=replace(s.track, driven=0.45)), behind, ctx)
+    assert s3.path[s3.k] == 4
+    # homing on node 3 began after a localization or a detour (not from_pass): half the edge
+    s4, _ = step(replace(s, track=replace(s.track, from_pass=False, driven=0.25)), behind, ctx)
+    assert s4.path[s4.k] == 4
+    # edge 3-4 of unknown strength: half the edge, as where it is strong; a loop closure 0
+    assert min_along(ctx, (1, 2, 3, 4), 2, True) == pytest.approx(0.45)
+    assert min_along(ctx, (1, 2, 3, 4), 3, True) == pytest.approx(0.25)
+    assert min_along(ctx, (1, 2, 3, 10, 11), 3, True) == 0.0
 
 
 def test_two_lost_views_in_a_row_pass_one_node_then_wait():

@@ -50,7 +50,7 @@ from topo_nav.nav.map import TopoMap
 from topo_nav.nav.params import FollowParams, GoalParams, NavParams, RecoveryParams
 from topo_nav.nav.phases import NavContext, NavState, Observation, follow_command, node_passed
 from topo_nav.nav.robot import BumpBearing, Bumper, FrameLatency, Odometry, Robot
-from topo_nav.nav.scene import scene_scale
+from topo_nav.nav.scene import parallax_strength, scene_scale
 from topo_nav.nav.steps import arrival_rival, check_nodes, needs, step
 
 __all__ = [
@@ -193,6 +193,7 @@ class Navigator:
         self._keyframes: dict[int, Features] = {}
         self._exposures: dict[int, float] = {}  # mean grey of a node's thumbnail
         self._map_exposure: float | None = None
+        self._parallax: dict[tuple[int, int], float | None] = {}
         self._thumbnails: dict[int, np.ndarray] = {}
         # a node's last visual compass: (frame, rotation), to turn its thumbnail by
         self._compass: dict[int, tuple[int, float]] = {}
@@ -224,6 +225,19 @@ class Navigator:
         if node not in self._keyframes:
             self._keyframes[node] = self.localizer.features(node)
         return self._keyframes[node]
+
+    def parallax(self, a: int, b: int) -> float | None:
+        """How well the bearing parallax tells where the robot is along the route edge
+        (a, b) (:func:`~topo_nav.nav.scene.parallax_strength`, cached); None off a route
+        edge or without odometry poses (then the cost is not in metres)."""
+        key = (min(a, b), max(a, b))
+        if key not in self._parallax:
+            edge, na, nb = self.graph.edges[key], self.graph.nodes[key[0]], self.graph.nodes[key[1]]
+            metric = all(c in n for n in (na, nb) for c in ("x", "y"))
+            self._parallax[key] = None if edge.get("kind") != "route" or not metric else (
+                parallax_strength(self.keyframe(key[0]), self.keyframe(key[1]),
+                                  float(edge.get("cost", 0.0)), self.params.compare))  # fmt: skip
+        return self._parallax[key]
 
     def exposure(self, node: int | None) -> float:
         """The mean grey level of ``node``'s keyframe (its thumbnail's), or for None the median
@@ -361,7 +375,7 @@ class Navigator:
         goal_id = self.map.resolve(goal)
         self._goal = goal_id
         scale = scene_scale(self.graph, goal_id, self.keyframe, self.params.compare)
-        ctx = NavContext(self.graph, goal_id, self.params, scale)
+        ctx = NavContext(self.graph, goal_id, self.params, scale, self.parallax)
         prev = self.state
         s = NavState(t=prev.t, cycles=prev.cycles, omega=prev.omega, bumps=prev.bumps)
         while not s.phase.terminal:

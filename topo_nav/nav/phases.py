@@ -58,7 +58,7 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -173,6 +173,8 @@ class Track:
             second view that agrees with the jump confirms it (:meth:`jumped`).
         lost_pass: the node before was passed on a lost view: this one is not, until the
             robot has driven half as far as the other rules ask (:func:`node_passed`).
+        from_pass: homing on this node began where the node before was passed (not at a
+            localization or after a detour): the edge's length says how far it is.
     """
 
     along: float = math.inf
@@ -187,12 +189,14 @@ class Track:
     next_error: float = math.inf
     lost_pass: bool = False
     suspect: float | None = None
+    from_pass: bool = False
 
     def next_node(self, lost_pass: bool = False) -> Track:
         """The track of the next node: the lateral error carries over (same route), and the
         last view's error against it (it was the next node) is its last error; ``lost_pass``:
         this node was passed on a lost view."""
-        return Track(lateral=self.lateral, last_error=self.next_error, lost_pass=lost_pass)
+        return Track(lateral=self.lateral, last_error=self.next_error, lost_pass=lost_pass,
+                     from_pass=True)  # fmt: skip
 
     def turned(self, omega: float, dt: float) -> Track:
         """The expected compass after turning at ``omega`` [rad/s] for ``dt`` [s]."""
@@ -485,12 +489,16 @@ class NavContext:
         scale: how fast the view changes near the goal: its factors tighten the goal
             thresholds of the scale error and the offset where the features are far
             (:mod:`topo_nav.nav.scene`).
+        parallax: ``(a, b) ->`` how well the bearing parallax tells where the robot is along
+            the route edge (a, b), in [0, 1] (:func:`topo_nav.nav.scene.parallax_strength`),
+            or None where unknown (then the rules are as where it is strong).
     """
 
     graph: nx.Graph
     goal: int
     params: NavParams = field(default_factory=NavParams)
     scale: SceneScale = field(default_factory=SceneScale)
+    parallax: Callable[[int, int], float | None] = field(default=lambda a, b: None)
 
     def edge(self, a: int, b: int) -> dict[str, Any]:
         """The attributes of edge (a, b)."""
@@ -533,6 +541,7 @@ def node_passed(
     driven: float = math.inf,
     min_driven: float = 0.0,
     lost_pass: bool = False,
+    min_along: float = 0.0,
 ) -> tuple[bool, int]:
     """The arrival criterion of an intermediate node: is node ``k`` behind, home on ``k + 1``?
 
@@ -542,7 +551,8 @@ def node_passed(
     - the next node has had more inliers than ``k`` for ``pass_cycles`` cycles in a row (the
       robot is nearer to it: inliers fall off with the distance to a keyframe), or
     - after ``min_node_cycles`` cycles on ``k``, the smoothed along-route component of the
-      direction to ``k`` is below ``pass_along`` (``k`` is abeam or behind);
+      direction to ``k`` is below ``pass_along`` (``k`` is abeam or behind), once the robot
+      has been commanded ``min_along`` metres forward;
 
     the last two only once the robot has been commanded ``min_driven`` metres forward while
     homing on ``k`` (the navigator asks for half the edge into ``k``: with poor views both
@@ -566,6 +576,9 @@ def node_passed(
         min_driven: distance before the inlier and along rules may pass ``k`` [m].
         lost_pass: node ``k - 1`` was passed on a lost view: so is ``k`` only after half
             ``min_driven``.
+        min_along: distance before the along rule may pass ``k`` [m], if more than
+            ``min_driven`` (:func:`~topo_nav.nav.stepkit.min_along`: where the parallax is
+            weak its along-route sign is noise).
 
     Returns:
         ``(passed, ahead)`` with the updated count.
@@ -580,7 +593,8 @@ def node_passed(
         return False, ahead
     if ahead >= f.pass_cycles:
         return True, ahead
-    return cycles >= f.min_node_cycles and along < f.pass_along, ahead
+    along_passes = cycles >= f.min_node_cycles and along < f.pass_along
+    return along_passes and driven >= min_along, ahead
 
 
 def heading_now(rotation: float, omega: float, latency: float) -> float:

@@ -30,7 +30,10 @@ import numpy as np
 from topo_nav.homing.features import Features
 from topo_nav.nav.keyframe import CompareParams, compare_views
 
-__all__ = ["REFERENCE_ERROR_PER_M", "REFERENCE_OFFSET_PER_M", "SceneScale", "scene_scale"]
+__all__ = [
+    "REFERENCE_ERROR_PER_M", "REFERENCE_OFFSET_PER_M", "SceneScale", "parallax_strength",
+    "scene_scale",
+]
 
 #: Scale error per metre between neighbouring keyframes at the low end of the bundled office,
 #: where the goal thresholds were tuned: two teaches of its 9.5 m route gave medians 0.30 and
@@ -105,16 +108,43 @@ def scene_scale(
         return SceneScale()
     errors, offsets = [], []
     for a, b, cost in edges:
-        if cost <= 0:
+        rates = _edge_rates(features(a), features(b), cost, p)
+        if rates is None:
             continue
-        cmp = compare_views(features(b), features(a), p)
-        if not cmp.usable:
-            continue
-        errors.append(cmp.error / cost)
-        offset = float(np.hypot(*cmp.offset))
-        if offset > 0:
-            offsets.append(offset / cost)
+        errors.append(rates[0])
+        if rates[1] > 0:
+            offsets.append(rates[1])
     return SceneScale(
         float(np.median(errors)) if errors else None,
         float(np.median(offsets)) if offsets else None,
     )
+
+
+def _edge_rates(
+    a: Features, b: Features, cost: float, params: CompareParams
+) -> tuple[float, float] | None:
+    """``(error, offset)`` per metre between keyframes ``a`` and ``b`` ``cost`` metres apart
+    (``b``'s view against ``a``), or None: no distance, or too few inliers."""
+    if cost <= 0:
+        return None
+    cmp = compare_views(b, a, params)
+    if not cmp.usable:
+        return None
+    return cmp.error / cost, float(np.hypot(*cmp.offset)) / cost
+
+
+def parallax_strength(
+    a: Features, b: Features, cost: float, params: CompareParams | None = None
+) -> float | None:
+    """How well the bearing parallax tells where one is along a route edge: the offset per
+    metre between its keyframes ``a`` and ``b`` (``cost`` metres apart) over
+    :data:`REFERENCE_OFFSET_PER_M`, in [0, 1]; None when it cannot be measured (no
+    distance, too few inliers).
+
+    1 is the office's parallax (features a few metres away); random:11's edge along one
+    wall, 1.1 m long, gives 0.31 (an offset of 0.058 over it): there one view's offset is
+    noise, its direction flips from frame to frame 0.7 m before the node."""
+    rates = _edge_rates(a, b, cost, params or CompareParams())
+    if rates is None:
+        return None
+    return float(min(1.0, rates[1] / REFERENCE_OFFSET_PER_M))

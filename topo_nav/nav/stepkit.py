@@ -29,6 +29,7 @@ __all__ = [
     "budget",
     "fail",
     "left",
+    "min_along",
     "min_driven",
     "out_of_time",
     "path_cost",
@@ -183,6 +184,31 @@ def min_driven(ctx: NavContext, path: tuple[int, ...], k: int) -> float:
     if edge.get("kind") == "loop_closure":
         return 0.0
     return ctx.params.follow.pass_fraction * float(edge.get("cost", 0.0))
+
+
+def min_along(ctx: NavContext, path: tuple[int, ...], k: int, from_pass: bool) -> float:
+    """Distance [m] to drive on node ``path[k]`` before its along-route sign can pass it.
+
+    Half its edge (:func:`min_driven`) where the bearing parallax tells where the robot is;
+    where it is weak (strength ``q`` < 1, :attr:`NavContext.parallax`) one view's offset is
+    noise, its along-route sign too, and the smoothed sign passes the node as soon as it may:
+    more of the edge then, ``cost * (f + (1 - f) * (1 - q))`` with ``f`` the
+    ``pass_fraction``, all of it where there is no parallax at all. Only when homing on the
+    node began where the node before was passed (``from_pass``): the edge's length says how
+    far the node is then, not after a localization or a detour.
+
+    random:11 under other light: its 1.1 m edge along one wall has strength 0.31; node 3 was
+    passed 0.68 m before it, as soon as half the edge was driven, and the robot cut the
+    corner after it by 0.5 m (lateral RMSE 0.23 m, 0.05 m in the taught light)."""
+    base = min_driven(ctx, path, k)
+    if not from_pass or k == 0 or ctx.edge(path[k - 1], path[k]).get("kind") != "route":
+        return base
+    q = ctx.parallax(path[k - 1], path[k])
+    if q is None:
+        return base
+    f = ctx.params.follow.pass_fraction
+    cost = float(ctx.edge(path[k - 1], path[k]).get("cost", 0.0))
+    return max(base, cost * (f + (1.0 - f) * (1.0 - q)))
 
 
 def backward(ctx: NavContext, path: tuple[int, ...], k: int) -> bool:

@@ -36,6 +36,7 @@ from topo_nav.nav.stepkit import (
     budget,
     fail,
     left,
+    min_along,
     min_driven,
     out_of_time,
     planned,
@@ -194,8 +195,8 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     if k < len(path) - 1:
         nxt = obs.views[path[k + 1]]
         passed, ahead = ph.node_passed(cmp, nxt, track.along, track.cycles, track.ahead, p,
-                                    track.driven, min_driven(ctx, path, k),
-                                    track.lost_pass)  # fmt: skip
+                                    track.driven, min_driven(ctx, path, k), track.lost_pass,
+                                    min_along(ctx, path, k, track.from_pass))  # fmt: skip
         track = replace(track, ahead=ahead)
         # a loop closure joins two views of one place: on to the other route at once
         closure = ctx.edge(path[k], path[k + 1]).get("kind") == "loop_closure"
