@@ -113,7 +113,7 @@ def test_a_node_passed_where_the_wheels_never_went_relocalizes_globally():
     ctx = _ctx()
     a = Anchor(node=1, x=0.0, y=0.0, path=1.0, last=(0.5, 0.0))
     # homing on node 3 (map: 2.0 m from node 1) and passing it: node 4 is the better view
-    # now (ph.node_passed, its inlier rule), the odometry 0.5 m from the anchor
+    # now (steering.node_passed, its inlier rule), the odometry 0.5 m from the anchor
     s = _following_3(a)
     obs = _at(0.5, v3=_view(20), v4=_view(80))
     s2, cmd = step(s, obs, ctx)

@@ -15,7 +15,7 @@ route, so the visual compass (the rotation vote's heading change against the key
 to a few degrees) says how far the robot is turned off the route; the robot holds the taught
 heading, turned toward the route by the smoothed lateral component of the direction to the
 keyframe (:attr:`~topo_nav.nav.keyframe.ViewComparison.route_direction`,
-:func:`~topo_nav.nav.phases.follow_command`). A single-view homing vector is too noisy to steer
+:func:`~topo_nav.nav.steering.follow_command`). A single-view homing vector is too noisy to steer
 by (~25-35 deg per view at 0.15-0.45 m, ``docs/teach.md``); its running mean only corrects the
 lateral drift.
 
@@ -48,9 +48,10 @@ from topo_nav.nav.keyframe import ViewComparison, compare_views, map_features
 from topo_nav.nav.localize import Localizer, global_descriptor
 from topo_nav.nav.map import TopoMap
 from topo_nav.nav.params import FollowParams, GoalParams, NavParams, RecoveryParams
-from topo_nav.nav.phases import NavContext, NavState, Observation, follow_command, node_passed
+from topo_nav.nav.phases import NavContext, NavState, Observation
 from topo_nav.nav.robot import BumpBearing, Bumper, FrameLatency, Odometry, Robot
 from topo_nav.nav.scene import parallax_strength, scene_scale
+from topo_nav.nav.steering import follow_command, node_passed
 from topo_nav.nav.steps import arrival_rival, check_nodes, needs, step
 
 __all__ = [

@@ -17,15 +17,15 @@ Phases (:class:`Phase`) and their transitions:
   ``LOCALIZE``.
 - ``RELOCALIZE``: after a failure, the node near the last one homed on (within 3 hops) whose
   keyframe matches best -> plan -> ``FOLLOW``, or none -> ``LOCALIZE``.
-- ``FOLLOW``: home along the planned path node by node (recorded as 'follow', and 'converge'
-  on the goal); a node is passed by :func:`node_passed` or at once across a loop closure; a
-  view with too few inliers coasts at half speed for ``coast_cycles`` (recorded as 'lost'),
-  ``lost_cycles`` of them fail. The goal stop -> ``DOCK`` (bearing steering) or ``ALIGN``; a
-  bump from the side -> ``YIELD``; a bump ahead or the edge over its budget blocks the edge and
-  fails; out of time fails. A view that jumps (the compass moves far beyond the turn commanded
-  while the inliers fall, or on a strong view and the next view agrees, or the inliers
-  collapse: the robot was carried away) fails too, and
-  localization starts again globally (a stale frame, the same image again, is not judged).
+- ``FOLLOW``: home along the planned path node by node (recorded as 'follow', and 'converge' on
+  the goal); a node is passed by :func:`~topo_nav.nav.steering.node_passed` or at once across a
+  loop closure; a view with too few inliers coasts at half speed for ``coast_cycles`` (recorded
+  as 'lost'), ``lost_cycles`` of them fail. The goal stop -> ``DOCK`` (bearing steering) or
+  ``ALIGN``; a bump from the side -> ``YIELD``; a bump ahead or the edge over its budget blocks
+  the edge and fails; out of time fails. A view that jumps (the compass moves far beyond the
+  turn commanded while the inliers fall, or on a strong view and the next view agrees, or the
+  inliers collapse: the robot was carried away) fails too, and localization starts again
+  globally (a stale frame, the same image again, is not judged).
 - ``YIELD``: stand still ``yield_wait`` -> ``FOLLOW``.
 - ``BACK_OFF``: (after any failure whose last step bumped) reverse ``back_off`` away from the
   bump, the other way once if still touching -> ``PAUSE``.
@@ -65,7 +65,6 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
-from topo_nav.homing.drive import turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
@@ -82,9 +81,6 @@ __all__ = [
     "Observation",
     "Phase",
     "Track",
-    "follow_command",
-    "heading_now",
-    "node_passed",
 ]
 
 #: Global localization looks per round before waiting and retrying.
@@ -172,7 +168,8 @@ class Track:
             (turned with the commands, like ``compass``), None if the last view did not: a
             second view that agrees with the jump confirms it (:meth:`jumped`).
         lost_pass: the node before was passed on a lost view: this one is not, until the
-            robot has driven half as far as the other rules ask (:func:`node_passed`).
+            robot has driven half as far as the other rules ask
+            (:func:`~topo_nav.nav.steering.node_passed`).
         from_pass: homing on this node began where the node before was passed (not at a
             localization or after a detour): the edge's length says how far it is.
     """
@@ -503,102 +500,3 @@ class NavContext:
     def edge(self, a: int, b: int) -> dict[str, Any]:
         """The attributes of edge (a, b)."""
         return self.graph.edges[a, b]
-
-
-def follow_command(
-    heading: float, lateral: float, speed: float, params: NavParams
-) -> tuple[float, float]:
-    """Teach-and-repeat steering: hold the taught heading, correct the lateral error.
-
-    The desired heading is the travel direction turned toward the route by
-    ``clip(k_lateral * lateral, +-max_approach)``; then the one drive law
-    (:func:`~topo_nav.homing.drive.turn_and_drive`): turn at ``k_heading`` times the heading
-    error, drive at ``speed * cos(error)``, turn on the spot above ``turn_in_place``.
-
-    Args:
-        heading: robot heading relative to the travel direction [rad] (compass).
-        lateral: lateral error in the travel frame
-            (:attr:`~topo_nav.nav.keyframe.ViewComparison.route_direction`), > 0 = move left.
-        speed: forward speed wanted [m/s].
-        params: gains and limits.
-
-    Returns:
-        ``(v [m/s], omega [rad/s])``.
-    """
-    f = params.follow
-    desired = float(np.clip(f.k_lateral * lateral, -f.max_approach, f.max_approach))
-    err = float(wrap_angle(desired - heading))
-    return turn_and_drive(err, speed, f.k_heading, f.turn_in_place, params.drive.omega_max)
-
-
-def node_passed(
-    current: ViewComparison,
-    nxt: ViewComparison,
-    along: float,
-    cycles: int,
-    ahead: int,
-    params: NavParams,
-    driven: float = math.inf,
-    min_driven: float = 0.0,
-    lost_pass: bool = False,
-    min_along: float = 0.0,
-) -> tuple[bool, int]:
-    """The arrival criterion of an intermediate node: is node ``k`` behind, home on ``k + 1``?
-
-    Node ``k`` is passed when the next node's view is usable and
-
-    - the view against ``k`` is no longer usable (too few inliers), or
-    - the next node has had more inliers than ``k`` for ``pass_cycles`` cycles in a row (the
-      robot is nearer to it: inliers fall off with the distance to a keyframe), or
-    - after ``min_node_cycles`` cycles on ``k``, the smoothed along-route component of the
-      direction to ``k`` is below ``pass_along`` (``k`` is abeam or behind), once the robot
-      has been commanded ``min_along`` metres forward;
-
-    the last two only once the robot has been commanded ``min_driven`` metres forward while
-    homing on ``k`` (the navigator asks for half the edge into ``k``: with poor views both
-    rules can fire on noise, and passing nodes faster than the robot moves runs it off the
-    route; counting distance, not time, a turn on the spot at a corner does not count).
-    A lost view passes at once, but not twice in a row (``lost_pass``: the node before was
-    passed so) before half ``min_driven``: in two_rooms with people the views against four
-    nodes in a row were lost one after the other, each next one matched by chance, and the
-    robot, passing one a cycle, was 2 m short of the goal homing on it (and stopped there,
-    "reached"). Half, not all: a robot cutting a corner crosses the corner node's place in
-    less than half an edge.
-
-    Args:
-        current: the view against node ``k``.
-        nxt: the view against node ``k + 1``.
-        along: smoothed along-route component toward ``k`` (:attr:`ViewComparison.route_direction`).
-        cycles: control cycles spent homing on ``k``.
-        ahead: consecutive earlier cycles in which ``k + 1`` had more inliers.
-        params: thresholds.
-        driven: distance commanded forward while homing on ``k`` [m] (the sum of ``v * dt``).
-        min_driven: distance before the inlier and along rules may pass ``k`` [m].
-        lost_pass: node ``k - 1`` was passed on a lost view: so is ``k`` only after half
-            ``min_driven``.
-        min_along: distance before the along rule may pass ``k`` [m], if more than
-            ``min_driven`` (:func:`~topo_nav.nav.stepkit.min_along`: where the parallax is
-            weak its along-route sign is noise).
-
-    Returns:
-        ``(passed, ahead)`` with the updated count.
-    """
-    f = params.follow
-    if not nxt.usable:
-        return False, 0
-    if not current.usable:
-        return not lost_pass or driven >= 0.5 * min_driven, 0
-    ahead = ahead + 1 if nxt.inliers > current.inliers else 0
-    if driven < min_driven:
-        return False, ahead
-    if ahead >= f.pass_cycles:
-        return True, ahead
-    along_passes = cycles >= f.min_node_cycles and along < f.pass_along
-    return along_passes and driven >= min_along, ahead
-
-
-def heading_now(rotation: float, omega: float, latency: float) -> float:
-    """The compass ``rotation`` [rad] of a frame ``latency`` [s] old carried to now with the
-    turn rate ``omega`` [rad/s] commanded since (a camera thread hands over frames one control
-    period old; without this the heading loop lags and overshoots in turns)."""
-    return float(wrap_angle(rotation + omega * latency))

@@ -201,14 +201,14 @@ def min_along(ctx: NavContext, path: tuple[int, ...], k: int, from_pass: bool) -
     passed 0.68 m before it, as soon as half the edge was driven, and the robot cut the
     corner after it by 0.5 m (lateral RMSE 0.23 m, 0.05 m in the taught light)."""
     base = min_driven(ctx, path, k)
-    if not from_pass or k == 0 or ctx.edge(path[k - 1], path[k]).get("kind") != "route":
+    if not from_pass or k == 0:
         return base
-    q = ctx.parallax(path[k - 1], path[k])
+    edge = ctx.edge(path[k - 1], path[k])
+    q = ctx.parallax(path[k - 1], path[k]) if edge.get("kind") == "route" else None
     if q is None:
         return base
     f = ctx.params.follow.pass_fraction
-    cost = float(ctx.edge(path[k - 1], path[k]).get("cost", 0.0))
-    return max(base, cost * (f + (1.0 - f) * (1.0 - q)))
+    return max(base, float(edge.get("cost", 0.0)) * (f + (1.0 - f) * (1.0 - q)))
 
 
 def backward(ctx: NavContext, path: tuple[int, ...], k: int) -> bool:

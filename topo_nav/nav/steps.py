@@ -24,7 +24,7 @@ import numpy as np
 
 from topo_nav.homing.drive import turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
-from topo_nav.nav import anchor, bumps, retrace, sequence
+from topo_nav.nav import anchor, bumps, retrace, sequence, steering
 from topo_nav.nav import phases as ph
 from topo_nav.nav.keyframe import ViewComparison, toward_keyframe
 from topo_nav.nav.phases import Look, NavContext, NavState, Observation, Phase
@@ -194,7 +194,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     cmp = nxt = obs.views[path[k]]
     if k < len(path) - 1:
         nxt = obs.views[path[k + 1]]
-        passed, ahead = ph.node_passed(cmp, nxt, track.along, track.cycles, track.ahead, p,
+        passed, ahead = steering.node_passed(cmp, nxt, track.along, track.cycles, track.ahead, p,
                                     track.driven, min_driven(ctx, path, k), track.lost_pass,
                                     min_along(ctx, path, k, track.from_pass))  # fmt: skip
         track = replace(track, ahead=ahead)
@@ -257,7 +257,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         return replace(s, phase=Phase.YIELD, yields=s.yields + 1, count=0, view=cmp), None
     if s.t - s.edge_start > s.edge_budget or obs.collided:
         return _edge_failed(s, obs, ctx, strong=cmp.inliers >= 0.25 * track.level)
-    heading = float(wrap_angle(ph.heading_now(cmp.rotation, s.omega, obs.latency)
+    heading = float(wrap_angle(steering.heading_now(cmp.rotation, s.omega, obs.latency)
                                - (math.pi if back else 0.0)))  # fmt: skip
     speed = f.cruise
     if last:
@@ -268,7 +268,7 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         # difference of the compasses): slow into it as into a goal, or the robot overshoots
         # the corner before the next node takes over
         speed = float(np.clip(f.approach_gain * cmp.error, f.corner_speed, f.cruise))
-    v, omega = ph.follow_command(heading, track.lateral, speed, p)
+    v, omega = steering.follow_command(heading, track.lateral, speed, p)
     track = replace(track.turned(omega, p.dt), driven=track.driven + v * p.dt)
     s, cmd = act(s, ctx, "converge" if last else "follow", target, cmp, v, omega,
                   follow_v=v, track=track)  # fmt: skip
@@ -386,7 +386,7 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     if near and error < g.goal_near_error * ctx.scale.error_factor:
         return align, None
     # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
-    ux, uy = toward_keyframe(mean, ph.heading_now(cmp.rotation, s.omega, obs.latency))
+    ux, uy = toward_keyframe(mean, steering.heading_now(cmp.rotation, s.omega, obs.latency))
     angle = math.atan2(uy, ux)
     sign = 1.0
     if abs(angle) > math.pi / 2:  # the goal is behind: back up to it
@@ -431,7 +431,7 @@ def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
                    turn_left=left)  # fmt: skip
     n = s.goal_views + 1
     s = replace(s, goal_views=n, goal_level=s.goal_level + (cmp.inliers - s.goal_level) / n)
-    rotation = ph.heading_now(cmp.rotation, s.omega, obs.latency)
+    rotation = steering.heading_now(cmp.rotation, s.omega, obs.latency)
     if abs(rotation) < g.heading_tolerance:
         s, cmd = act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=0, count=s.count + 1,
                      turn_left=rotation)  # fmt: skip
