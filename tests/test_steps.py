@@ -20,7 +20,7 @@ import pytest
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
 from topo_nav.nav.phases import Command, Look, NavContext, NavState, Observation, Phase, Track
-from topo_nav.nav.stepkit import min_along
+from topo_nav.nav.stepkit import carried_lag, min_along
 from topo_nav.nav.steps import needs, step
 
 P = NavParams()
@@ -555,6 +555,37 @@ def test_a_node_on_an_edge_of_weak_parallax_is_passed_by_its_sign_later():
     assert min_along(ctx, (1, 2, 3, 4), 2, True) == pytest.approx(0.45)
     assert min_along(ctx, (1, 2, 3, 4), 3, True) == pytest.approx(0.25)
     assert min_along(ctx, (1, 2, 3, 10, 11), 3, True) == 0.0
+
+
+def test_a_node_passed_early_makes_the_next_one_wait_as_much_longer():
+    # path 1-2-3-4, edges 0.5 m, half an edge (0.25 m) before the along rule may pass a node.
+    # Node 2 passed after 0.25 m: the robot is estimated 0.5 - 0.25 = 0.25 m short of it,
+    # so node 3 waits for 0.25 + 0.25 = 0.5 m driven on it, not 0.25
+    ctx = _ctx()
+    behind = {k: _obs((k, _view(60, along=-1.0)), (k + 1, _view(50))) for k in (2, 3)}
+    s = _following(k=1, track=Track(from_pass=True, cycles=5, along=-1.0, driven=0.25))
+    s, _ = step(s, behind[2], ctx)
+    assert s.path[s.k] == 3 and s.track.lag == pytest.approx(0.25)
+    on3 = replace(s.track, cycles=5, along=-1.0)
+    s2, _ = step(replace(s, track=replace(on3, driven=0.49)), behind[3], ctx)
+    assert s2.path[s2.k] == 3
+    # passed after 0.5 m: still 0.25 + 0.5 - 0.5 = 0.25 m short, no farther behind
+    s3, _ = step(replace(s, track=replace(on3, driven=0.5)), behind[3], ctx)
+    assert s3.path[s3.k] == 4 and s3.track.lag == pytest.approx(0.25)
+
+
+def test_carried_lag():
+    ctx, path = _ctx(), (1, 2, 3, 4)
+    chain = Track(from_pass=True, lag=0.1, driven=0.3)
+    assert carried_lag(ctx, path, 2, chain) == pytest.approx(0.1 + 0.5 - 0.3)
+    # driven past the node: not below 0; a node passed at once: not more than its edge
+    assert carried_lag(ctx, path, 2, replace(chain, driven=0.9)) == 0.0
+    assert carried_lag(ctx, path, 2, replace(chain, lag=0.4, driven=0.0)) == pytest.approx(0.5)
+    # homing on the node began at a localization or a detour, or at the path's first node,
+    # or over a loop closure: the edge's length says nothing of the distance to the node
+    assert carried_lag(ctx, path, 2, replace(chain, from_pass=False)) == 0.0
+    assert carried_lag(ctx, path, 0, chain) == 0.0
+    assert carried_lag(ctx, (1, 2, 3, 10, 11), 3, chain) == 0.0
 
 
 def test_two_lost_views_in_a_row_pass_one_node_then_wait():

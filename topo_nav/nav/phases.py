@@ -172,6 +172,9 @@ class Track:
             (:func:`~topo_nav.nav.steering.node_passed`).
         from_pass: homing on this node began where the node before was passed (not at a
             localization or after a detour): the edge's length says how far it is.
+        lag: how far short of the node before the robot is estimated to have been when it
+            passed it [m] (:func:`~topo_nav.nav.stepkit.carried_lag`): the pass rules of this
+            node wait that much longer.
     """
 
     along: float = math.inf
@@ -187,13 +190,14 @@ class Track:
     lost_pass: bool = False
     suspect: float | None = None
     from_pass: bool = False
+    lag: float = 0.0
 
-    def next_node(self, lost_pass: bool = False) -> Track:
+    def next_node(self, lost_pass: bool = False, lag: float = 0.0) -> Track:
         """The track of the next node: the lateral error carries over (same route), and the
         last view's error against it (it was the next node) is its last error; ``lost_pass``:
-        this node was passed on a lost view."""
+        this node was passed on a lost view; ``lag``: this far short of it [m]."""
         return Track(lateral=self.lateral, last_error=self.next_error, lost_pass=lost_pass,
-                     from_pass=True)  # fmt: skip
+                     from_pass=True, lag=lag)  # fmt: skip
 
     def turned(self, omega: float, dt: float) -> Track:
         """The expected compass after turning at ``omega`` [rad/s] for ``dt`` [s]."""

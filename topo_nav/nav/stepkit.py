@@ -27,6 +27,7 @@ __all__ = [
     "backward",
     "behind_hold",
     "budget",
+    "carried_lag",
     "fail",
     "left",
     "min_along",
@@ -209,6 +210,30 @@ def min_along(ctx: NavContext, path: tuple[int, ...], k: int, from_pass: bool) -
         return base
     f = ctx.params.follow.pass_fraction
     return max(base, float(edge.get("cost", 0.0)) * (f + (1.0 - f) * (1.0 - q)))
+
+
+def carried_lag(ctx: NavContext, path: tuple[int, ...], k: int, track: ph.Track) -> float:
+    """How far short of node ``path[k]`` the robot is estimated to be as it passes it [m]: the
+    lag it was short of the node before, plus the edge into ``path[k]``, less the distance
+    driven on it (``track.driven``), never below 0 nor above the edge.
+
+    The pass rules wait for half an edge counted from the node passed; where they fire as soon
+    as they may (poor views) and each pass comes early, the robot falls a little farther behind
+    the node it homes on with every edge. The lag counts that, from the distance driven against
+    the edges' lengths, and the next node's pass rules wait that much longer (:func:`_follow`
+    in :mod:`topo_nav.nav.steps`). random:3 in low sun passed eight nodes in a row after half
+    their edges: 2 m behind the node homed on, it cut for the goal and met a box.
+
+    0 where homing on the node did not begin at the node before (a localization, a detour: the
+    edge's length then says nothing of how far the robot drove on it), at the first node, and
+    over an edge that is not a taught route's."""
+    if k == 0 or not track.from_pass:
+        return 0.0
+    edge = ctx.edge(path[k - 1], path[k])
+    if edge.get("kind") != "route":
+        return 0.0
+    cost = float(edge.get("cost", 0.0))
+    return min(cost, max(0.0, track.lag + cost - track.driven))
 
 
 def backward(ctx: NavContext, path: tuple[int, ...], k: int) -> bool:

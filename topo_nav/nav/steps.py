@@ -34,6 +34,7 @@ from topo_nav.nav.stepkit import (
     at_goal,
     backward,
     budget,
+    carried_lag,
     fail,
     left,
     min_along,
@@ -194,9 +195,12 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     cmp = nxt = obs.views[path[k]]
     if k < len(path) - 1:
         nxt = obs.views[path[k + 1]]
+        # the pass rules wait for part of the edge, counted from where the robot is estimated
+        # to have been when the node before was passed (track.lag short of it)
+        wait = min_driven(ctx, path, k) + track.lag
+        wait_along = min_along(ctx, path, k, track.from_pass) + track.lag
         passed, ahead = steering.node_passed(cmp, nxt, track.along, track.cycles, track.ahead, p,
-                                    track.driven, min_driven(ctx, path, k), track.lost_pass,
-                                    min_along(ctx, path, k, track.from_pass))  # fmt: skip
+                                    track.driven, wait, track.lost_pass, wait_along)  # fmt: skip
         track = replace(track, ahead=ahead)
         # a loop closure joins two views of one place: on to the other route at once
         closure = ctx.edge(path[k], path[k + 1]).get("kind") == "loop_closure"
@@ -204,7 +208,8 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             # node k is behind: home on k + 1 from this very view
             s = replace(s, visited=(*s.visited, path[k]), bumps=0, edge_start=s.t,
                         edge_budget=budget(ctx, path, k + 1), yields=0)  # fmt: skip
-            k, cmp, track = k + 1, nxt, track.next_node(lost_pass=passed and not cmp.usable)
+            lag = 0.0 if closure else carried_lag(ctx, path, k, track)
+            k, cmp, track = k + 1, nxt, track.next_node(passed and not cmp.usable, lag)
         else:
             track = replace(track, next_error=nxt.error if nxt.usable else math.inf)
     # a node less than goal_merge before the goal is the goal's own place (a route's end is
