@@ -178,3 +178,24 @@ def test_localizer_input_errors(places):
         Localizer([], np.zeros((0, 128), np.float32), [])
     with pytest.raises(InputError, match="shortlist"):
         LocalizeParams(shortlist=0)
+
+
+def test_a_poor_shortlist_is_widened(places):
+    """The descriptor ranks the right place last (under other light it can: random:12 in low
+    sun ranked the start's keyframe 17th of 32): its SIFT match still finds it, but only when
+    the shortlist's best is poor enough to widen the search."""
+    panos, feats, descs = places
+    extra = [place(1006), place(1007)]
+    f = [*feats, *(extract_features(p) for p in extra)]
+    d = np.stack([*descs, *(global_descriptor(p) for p in extra)])
+    d[3] = -d[3]  # cosine < 0 with every view (the entries are >= 0): ranked last of 8
+    ids = np.arange(10, 18)
+    q = noisy_roll(panos[3], 200, seed=5)
+    loc = Localizer(ids, d, f).localize(q)
+    assert loc.localized and loc.node == 13 and loc.inliers >= 50
+    assert len(loc.shortlist) == 8  # the five by descriptor, then the other three
+    narrow = Localizer(ids, d, f, params=LocalizeParams(widen_below=0)).localize(q)
+    assert narrow.node != 13 and not narrow.localized and len(narrow.shortlist) == 5
+    # a strong best is not widened: the place itself, ranked first
+    q0 = noisy_roll(panos[0], 10, seed=6)
+    assert len(Localizer(ids, d, f).localize(q0).shortlist) == 5

@@ -144,6 +144,13 @@ class LocalizeParams:
         exclude_distance: ... nor those within this distance of it along the graph's edges
             (their odometry cost; a loop closure counts 0) [m]: with keyframes 0.15-2 m apart a
             count of hops is no measure of nearness.
+        widen_below: a shortlist whose best candidate has fewer inliers than this is widened
+            to ``widen_to`` nodes, the next ones by descriptor (0: never) ...
+        widen_to: ... (all of a smaller map). The descriptor, the brightness of row bands
+            along azimuth, ranks a view poorly under other light: random:12 in low sun, at
+            its start keyframe's very pose, ranked that keyframe 17th of 32; the five
+            shortlisted, 2.4-2.9 m off, matched with 17-30 inliers, the start keyframe with
+            121, and the robot set off from the wrong place. Confirming a node costs ~10 ms.
         feature_params: extraction (for a panorama query) and matching parameters.
         descriptor_params: global descriptor shape; must match the map's descriptors.
         cache_size: keyframe features kept in memory after loading (least recently used out).
@@ -158,6 +165,8 @@ class LocalizeParams:
     min_confidence: Annotated[float, FRACTION] = 0.3
     exclude_hops: Annotated[int, COUNT] = 2
     exclude_distance: Annotated[float, NON_NEGATIVE, "m"] = 1.0
+    widen_below: Annotated[int, COUNT] = 40
+    widen_to: Annotated[int, POSITIVE_COUNT] = 48
     feature_params: FeatureParams = NAV_FEATURES
     descriptor_params: DescriptorParams = field(default_factory=DescriptorParams)
     cache_size: Annotated[int, COUNT] = 512
@@ -414,6 +423,12 @@ class Localizer:
             self._confirm(features, nid, sim)
             for nid, sim in self.shortlist(descriptor, among=among)
         ]
+        if max((c.inliers for c in cands), default=0) < p.widen_below:
+            # a poor best: the descriptor may have missed the place (other light)
+            seen = {c.node for c in cands}
+            cands += [self._confirm(features, nid, sim)
+                      for nid, sim in self.shortlist(descriptor, p.widen_to, among=among)
+                      if nid not in seen]  # fmt: skip
         return self._decide(tuple(cands))
 
     def require(self, panorama: NDArray[np.uint8] | None = None, **kwargs: Any) -> Localization:

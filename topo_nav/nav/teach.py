@@ -378,7 +378,7 @@ class Teacher:
             # inliers at confidence 0.6): with it, office_two_routes joined views 1.9 and
             # 2.5 m apart, and the robot cycled through them
             params=LocalizeParams(min_inliers=self.params.closure_min_inliers,
-                                  weak_inliers=self.params.closure_min_inliers),
+                                  weak_inliers=self.params.closure_min_inliers, widen_below=0),
         )
         loc = localizer.localize(features=feats, descriptor=descriptor)
         if not loc.localized or loc.node is None:
