@@ -20,7 +20,7 @@ import pytest
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
 from topo_nav.nav.phases import Command, Look, NavContext, NavState, Observation, Phase, Track
-from topo_nav.nav.stepkit import carried_lag, min_along
+from topo_nav.nav.stepkit import carried_lag, compass_agrees, min_along
 from topo_nav.nav.steps import needs, step
 
 P = NavParams()
@@ -586,6 +586,33 @@ def test_carried_lag():
     assert carried_lag(ctx, path, 2, replace(chain, from_pass=False)) == 0.0
     assert carried_lag(ctx, path, 0, chain) == 0.0
     assert carried_lag(ctx, (1, 2, 3, 10, 11), 3, chain) == 0.0
+
+
+def test_a_node_is_not_passed_onto_a_view_whose_compass_is_off_the_route():
+    # keyframe headings (teach odometry): node 2 at 0.0, node 3 at 0.5 rad. A robot 0.1 rad
+    # left of node 2's heading is 0.1 - 0.5 = -0.4 rad off node 3's: a view of node 3 with a
+    # compass pi from that (a vote locked onto a wrong peak) is not passed onto
+    g = _graph()
+    for n, theta in ((1, 0.0), (2, 0.0), (3, 0.5), (4, 0.5)):
+        g.nodes[n]["theta"] = theta
+    ctx, path, jump = NavContext(g, 4, P), (1, 2, 3, 4), P.recovery.jump_angle
+    assert compass_agrees(ctx, path, 1, 0.1, _view(rotation=-0.4))
+    assert compass_agrees(ctx, path, 1, 0.1, _view(rotation=-0.4 + jump - 0.01))
+    assert not compass_agrees(ctx, path, 1, 0.1, _view(rotation=-0.4 + jump + 0.01))
+    assert not compass_agrees(ctx, path, 1, 0.1, _view(rotation=-0.4 + math.pi))
+    # no compass yet, no headings, a loop closure: not told, so agreed
+    assert compass_agrees(ctx, path, 1, None, _view(rotation=3.0))
+    assert compass_agrees(_ctx(), path, 1, 0.1, _view(rotation=3.0))
+    assert compass_agrees(ctx, (1, 2, 3, 10), 2, 0.1, _view(rotation=3.0))
+    # in a step: node 2 behind, 0.25 m driven (half its edge), node 3 with more inliers
+    s = _following(k=1, track=Track(from_pass=True, cycles=5, along=-1.0, driven=0.3,
+                                    compass=0.1))  # fmt: skip
+    flipped = _obs((2, _view(40, along=-1.0, rotation=0.1)), (3, _view(60, rotation=2.7)))
+    s1, _ = step(s, flipped, ctx)
+    assert s1.path[s1.k] == 2
+    agreeing = _obs((2, _view(40, along=-1.0, rotation=0.1)), (3, _view(60, rotation=-0.4)))
+    s2, _ = step(s, agreeing, ctx)
+    assert s2.path[s2.k] == 3
 
 
 def test_two_lost_views_in_a_row_pass_one_node_then_wait():

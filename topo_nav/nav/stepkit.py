@@ -28,6 +28,7 @@ __all__ = [
     "behind_hold",
     "budget",
     "carried_lag",
+    "compass_agrees",
     "fail",
     "left",
     "min_along",
@@ -234,6 +235,30 @@ def carried_lag(ctx: NavContext, path: tuple[int, ...], k: int, track: ph.Track)
         return 0.0
     cost = float(edge.get("cost", 0.0))
     return min(cost, max(0.0, track.lag + cost - track.driven))
+
+
+def compass_agrees(ctx: NavContext, path: tuple[int, ...], k: int, compass: float | None,
+                   nxt: ViewComparison) -> bool:
+    """Whether the view's compass against the next node ``path[k + 1]`` agrees, within
+    ``jump_angle``, with the one against ``path[k]`` (``compass``, the expected one, None before
+    the first view) turned by the two keyframes' heading difference on the taught route (the
+    odometry ``theta`` of each). True where that cannot be told (no compass yet, no headings,
+    an edge that is not a route's).
+
+    Each view's compass is a vote of its own: under other light one can lock onto a wrong
+    peak. random:5 in low sun passed node 20 onto a view of node 21 whose compass was pi off
+    (18 inliers of 48 matches; against node 20 the same view had agreed with the route),
+    turned round on the spot, and drove back up the route into a wall."""
+    if compass is None or k + 1 >= len(path):
+        return True
+    a, b = path[k], path[k + 1]
+    if ctx.edge(a, b).get("kind") != "route":
+        return True
+    ta, tb = ctx.graph.nodes[a].get("theta"), ctx.graph.nodes[b].get("theta")
+    if ta is None or tb is None:
+        return True
+    expected = compass + float(ta) - float(tb)
+    return abs(math.remainder(nxt.rotation - expected, math.tau)) <= ctx.params.recovery.jump_angle
 
 
 def backward(ctx: NavContext, path: tuple[int, ...], k: int) -> bool:

@@ -35,6 +35,7 @@ from topo_nav.nav.stepkit import (
     backward,
     budget,
     carried_lag,
+    compass_agrees,
     fail,
     left,
     min_along,
@@ -195,6 +196,8 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     cmp = nxt = obs.views[path[k]]
     if k < len(path) - 1:
         nxt = obs.views[path[k + 1]]
+        if nxt.usable and not compass_agrees(ctx, path, k, track.compass, nxt):
+            nxt = replace(nxt, usable=False)  # its vote is off the route's: not passed onto
         # the pass rules wait for part of the edge, counted from where the robot is estimated
         # to have been when the node before was passed (track.lag short of it)
         wait = min_driven(ctx, path, k) + track.lag
