@@ -515,12 +515,14 @@ def goto(
     as_json: JsonOpt = False,
 ) -> None:
     """Repeat: go to a node by visual homing (simulated robot), judged on ground truth."""
+    from dataclasses import replace
+
     from sim.recorded import goto as run_goto  # sim.runs.goto, with --rerun
     from sim.runs import GotoOptions
-    from topo_nav.nav.keyframe import CompareParams
     from topo_nav.nav.navigate import NavParams
 
-    nav = NavParams(compare=CompareParams(steer_method=steer.value))
+    nav = NavParams()
+    nav = replace(nav, compare=replace(nav.compare, steer_method=steer.value))
     opts = GotoOptions(start=_parse_pose(start) if start else None, people=people,
                        seed=seed, trajectory=trajectory, odometry=odometry,
                        pipelined=camera_thread, nav=nav,

@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from topo_nav.homing.features import Features
+from topo_nav.homing.outliers import reject_outliers
 from topo_nav.homing.panorama import wrap_angle
-from topo_nav.nav.keyframe import CompareParams, bearing_offset, compare_views
+from topo_nav.nav.keyframe import CompareParams, bearing_offset, compare_views, consensus_vote
 
 
 def _bearings(landmarks: np.ndarray, x: float, y: float, theta: float) -> np.ndarray:
@@ -147,3 +148,28 @@ def test_parallax_compass_is_not_biased_by_the_translation():
             errors[compass].append(abs(math.remainder(c.rotation - th, 2 * math.pi)))
     assert np.median(errors["parallax"]) < np.median(errors["vote"])
     assert max(errors["parallax"]) < math.radians(0.5)
+
+
+def test_consensus_vote_takes_the_rotation_most_matches_agree_with():
+    # 25 true matches whose bearing differences spread over 0..0.4 rad (parallax of near
+    # features), 15 false ones piled within 0.02 rad of pi (two walls of one texture), 10 at
+    # random. The plain vote takes the sharp peak at pi; within 1 rad of it lie the 15 (and a
+    # few random ones), within 1 rad of 0.2 the 25: the consensus is the true rotation, minus
+    # the mean difference, -0.2 (give or take the random ones within the window)
+    rng = np.random.default_rng(0)
+    d = np.r_[rng.uniform(0.0, 0.4, 25), math.pi + rng.uniform(-0.02, 0.02, 15),
+              rng.uniform(-math.pi, math.pi, 10)]  # fmt: skip
+    ref = rng.uniform(-math.pi, math.pi, d.size)
+    b = wrap_angle(ref + d)
+    plain = reject_outliers(b, ref, 1.0)
+    assert abs(plain.rotation) > math.pi - 0.1 and plain.inliers.sum() < 25
+    vote = consensus_vote(b, ref, 1.0)
+    assert vote.rotation == pytest.approx(-0.2, abs=0.1)
+    assert vote.inliers[:25].all() and not vote.inliers[25:40].any()
+    # one cluster (no rival more than the threshold away): the plain vote, unchanged
+    one = consensus_vote(b[:25], ref[:25], 1.0)
+    assert one.rotation == reject_outliers(b[:25], ref[:25], 1.0).rotation
+    # the navigator's comparisons vote so, teach's keyframe criterion as before
+    from topo_nav.nav.params import NavParams
+
+    assert NavParams().compare.consensus and not CompareParams().consensus

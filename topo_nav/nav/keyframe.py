@@ -24,7 +24,7 @@ import numpy as np
 from topo_nav.errors import InputError
 from topo_nav.homing.features import NAV_FEATURES, FeatureParams, Features, match_features
 from topo_nav.homing.laws import METHODS, check_matches, homing_vector_of
-from topo_nav.homing.outliers import reject_outliers
+from topo_nav.homing.outliers import OutlierResult, reject_outliers
 from topo_nav.homing.panorama import wrap_angle
 
 #: ``steer_method`` of the bearing-parallax estimate (:func:`bearing_offset`); the other
@@ -55,6 +55,10 @@ class CompareParams:
             that parallax -- half the vote's error over random views, but in route runs it
             lost two random worlds the vote drives (``docs/teach.md``). The vote picks the
             inliers either way.
+        consensus: the vote's peak is its sharpest (2 deg bins); when another rotation more
+            than ``outlier_threshold`` from it has more matches within the threshold, vote
+            again among those (:func:`consensus_vote`). Off by default (teach's keyframe
+            criterion keeps the plain vote); the navigator's is on (:class:`NavParams`).
     """
 
     method: str = "ssvs_norm"
@@ -63,6 +67,7 @@ class CompareParams:
     features: FeatureParams = NAV_FEATURES
     steer_method: str = BEARINGS
     compass: str = "vote"
+    consensus: bool = False
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -206,9 +211,8 @@ def compare_views(
     zero = np.zeros(2)
     if len(i) == 0:
         return ViewComparison(0, 0, 0.0, 0.0, zero, 0.0, False)
-    inl, rotation = reject_outliers(
-        current.bearings[i], keyframe.bearings[j], threshold=p.outlier_threshold
-    )
+    vote = consensus_vote if p.consensus else reject_outliers
+    inl, rotation = vote(current.bearings[i], keyframe.bearings[j], threshold=p.outlier_threshold)
     i, j = i[inl], j[inl]
     n = len(i)
     if n < p.min_inliers:
@@ -234,6 +238,42 @@ def compare_views(
         len(inl), n, n / denom, rotation, u, float(np.hypot(*u)), True, _unit(d), offset,
         _unit(route),
     )
+
+
+#: Rotations the consensus of :func:`consensus_vote` is counted at [rad apart].
+_CONSENSUS_STEP = math.radians(2.0)
+
+
+def consensus_vote(bearings: np.ndarray, ref_bearings: np.ndarray,
+                   threshold: float = 1.0) -> OutlierResult:
+    """:func:`~topo_nav.homing.outliers.reject_outliers`, unless another rotation has more
+    matches within ``threshold``: then the vote among those.
+
+    The vote takes the sharpest peak of the bearing differences (2 deg bins). Away from a
+    keyframe the true matches spread over tens of degrees (the parallax of near features),
+    while false matches between two walls of one texture can pile up in one bin pi away: the
+    sharp false peak wins with fewer matches. random:5 in low sun, 0.57 m before node 21: 51
+    matches, 12 + 8 of them within 0.3 rad of the true rotation, 7 + 5 near pi; the vote
+    took pi (18 inliers), a compass pi off. The most matches within ``threshold`` (counted at
+    every 2 deg) is the rotation most of them agree with; only a count farther than
+    ``threshold`` from the vote's peak and higher than its inliers takes over, so a view whose
+    votes are one cluster is voted as before."""
+    result = reject_outliers(bearings, ref_bearings, threshold)
+    b, rb = np.asarray(bearings, dtype=float), np.asarray(ref_bearings, dtype=float)
+    d = np.angle(np.exp(1j * (b - rb)))
+    centres = np.arange(-math.pi, math.pi, _CONSENSUS_STEP)
+    near = np.abs(np.angle(np.exp(1j * (d[None, :] - centres[:, None])))) < threshold
+    counts = near.sum(axis=1)
+    best = int(np.argmax(counts))
+    peak = -result.rotation  # the vote's rotation is minus its peak of b - rb
+    if counts[best] <= int(result.inliers.sum()) or \
+            abs(math.remainder(centres[best] - peak, math.tau)) <= threshold:
+        return result
+    sub = np.flatnonzero(near[best])
+    again = reject_outliers(b[sub], rb[sub], threshold)
+    inliers = np.zeros(b.shape, dtype=bool)
+    inliers[sub[again.inliers]] = True
+    return OutlierResult(inliers=inliers, rotation=again.rotation)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

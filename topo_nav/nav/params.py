@@ -248,6 +248,6 @@ class NavParams:
     follow: FollowParams = field(default_factory=FollowParams)
     goal: GoalParams = field(default_factory=GoalParams)
     recovery: RecoveryParams = field(default_factory=RecoveryParams)
-    compare: CompareParams = field(default_factory=CompareParams)
+    compare: CompareParams = field(default_factory=lambda: CompareParams(consensus=True))
     localize: LocalizeParams = field(default_factory=LocalizeParams)
     drive: DriveParams = field(default_factory=lambda: DriveParams(k_v=6.0, v_max=0.35))
