@@ -20,7 +20,7 @@ import pytest
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
 from topo_nav.nav.phases import Command, Look, NavContext, NavState, Observation, Phase, Track
-from topo_nav.nav.stepkit import carried_lag, compass_agrees, min_along
+from topo_nav.nav.stepkit import carried_lag, compass_agrees, lag_wait, min_along
 from topo_nav.nav.steps import needs, step
 
 P = NavParams()
@@ -557,11 +557,22 @@ def test_a_node_on_an_edge_of_weak_parallax_is_passed_by_its_sign_later():
     assert min_along(ctx, (1, 2, 3, 10, 11), 3, True) == 0.0
 
 
+def _placed_ctx(corner: bool = False) -> NavContext:
+    """The test map with taught odometry positions: nodes 1-4 0.5 m apart on a line, or with
+    node 3 round a corner, 0.3 m from node 2 (its edge, the teach run's curve, still 0.5 m)."""
+    g = _graph()
+    at = {1: (0.0, 0.0), 2: (0.5, 0.0), 3: (0.5, 0.3) if corner else (1.0, 0.0), 4: (1.0, 0.3)
+          if corner else (1.5, 0.0)}  # fmt: skip
+    for n, (x, y) in at.items():
+        g.nodes[n].update(x=x, y=y)
+    return NavContext(g, 4, P)
+
+
 def test_a_node_passed_early_makes_the_next_one_wait_as_much_longer():
     # path 1-2-3-4, edges 0.5 m, half an edge (0.25 m) before the along rule may pass a node.
     # Node 2 passed after 0.25 m: the robot is estimated 0.5 - 0.25 = 0.25 m short of it,
     # so node 3 waits for 0.25 + 0.25 = 0.5 m driven on it, not 0.25
-    ctx = _ctx()
+    ctx = _placed_ctx()
     behind = {k: _obs((k, _view(60, along=-1.0)), (k + 1, _view(50))) for k in (2, 3)}
     s = _following(k=1, track=Track(from_pass=True, cycles=5, along=-1.0, driven=0.25))
     s, _ = step(s, behind[2], ctx)
@@ -574,8 +585,8 @@ def test_a_node_passed_early_makes_the_next_one_wait_as_much_longer():
     assert s3.path[s3.k] == 4 and s3.track.lag == pytest.approx(0.25)
 
 
-def test_carried_lag():
-    ctx, path = _ctx(), (1, 2, 3, 4)
+def test_carried_lag_and_the_wait_it_adds():
+    ctx, path = _placed_ctx(), (1, 2, 3, 4)
     chain = Track(from_pass=True, lag=0.1, driven=0.3)
     assert carried_lag(ctx, path, 2, chain) == pytest.approx(0.1 + 0.5 - 0.3)
     # driven past the node: not below 0; a node passed at once: not more than its edge
@@ -586,6 +597,17 @@ def test_carried_lag():
     assert carried_lag(ctx, path, 2, replace(chain, from_pass=False)) == 0.0
     assert carried_lag(ctx, path, 0, chain) == 0.0
     assert carried_lag(ctx, (1, 2, 3, 10, 11), 3, chain) == 0.0
+    # without taught positions the spacing is not known: no lag
+    assert carried_lag(_ctx(), path, 2, chain) == 0.0
+    # the wait: half the edge (0.25) plus the lag, not past the nodes' spacing, not shorter
+    assert lag_wait(ctx, path, 2, 0.25, 0.1) == pytest.approx(0.35)
+    assert lag_wait(ctx, path, 2, 0.25, 0.4) == pytest.approx(0.5)
+    assert lag_wait(ctx, path, 2, 0.25, 0.0) == 0.25
+    # round a corner node 3 is 0.3 m from node 2 (edge 0.5 m): a lag of 0.4 adds only 0.05,
+    # and passing node 3 after 0.3 m driven leaves 0.1 + 0.3 - 0.3 short
+    corner = _placed_ctx(corner=True)
+    assert lag_wait(corner, path, 2, 0.25, 0.4) == pytest.approx(0.3)
+    assert carried_lag(corner, path, 2, replace(chain, driven=0.3)) == pytest.approx(0.1)
 
 
 def test_a_node_is_not_passed_onto_a_view_whose_compass_is_off_the_route():

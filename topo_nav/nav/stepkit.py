@@ -28,8 +28,10 @@ __all__ = [
     "behind_hold",
     "budget",
     "carried_lag",
+    "chord",
     "compass_agrees",
     "fail",
+    "lag_wait",
     "left",
     "min_along",
     "min_driven",
@@ -213,28 +215,56 @@ def min_along(ctx: NavContext, path: tuple[int, ...], k: int, from_pass: bool) -
     return max(base, float(edge.get("cost", 0.0)) * (f + (1.0 - f) * (1.0 - q)))
 
 
+def chord(ctx: NavContext, path: tuple[int, ...], k: int) -> float | None:
+    """The straight distance [m] between ``path[k - 1]`` and ``path[k]`` by their taught
+    odometry positions, on a route edge; None at the path's first node, over any other edge,
+    or without positions. Round a corner it is shorter than the edge's cost (the distance
+    driven while teaching), and the robot cuts the corner: random:11's edge 3-4 turns 130 deg,
+    cost 1.13 m, chord 0.50 m."""
+    if k == 0:
+        return None
+    a, b = path[k - 1], path[k]
+    if ctx.edge(a, b).get("kind") != "route":
+        return None
+    na, nb = ctx.graph.nodes[a], ctx.graph.nodes[b]
+    if not all(c in n for n in (na, nb) for c in ("x", "y")):
+        return None
+    return math.hypot(float(nb["x"]) - float(na["x"]), float(nb["y"]) - float(na["y"]))
+
+
 def carried_lag(ctx: NavContext, path: tuple[int, ...], k: int, track: ph.Track) -> float:
     """How far short of node ``path[k]`` the robot is estimated to be as it passes it [m]: the
-    lag it was short of the node before, plus the edge into ``path[k]``, less the distance
-    driven on it (``track.driven``), never below 0 nor above the edge.
+    lag it was short of the node before, plus the straight distance between the two nodes
+    (:func:`chord`), less the distance driven on it (``track.driven``), never below 0 nor
+    above that distance.
 
     The pass rules wait for half an edge counted from the node passed; where they fire as soon
     as they may (poor views) and each pass comes early, the robot falls a little farther behind
     the node it homes on with every edge. The lag counts that, from the distance driven against
-    the edges' lengths, and the next node's pass rules wait that much longer (:func:`_follow`
-    in :mod:`topo_nav.nav.steps`). random:3 in low sun passed eight nodes in a row after half
-    their edges: 2 m behind the node homed on, it cut for the goal and met a box.
+    the nodes' spacing, and the next node's pass rules wait that much longer
+    (:func:`lag_wait`). random:3 in low sun passed eight nodes in a row after half their
+    edges: 2 m behind the node homed on, it cut for the goal and met a box.
 
     0 where homing on the node did not begin at the node before (a localization, a detour: the
     edge's length then says nothing of how far the robot drove on it), at the first node, and
     over an edge that is not a taught route's."""
-    if k == 0 or not track.from_pass:
+    span = chord(ctx, path, k)
+    if span is None or not track.from_pass:
         return 0.0
-    edge = ctx.edge(path[k - 1], path[k])
-    if edge.get("kind") != "route":
-        return 0.0
-    cost = float(edge.get("cost", 0.0))
-    return min(cost, max(0.0, track.lag + cost - track.driven))
+    return min(span, max(0.0, track.lag + span - track.driven))
+
+
+def lag_wait(ctx: NavContext, path: tuple[int, ...], k: int, wait: float, lag: float) -> float:
+    """A pass rule's ``wait`` [m] on node ``path[k]`` (:func:`min_driven`, :func:`min_along`),
+    longer by the ``lag`` the robot passed the node before with (:func:`carried_lag`), but not
+    past the straight distance between the two nodes (:func:`chord`), and never shorter than
+    ``wait``. Round a corner the edge's cost is the teach run's curve: random:11 with people,
+    0.28 m short of node 3, had to drive 1.0 m on node 4 (half the 1.13 m edge plus the lag),
+    0.5 m away past the corner, and ran on 1 m ahead of the nodes it homed on."""
+    span = chord(ctx, path, k)
+    if lag <= 0.0 or span is None:
+        return wait
+    return max(wait, min(wait + lag, span))
 
 
 def compass_agrees(ctx: NavContext, path: tuple[int, ...], k: int, compass: float | None,

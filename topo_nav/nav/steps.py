@@ -37,6 +37,7 @@ from topo_nav.nav.stepkit import (
     carried_lag,
     compass_agrees,
     fail,
+    lag_wait,
     left,
     min_along,
     min_driven,
@@ -200,8 +201,8 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             nxt = replace(nxt, usable=False)  # its vote is off the route's: not passed onto
         # the pass rules wait for part of the edge, counted from where the robot is estimated
         # to have been when the node before was passed (track.lag short of it)
-        wait = min_driven(ctx, path, k) + track.lag
-        wait_along = min_along(ctx, path, k, track.from_pass) + track.lag
+        wait = lag_wait(ctx, path, k, min_driven(ctx, path, k), track.lag)
+        wait_along = lag_wait(ctx, path, k, min_along(ctx, path, k, track.from_pass), track.lag)
         passed, ahead = steering.node_passed(cmp, nxt, track.along, track.cycles, track.ahead, p,
                                     track.driven, wait, track.lost_pass, wait_along)  # fmt: skip
         track = replace(track, ahead=ahead)
