@@ -20,7 +20,8 @@ import pytest
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
 from topo_nav.nav.phases import Command, Look, NavContext, NavState, Observation, Phase, Track
-from topo_nav.nav.steps import needs, step
+from topo_nav.nav.scene import SceneScale
+from topo_nav.nav.steps import dock_progress, needs, step
 
 P = NavParams()
 DT = P.dt  # 0.2 s
@@ -293,13 +294,41 @@ def test_dock_holds_still_through_unusable_views():
     s, cmds = _run(s, lost, ctx, P.recovery.lost_cycles - 1)
     assert all((c.label, c.v, c.omega) == ("dock", 0.0, 0.0) for c in cmds)
     assert s.phase is Phase.DOCK and s.count == P.recovery.lost_cycles
-    # ... a usable view again: docking goes on from its mean, 0.3 + 0.3 * (0.25 - 0.3) = 0.285
+    # ... a usable view again: docking goes on from its mean toward the two views' median,
+    # 0.3 + 0.3 * (0.275 - 0.3) = 0.2925
     s2, cmd = step(s, _obs((4, _view(60, offset=(0.25, 0.0)))), ctx)
     assert cmd.v == pytest.approx(-P.goal.dock_speed) and s2.lost == 0
-    assert s2.dock_mean == pytest.approx((0.285, 0.0))
+    assert s2.dock_mean == pytest.approx((0.2925, 0.0))
     # ... or an 8th unusable view in a row: on to the alignment (which decides)
     s3, cmd = step(s, lost, ctx)
     assert cmd is None and s3.phase is Phase.ALIGN
+
+
+def test_one_docking_view_the_wrong_side_of_the_goal_does_not_turn_the_robot_round():
+    # offsets (0.3, 0) put the goal behind: backing. One view 1.0 the other side (a cluster
+    # of wrong matches fitted, as at random:3 in low sun) would have pulled a running mean
+    # of weight 0.3 to 0.3 - 0.3 * 1.3 = -0.09, the goal ahead; the median of the last
+    # views (0.3, 0.3, 0.3, -1.0) is 0.3, and the mean stays there
+    ctx = _ctx()
+    s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
+    s, cmds = _run(s, _obs((4, _view(60, offset=(0.3, 0.0)))), ctx, 3)
+    assert all(c.v == pytest.approx(-P.goal.dock_speed) for c in cmds)
+    s, cmd = step(s, _obs((4, _view(60, offset=(-1.0, 0.0)))), ctx)
+    assert cmd.v == pytest.approx(-P.goal.dock_speed)
+    assert s.dock_mean == pytest.approx((0.3, 0.0))
+    # two such views of the last five are still a minority; a third is the majority
+    s, _ = step(s, _obs((4, _view(60, offset=(-1.0, 0.0)))), ctx)
+    assert s.dock_mean == pytest.approx((0.3, 0.0))
+    s, _ = step(s, _obs((4, _view(60, offset=(-1.0, 0.0)))), ctx)
+    assert s.dock_mean[0] < 0.0
+
+
+@pytest.mark.parametrize(("per_m", "expected"), [(None, 1e-3), (0.45, 1e-3), (0.06, 3e-4)])
+def test_docking_progress_is_what_a_cycle_of_creeping_can_show(per_m, expected):
+    # half of dock_speed 0.05 m/s x dt 0.2 s x the offset per metre: 0.06/m gives 3e-4,
+    # 0.45/m 2.25e-3, above the 1e-3 kept as the most asked
+    ctx = replace(_ctx(), scale=SceneScale(0.1, per_m))
+    assert dock_progress(ctx) == pytest.approx(expected)
 
 
 def test_align_ends_within_heading_tolerance():

@@ -332,6 +332,8 @@ class NavState:
             before the second).
         sign: direction of backing off (-1 backward, +1 forward); leg: 0, or 1 once reversed.
         dock_mean: running mean of the docking offset (keyframe frame), None before the first.
+        dock_views: the last docking views' offsets (keyframe frame), newest last: the running
+            mean follows their median.
         dock_best, dock_since: its smallest size and cycles of creeping since it improved.
         dock_v: the last docking speed [m/s].
         dock_error: the last docking view's scale error (inf before the first): docking's
@@ -382,6 +384,7 @@ class NavState:
     sign: float = -1.0
     leg: int = 0
     dock_mean: tuple[float, float] | None = None
+    dock_views: tuple[tuple[float, float], ...] = ()
     dock_best: float = math.inf
     dock_since: int = 0
     dock_v: float = 0.0

@@ -316,6 +316,6 @@ def at_goal(s: NavState, ctx: NavContext) -> NavState:
     dock = ctx.params.compare.steer_method == BEARINGS
     return replace(
         s, phase=Phase.DOCK if dock else Phase.ALIGN, visited=(*s.visited, ctx.goal), count=0,
-        lost=0, dock_mean=None, dock_best=math.inf, dock_since=0, dock_v=0.0,
+        lost=0, dock_mean=None, dock_views=(), dock_best=math.inf, dock_since=0, dock_v=0.0,
         dock_error=math.inf, goal_level=0.0, goal_views=0, turn_left=None,
     )  # fmt: skip

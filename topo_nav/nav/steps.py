@@ -336,13 +336,21 @@ def _yield(s: NavState, obs: Observation, ctx: NavContext) -> Step:
 #: (nearer, the offset's noise hides the progress; farther, the goal is not reached yet).
 STALL_OFFSET = 2.0
 
+#: Docking views whose offsets' median the running mean follows.
+DOCK_VIEWS = 5
+
+#: Docking's progress: the offset must fall by at least this [typical feature distances], or
+#: by half what creeping one cycle at ``dock_speed`` changes it if that is less.
+DOCK_PROGRESS = 1e-3
+
 
 def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Close the last few centimetres to the goal. The goal stop fires on the along-route
     criterion, often 0.1-0.3 m off (ahead, behind or beside). The robot's offset from the goal
     keyframe by bearing parallax (keyframe frame, so turning does not disturb its running mean)
     says which way the goal lies; the robot turns toward it, or away when backing is the
-    shorter turn, and creeps at ``dock_speed`` until the smoothed offset is below
+    shorter turn, and creeps at ``dock_speed`` until the smoothed offset (a running mean
+    toward the median of the last :data:`DOCK_VIEWS` views' offsets) is below
     ``dock_offset`` (times the scene's offset factor), or has stopped improving over
     ``settle_cycles`` cycles of creeping below :data:`STALL_OFFSET` times that, while the
     scale error is below ``goal_near_error`` (times the error factor); or until ``dock_time``
@@ -357,7 +365,12 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     still 0.05-0.15 (at an arrival 0.01-0.08). A stall alone ended docking 0.6 m from the
     goal there (offset 0.12, progress hidden in its noise) and 0.58 m short in field:4 under
     low sun (0.057 against 0.009): both "reached", false successes. field:4 kidnapped docked
-    for its 15 s from 1.4 m short of the goal and stopped 0.75 m short, "reached"."""
+    for its 15 s from 1.4 m short of the goal and stopped 0.75 m short, "reached".
+
+    The median: under low sun at random:3's goal one docking view in four or five fitted a
+    cluster of wrong matches and put the goal 0.5-1.2 units the other side; the running mean
+    followed them and backed 0.5 m away from a goal docking had begun 0.14 m from ("reached",
+    0.51 m off). Progress is counted by :func:`dock_progress`, relative to the scene."""
     p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
     align = replace(s, phase=Phase.ALIGN, count=0, lost=0, turn_left=None)
     limit = g.dock_offset * ctx.scale.offset_factor
@@ -377,17 +390,19 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             return align, None
         return act(s, ctx, "dock", ctx.goal, cmp, 0.0, 0.0, count=s.count + 1, lost=lost,
                    dock_v=0.0)  # fmt: skip
+    views = (*s.dock_views[1 - DOCK_VIEWS:], (float(cmp.offset[0]), float(cmp.offset[1])))
+    median = np.median(np.array(views), axis=0)
     if s.dock_mean is None:
-        mean = cmp.offset.copy()
+        mean = median
     else:
         prev = np.array(s.dock_mean)
-        mean = prev + f.smoothing * (cmp.offset - prev)
+        mean = prev + f.smoothing * (median - prev)
     size = float(np.hypot(*mean))
     pair = max(size, last)
     error = max(cmp.error, s.dock_error)
     best, since = s.dock_best, s.dock_since
     if s.dock_v != 0.0:  # progress counts while creeping: the turn toward the goal is noise
-        if pair < best - 1e-3:
+        if pair < best - dock_progress(ctx):
             best, since = pair, 0
         else:
             since += 1
@@ -404,8 +419,21 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     omega = float(np.clip(f.k_heading * angle, -omax, omax))
     v = sign * g.dock_speed if abs(angle) < math.radians(20.0) else 0.0
     return act(s, ctx, "dock", ctx.goal, cmp, v, omega, count=s.count + 1,
-                dock_mean=(float(mean[0]), float(mean[1])), dock_best=best, dock_since=since,
+                dock_mean=(float(mean[0]), float(mean[1])), dock_views=views, dock_best=best,
+                dock_since=since,
                 dock_v=v, dock_error=cmp.error, lost=0)  # fmt: skip
+
+
+def dock_progress(ctx: NavContext) -> float:
+    """The fall of the docking offset that counts as progress: :data:`DOCK_PROGRESS`, or half
+    of a cycle's creep at ``dock_speed`` by the scene's offset per metre if that is less. In
+    a field the skyline's offset changes by 0.06 per metre, 6e-4 a cycle (field:4 kidnapped:
+    creeping straight at its goal from 0.75 m, the offset's fall never counted, and the
+    stall ended docking 0.30 m short, "reached")."""
+    per_m = ctx.scale.offset_per_m
+    if per_m is None:
+        return DOCK_PROGRESS
+    return min(DOCK_PROGRESS, 0.5 * ctx.params.goal.dock_speed * ctx.params.dt * per_m)
 
 
 def _align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
