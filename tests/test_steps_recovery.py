@@ -14,6 +14,7 @@ import networkx as nx
 import numpy as np
 import pytest
 from test_steps import P, _ctx, _following, _obs, _run, _view
+from test_steps_passing import _placed_ctx
 
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.phases import Look, NavContext, NavState, Observation, Phase, Track
@@ -140,17 +141,69 @@ def test_a_static_obstacle_is_held_and_a_detour_goes_round_it():
     assert s.just_held == (1, 2)  # the next plan starts on its near side
     # the legs, by hand: turn 70 deg at 0.8 rad/s = 7.6 -> 8 cycles; sideways, met 0.3 rad
     # off ahead, 0.6 m x (1 - sin 0.3 + 0.2) = 0.543 m at 0.15 m/s = 18.1 -> 18 cycles; turn
-    # back 8; 1.0 m at 0.15 m/s = 33.3 -> 33
+    # back 8; 1.0 m at 0.15 m/s = 33.3 -> 33; back to the start line: turn 70 deg toward it
+    # (left) 8, the same 0.543 m 18, and turn to the start heading 8
     cmds = []
     while s.phase is Phase.DETOUR:
         s, cmd = step(s, _obs(), ctx)
         if cmd is not None:
             cmds.append((cmd.v, cmd.omega))
     legs = [(0.0, -0.8)] * 8 + [(0.15, 0.0)] * 18 + [(0.0, 0.8)] * 8 + [(0.15, 0.0)] * 33
+    legs += [(0.0, 0.8)] * 8 + [(0.15, 0.0)] * 18 + [(0.0, -0.8)] * 8
     assert cmds == legs
     # then homing on node 2 again, the edge no longer blocked (the robot is past it)
     assert s.phase is Phase.FOLLOW and s.path[s.k] == 2
     assert (1, 2) not in s.blocked and (1, 2) not in s.held and (1, 2) in s.detoured
+
+
+def test_a_finished_detour_homes_on_the_node_it_passed():
+    # the same bump and detour on the map with taught positions (nodes 1-4 0.5 m apart on a
+    # line), homing on node 2 having begun at node 1's pass and driven 0.6 m: 0.3 m past
+    # node 1 after the 0.3 m back-off. The detour's legs drive the robot ahead by 18 cycles x
+    # 0.03 m = 0.54 m at 70 deg (in 8 cycles at 0.8 rad/s the turns are 1.28 rad: 0.54 cos
+    # 1.28 = 0.155 m), 33 x 0.03 = 0.99 m straight, and 0.155 m back to the line: 1.30 m,
+    # 1.60 m past node 1 in all; less the 0.3 m margin, 1.30 m: past node 3 (1.0 m), not
+    # node 4 (1.5 m). Homing on node 3 next
+    ctx = _placed_ctx()
+    s, _ = step(_bumped_ahead(bearing=0.3, change=0.0), _obs(), ctx)
+    assert s.phase is Phase.DETOUR
+    s = replace(s, track=Track(from_pass=True, driven=0.6))
+    while s.phase is Phase.DETOUR:
+        before = s
+        s, _ = step(s, _obs(), ctx)
+    assert before.detour_pose[0] == pytest.approx(2 * 0.54 * math.cos(1.28) + 0.99, abs=1e-9)
+    assert s.phase is Phase.FOLLOW and s.path[s.k] == 3 and s.replans == 0
+
+
+def test_the_views_at_a_detours_end_choose_the_node_to_home_on():
+    # as above, dead reckoning gives node 3: on the detour's last cycle the navigator looks at
+    # nodes 2-4 (from the node homed on to two past node 3), and the view with the most
+    # usable inliers wins: node 4 (60) over node 3 (40); an unusable node 2 counts for nothing
+    ctx = _placed_ctx()
+    s, _ = step(_bumped_ahead(bearing=0.3, change=0.0), _obs(), ctx)
+    s = replace(s, track=Track(from_pass=True, driven=0.6))
+    while needs(s, ctx) is None:
+        s, _ = step(s, _obs(), ctx)
+    assert s.phase is Phase.DETOUR and needs(s, ctx).nodes == (2, 3, 4)
+    seen = _obs((2, _view(80, usable=False)), (3, _view(40)), (4, _view(60)))
+    s, _ = step(s, seen, ctx)
+    assert s.phase is Phase.FOLLOW and s.path[s.k] == 4
+
+
+def test_detour_reached_counts_the_distance_driven_on_the_edge():
+    from topo_nav.nav.bumps import detour_reached
+
+    ctx = _placed_ctx()
+    s = NavState(phase=Phase.DETOUR, path=(1, 2, 3, 4), k=1, detour_pose=(0.6, 0.2, 0.0))
+    # 0.6 m past node 1 less the margin, 0.3 m: node 2 (0.5 m) not passed, home on it again
+    assert detour_reached(s, ctx) == 1
+    # homing on node 2 began at node 1's pass and drove 1.2 m: 0.9 m left after the 0.3 m
+    # back-off, 1.5 m in all, 1.2 m less the margin: past node 3 (1.0 m), not node 4
+    passed = replace(s, track=Track(from_pass=True, driven=1.2))
+    assert detour_reached(passed, ctx) == 2
+    # without taught positions, or at the path's first node: the node homed on before
+    assert detour_reached(passed, _ctx()) == 1
+    assert detour_reached(replace(passed, k=0), ctx) == 0
 
 
 def test_a_person_in_the_way_is_not_held():
@@ -288,9 +341,11 @@ def test_a_detour_that_bumps_goes_round_the_other_side_once():
     # rad/s = 15.6 -> 16 cycles; to 0.6 sin 70 deg = 0.564 m left of the start line from 0:
     # 0.564 / sin 70 deg = 0.6 m, 20 cycles at 0.15 m/s; turn back 70 deg, 8 cycles; pass to
     # where the first detour would have ended, 0.6 cos 70 deg + 1.0 = 1.205 m ahead, from
-    # 0.6 cos 70 deg = 0.205 m: 1.0 m, 33 cycles
+    # 0.6 cos 70 deg = 0.205 m: 1.0 m, 33 cycles; back to the start line, 0.564 m right:
+    # turn 70 deg right 8, 0.6 m 20, turn left to the start heading 8
     s, cmds = _detour_cmds(s, ctx)
-    assert cmds == [(0.0, 0.8)] * 16 + [(0.15, 0.0)] * 20 + [(0.0, -0.8)] * 8 + [(0.15, 0.0)] * 33
+    legs = [(0.0, 0.8)] * 16 + [(0.15, 0.0)] * 20 + [(0.0, -0.8)] * 8 + [(0.15, 0.0)] * 33
+    assert cmds == legs + [(0.0, -0.8)] * 8 + [(0.15, 0.0)] * 20 + [(0.0, 0.8)] * 8
     assert s.phase is Phase.FOLLOW and (1, 2) not in s.held and (1, 2) in s.detoured_twice
 
 

@@ -15,10 +15,11 @@ from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav import phases as ph
 from topo_nav.nav.phases import DetourPlan, NavContext, NavState, Observation, Phase
 from topo_nav.nav.plan import plan_path
-from topo_nav.nav.stepkit import Step, act, budget, fail, path_cost, replan
+from topo_nav.nav.stepkit import Step, act, budget, chord, fail, path_cost, replan
 
-__all__ = ["DETOUR_TURN", "SIDE_MARGIN", "SIDE_MIN", "back_off", "detour", "detour_side",
-           "first_side", "other_side", "pause", "pause_cycles"]
+__all__ = ["DETOUR_TURN", "SIDE_MARGIN", "SIDE_MIN", "back_off", "detour", "detour_ending",
+           "detour_reached", "detour_side", "detour_window", "first_side", "other_side", "pause",
+           "pause_cycles"]
 
 def back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Move ``back_off`` metres away from the bump slowly (backward, unless the bump was
@@ -118,12 +119,26 @@ def detour_side(full: float, bearing: float | None) -> float:
 
 def first_side(side: float, length: float, ctx: NavContext) -> DetourPlan:
     """The detour from where the robot backed off the bump: turn ``detour_angle`` to
-    ``side`` (+1 left), drive ``length`` aside, turn back, drive ``detour_pass``."""
+    ``side`` (+1 left), drive ``length`` aside, turn back, drive ``detour_pass``, and come
+    back to the line it started on (:func:`_rejoin`)."""
     r, dt = ctx.params.recovery, ctx.params.dt
     turn = _turn(side * r.detour_angle, dt)
     back = _turn(-side * r.detour_angle, dt)
     return DetourPlan(side, (turn, _drive(length, r.detour_speed, dt), back,
-                             _drive(r.detour_pass, r.detour_speed, dt)))  # fmt: skip
+                             _drive(r.detour_pass, r.detour_speed, dt),
+                             *_rejoin(side, length, ctx)))  # fmt: skip
+
+
+def _rejoin(side: float, length: float, ctx: NavContext) -> tuple[tuple[float, float, int], ...]:
+    """The legs back to the start line from ``length`` along ``detour_angle`` to ``side`` of
+    it: turn ``detour_angle`` back toward it, drive ``length``, turn to the start heading.
+    Homing on the node from beside the line cut the corner: plain:3's obstacle stands in a
+    corridor between two doors 1.2 m wide; the detour passed it 0.65 m east of the route,
+    then homed straight at the node beyond the south door and met the door's jamb, and the
+    other side's detour the wall: "blocked", 4 bumps."""
+    r, dt = ctx.params.recovery, ctx.params.dt
+    return (_turn(-side * r.detour_angle, dt), _drive(length, r.detour_speed, dt),
+            _turn(side * r.detour_angle, dt))  # fmt: skip
 
 
 def other_side(pose: tuple[float, float, float], side: float, ctx: NavContext) -> DetourPlan:
@@ -131,7 +146,8 @@ def other_side(pose: tuple[float, float, float], side: float, ctx: NavContext) -
     back-off left the robot, by the commands since the first began, in the frame the robot
     had there: x ahead, y left): turn to ``detour_angle`` on ``side``, drive until as far
     beside the start line as the first would have gone (``detour_side``) on this side, turn
-    back to the start heading, and drive on to where the first would have ended.
+    back to the start heading, drive on to where the first would have ended, and come back
+    to the start line (:func:`_rejoin`).
 
     plain:4's obstacle, met head-on in a corridor 1.2 m wide, was detoured to the north, where
     0.3 m was left to the wall; 0.75 m were free to the south. The run ended "blocked"."""
@@ -145,7 +161,73 @@ def other_side(pose: tuple[float, float, float], side: float, ctx: NavContext) -
     turn = _turn(float(wrap_angle(side * a - h)), dt)
     back = _turn(-side * a, dt)
     return DetourPlan(side, (turn, _drive(length, r.detour_speed, dt), back,
-                             _drive(max(end - ahead, 0.5 * r.detour_pass), r.detour_speed, dt)))
+                             _drive(max(end - ahead, 0.5 * r.detour_pass), r.detour_speed, dt),
+                             *_rejoin(side, r.detour_side, ctx)))  # fmt: skip
+
+
+#: How far short of where dead reckoning puts it a detour's end is taken to be [m]: where on
+#: its edge the robot met the obstacle is known no better (passes come early or late).
+DETOUR_MARGIN = 0.3
+
+
+def detour_reached(s: NavState, ctx: NavContext) -> int:
+    """The index in the path of the last node a finished detour took the robot past, by dead
+    reckoning less :data:`DETOUR_MARGIN`; ``s.k`` (the node homed on before) if none, or
+    without the nodes' taught positions. The views of the nodes round it decide which the
+    robot homes on next (:func:`detour_window`); this one if none is usable.
+
+    The robot is taken to have been ``track.driven`` less ``back_off`` past ``path[k - 1]``
+    when the detour began (0 unless homing on ``path[k]`` began at that node's pass), and
+    the detour's commands (``detour_pose``) to have taken it as far again along the route;
+    the nodes' spacing (:func:`~topo_nav.nav.stepkit.chord`) says which node lies there.
+    A detour drives about 1.4 m ahead: plain:4's nodes, 0.3-0.4 m apart in its corridor,
+    were four behind it, homing on the first of them left it 1.3-1.5 m ahead of every node
+    it homed on after, and it turned for a door 1.2 m too late, into the wall. The margin:
+    random:3 had passed the node before its obstacle 0.5 m early; the node nearest by dead
+    reckoning was 0.7 m ahead of it, too far for its view (9 inliers), and it ended "not
+    localized"."""
+    path, k = s.path, s.k
+    if not path or s.detour_pose is None:
+        return k
+    track = s.track
+    along = s.detour_pose[0]
+    if track.from_pass:
+        along += max(0.0, track.driven - ctx.params.recovery.back_off)
+    best, run = k, 0.0
+    for j in range(k, len(path)):
+        span = chord(ctx, path, j)
+        if span is None:
+            break
+        run += span
+        if run > along - DETOUR_MARGIN:
+            break
+        best = j
+    return best
+
+
+def detour_ending(s: NavState) -> bool:
+    """Whether the next step of a detour finishes it (the last leg's cycles are done)."""
+    legs = s.detour_plan.legs
+    return bool(legs) and s.leg == len(legs) - 1 and s.count >= legs[-1][2]
+
+
+def detour_window(s: NavState, ctx: NavContext) -> tuple[int, ...]:
+    """The path nodes a finished detour may have left the robot at: from the node homed on
+    before to two past the one dead reckoning gives (:func:`detour_reached`)."""
+    return s.path[s.k : detour_reached(s, ctx) + 3]
+
+
+def _best_seen(s: NavState, obs: Observation, ctx: NavContext) -> int:
+    """The path index to home on after a detour: the node of :func:`detour_window` whose
+    view has the most inliers (usable), else the one dead reckoning gives. Dead reckoning
+    from the pass before is off by as much as passes come early or late (0.5 m either way:
+    random:3 early, the office late), a node or two where they lie 0.3-0.5 m apart."""
+    best, most = detour_reached(s, ctx), -1
+    for j, node in enumerate(detour_window(s, ctx), start=s.k):
+        view = obs.views.get(node)
+        if view is not None and view.usable and view.inliers > most:
+            best, most = j, view.inliers
+    return best
 
 
 def _turn(angle: float, dt: float) -> tuple[float, float, int]:
@@ -179,10 +261,11 @@ def detour(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         if s.leg + 1 < len(legs):
             return replace(s, leg=s.leg + 1, count=0), None
         done = frozenset({edge}) if edge is not None else frozenset()
+        k = _best_seen(s, obs, ctx)
         s = replace(s, blocked=s.blocked - done, held=s.held - done, bump_edge=None, count=0,
-                    leg=0, detour_pose=None)  # fmt: skip
+                    leg=0, detour_pose=None, k=k)  # fmt: skip
         return replace(s, phase=Phase.FOLLOW, track=ph.Track(), lost=0, edge_start=s.t,
-                       edge_budget=budget(ctx, s.path, s.k), follow_v=0.0), None  # fmt: skip
+                       edge_budget=budget(ctx, s.path, k), follow_v=0.0), None  # fmt: skip
     v, omega, _ = legs[s.leg]
     return act(s, ctx, "detour", None, None, v, omega, count=s.count + 1,
                detour_pose=_moved(s.detour_pose, v, omega, ctx.params.dt))

@@ -79,6 +79,8 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
     if s.phase is Phase.CHECK:
         nodes = check_nodes(s, ctx)
         return Look((ctx.goal, *nodes)) if nodes else None
+    if s.phase is Phase.DETOUR and bumps.detour_ending(s):
+        return Look(bumps.detour_window(s, ctx))
     if s.phase is Phase.PAUSE and s.bump_edge is not None and (
         s.count in ph.SNAPSHOT_CYCLES or s.count == bumps.pause_cycles(s, ctx) - 1
     ):
