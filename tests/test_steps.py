@@ -270,9 +270,10 @@ def test_dock_that_stalls_far_from_the_goal_goes_on_until_its_time():
     s2, cmd = step(s, far, ctx)
     assert s2.phase is Phase.RELOCALIZE and s2.checks == 1 and s2.visited == ()
     assert s2.reason.startswith("not at the goal: docking at node 4")
-    # after max_checks 2 of those, the time's end aligns as before
+    # after max_checks 2 of those, the time's end is a failure: docking never came near
     s3, cmd = step(replace(s, checks=P.goal.max_checks), far, ctx)
-    assert cmd is None and s3.phase is Phase.ALIGN
+    assert s3.phase is Phase.FAILED and (cmd.v, cmd.omega) == (0.0, 0.0)
+    assert s3.reason.startswith("not at the goal: docking at node 4") and not s3.reached
     # stalled at 0.04 (< 0.05): the first cycle starts the creep, the second sets the best
     # (two views in a row: 0.04), 15 more without progress end it, on the 17th
     near = _obs((4, _view(60, offset=(0.04, 0.0), error=0.05)))

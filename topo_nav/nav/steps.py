@@ -358,7 +358,10 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     scale error is below ``goal_near_error`` (times the error factor); or until ``dock_time``
     is spent. Then align; but out of time with the offset still above :data:`STALL_OFFSET`
     times its limit the goal is not reached: fail, re-localize near it (counted as an arrival
-    check, at most ``max_checks`` per run).
+    check, at most ``max_checks`` per run; with those spent, fail the run: random:5 in low
+    sun, lost among look-alike views, stopped 2.8 m from its goal at a view of it with 30-45
+    inliers and a small scale error, docked three times for 15 s with the offset never near
+    its limit, and the third, its checks spent, aligned and reported "reached" 2.46 m off).
 
     Both measures weigh two views in a row (the larger of the two counts), the offset's
     progress too. 0.4 m from a goal, with 30 inliers, one view's offset swings by 0.1 about
@@ -369,19 +372,24 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     low sun (0.057 against 0.009): both "reached", false successes. field:4 kidnapped docked
     for its 15 s from 1.4 m short of the goal and stopped 0.75 m short, "reached".
 
-    The median: under low sun at random:3's goal one docking view in four or five fitted a
-    cluster of wrong matches and put the goal 0.5-1.2 units the other side; the running mean
-    followed them and backed 0.5 m away from a goal docking had begun 0.14 m from ("reached",
-    0.51 m off). Progress is counted by :func:`dock_progress`, relative to the scene."""
+    The median: under low sun at random:3's goal 4 docking views of 19 fitted clusters of
+    wrong matches and put the robot 0.5-1.3 units (1-3 m) the other side of the goal; the
+    running mean followed them and backed 0.5 m away from a goal docking had begun 0.14 m
+    from ("reached", 0.51 m off). Progress is counted by :func:`dock_progress`, relative to
+    the scene."""
     p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
     align = replace(s, phase=Phase.ALIGN, count=0, lost=0, turn_left=None)
     limit = g.dock_offset * ctx.scale.offset_factor
     last = math.inf if s.dock_mean is None else float(np.hypot(*s.dock_mean))
     if s.count >= round(g.dock_time / p.dt):
-        if last > STALL_OFFSET * limit and s.checks < g.max_checks:
-            # out of time still far by the offset: not at the goal yet (an arrival check)
-            return not_arrived(s, obs, ctx, f"not at the goal: docking at node {ctx.goal} "
-                               f"ended with the offset {last:.3f} (limit {limit:.3f})")  # fmt: skip
+        if last > STALL_OFFSET * limit:
+            # out of time still far by the offset: not at the goal yet (an arrival check);
+            # with the checks spent, not at the goal at all
+            why = (f"not at the goal: docking at node {ctx.goal} ended with the offset "
+                   f"{last:.3f} (limit {limit:.3f})")  # fmt: skip
+            if s.checks < g.max_checks:
+                return not_arrived(s, obs, ctx, why)
+            return replace(s, phase=Phase.FAILED, reason=why), ph.STOP
         return align, None
     cmp = obs.views[ctx.goal]
     if not cmp.usable or not cmp.offset.any():
