@@ -274,6 +274,7 @@ def test_dock_that_stalls_far_from_the_goal_goes_on_until_its_time():
     s3, cmd = step(replace(s, checks=P.goal.max_checks), far, ctx)
     assert s3.phase is Phase.FAILED and (cmd.v, cmd.omega) == (0.0, 0.0)
     assert s3.reason.startswith("not at the goal: docking at node 4") and not s3.reached
+    assert s3.visited == ()  # the goal was not visited after all
     # stalled at 0.04 (< 0.05): the first cycle starts the creep, the second sets the best
     # (two views in a row: 0.04), 15 more without progress end it, on the 17th
     near = _obs((4, _view(60, offset=(0.04, 0.0), error=0.05)))

@@ -211,10 +211,12 @@ def detour_ending(s: NavState) -> bool:
     return bool(legs) and s.leg == len(legs) - 1 and s.count >= legs[-1][2]
 
 
-def detour_window(s: NavState, ctx: NavContext) -> tuple[int, ...]:
+def detour_window(s: NavState, ctx: NavContext, reached: int | None = None) -> tuple[int, ...]:
     """The path nodes a finished detour may have left the robot at: from the node homed on
-    before to two past the one dead reckoning gives (:func:`detour_reached`)."""
-    return s.path[s.k : detour_reached(s, ctx) + 3]
+    before to two past the one dead reckoning gives (``reached``, by default
+    :func:`detour_reached`)."""
+    end = detour_reached(s, ctx) if reached is None else reached
+    return s.path[s.k : end + 3]
 
 
 def _best_seen(s: NavState, obs: Observation, ctx: NavContext) -> int:
@@ -223,7 +225,7 @@ def _best_seen(s: NavState, obs: Observation, ctx: NavContext) -> int:
     from the pass before is off by as much as passes come early or late (0.5 m either way:
     random:3 early, the office late), a node or two where they lie 0.3-0.5 m apart."""
     best, most = detour_reached(s, ctx), -1
-    for j, node in enumerate(detour_window(s, ctx), start=s.k):
+    for j, node in enumerate(detour_window(s, ctx, best), start=s.k):
         view = obs.views.get(node)
         if view is not None and view.usable and view.inliers > most:
             best, most = j, view.inliers

@@ -389,7 +389,7 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
                    f"{last:.3f} (limit {limit:.3f})")  # fmt: skip
             if s.checks < g.max_checks:
                 return not_arrived(s, obs, ctx, why)
-            return replace(s, phase=Phase.FAILED, reason=why), ph.STOP
+            return replace(s, phase=Phase.FAILED, reason=why, visited=s.visited[:-1]), ph.STOP
         return align, None
     cmp = obs.views[ctx.goal]
     if not cmp.usable or not cmp.offset.any():
