@@ -56,10 +56,10 @@ class FollowParams:
         k_lateral: desired heading off the taught heading per unit of lateral error [rad].
             The lateral error is the cross-route part of the unit direction to the node, about
             ``y / L`` for an offset ``y`` at ``L`` before it: the drift closes with a time
-            constant of about ``L / (k_lateral * cruise)``, 1.5-3.5 s at 0.6 where nodes are
-            passed 0.3-0.7 m out. At 0.6 and 25 deg the holdout's random:12 went 0.1-0.16 m
-            wide after its corners and bumped a block beside the route in 4 of 8 runs;
-            at 0.8 and 35 deg, 7 runs of random:11 and random:12 (static and in other light)
+            constant of about ``L / (k_lateral * cruise)``: with the node 0.3-0.7 m ahead,
+            2-4.7 s at 0.6, 1.5-3.5 s at 0.8. At 0.6 and 25 deg the holdout's random:12 went
+            0.1-0.16 m wide after its corners and bumped a block beside the route in 4 of 8
+            runs; at 0.8 and 35 deg, 7 runs of random:11 and random:12 (static and in other light)
             kept closer to the taught path in every one (lateral RMSE 0.057-0.087 m, was
             0.068-0.169) with no bump (``docs/teach.md``).
         max_approach: largest angle to the taught heading the lateral correction asks [rad].
