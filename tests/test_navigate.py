@@ -203,9 +203,8 @@ def test_blocked_edge_replans_round_the_other_route(cell_map):
     res = _go(cell_map, robot)
     x, y, th = robot.where()
     assert res.reached, res.reason
-    # the bump re-plans once; each of the two corners of the way round (cells: the view
-    # changes all at once at a cell's edge) may lose the view once more
-    assert 1 <= res.replans <= 3
+    # the bump re-plans once; crossing a cell corner may lose the view once more on the detour
+    assert 1 <= res.replans <= 2
     assert (1, 2) in res.blocked and 2 not in res.visited
     assert {4, 5, 6, 10} <= set(res.visited)  # went round by route 1
     assert _place(x, y) == 2

@@ -54,14 +54,6 @@ class FollowParams:
         min_speed: least forward speed of the goal approach [m/s].
         k_heading: turn rate per radian of heading error against the desired heading [1/s].
         k_lateral: desired heading off the taught heading per unit of lateral error [rad].
-            The lateral error is the cross-route part of the unit direction to the node, about
-            ``y / L`` for an offset ``y`` at ``L`` before it: the drift closes with a time
-            constant of about ``L / (k_lateral * cruise)``: with the node 0.3-0.7 m ahead,
-            2-4.7 s at 0.6, 1.5-3.5 s at 0.8. At 0.6 and 25 deg the holdout's random:12 went
-            0.1-0.16 m wide after its corners and bumped a block beside the route in 4 of 8
-            runs; at 0.8 and 35 deg, 7 runs of random:11 and random:12 (static and in other light)
-            kept closer to the taught path in every one (lateral RMSE 0.057-0.087 m, was
-            0.068-0.169) with no bump (``docs/teach.md``).
         max_approach: largest angle to the taught heading the lateral correction asks [rad].
         turn_in_place: above this heading error the robot only turns [rad].
         smoothing: weight of the newest (along, lateral) in their running mean (1 = none);
@@ -84,8 +76,8 @@ class FollowParams:
     approach_gain: Annotated[float, POSITIVE, "m/s per unit of error"] = 2.5
     min_speed: Annotated[float, NON_NEGATIVE, "m/s"] = 0.05
     k_heading: Annotated[float, POSITIVE, "1/s"] = 1.5
-    k_lateral: Annotated[float, NON_NEGATIVE, "rad per unit of lateral error"] = 0.8
-    max_approach: Annotated[float, ANGLE, "rad"] = math.radians(35.0)
+    k_lateral: Annotated[float, NON_NEGATIVE, "rad per unit of lateral error"] = 0.6
+    max_approach: Annotated[float, ANGLE, "rad"] = math.radians(25.0)
     turn_in_place: Annotated[float, POSITIVE_ANGLE, "rad"] = math.radians(60.0)
     smoothing: Annotated[float, POSITIVE_FRACTION] = 0.3
     lateral_clip: Annotated[float, POSITIVE] = 1.0
