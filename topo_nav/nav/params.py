@@ -54,6 +54,11 @@ class FollowParams:
         min_speed: least forward speed of the goal approach [m/s].
         k_heading: turn rate per radian of heading error against the desired heading [1/s].
         k_lateral: desired heading off the taught heading per unit of lateral error [rad].
+            The lateral error is about ``y / L`` for an offset ``y`` at ``L`` before the node,
+            so the drift closes with a time constant of about ``L / (k_lateral * cruise)``
+            (2-4.7 s with the node 0.3-0.7 m ahead). 0.8 with ``max_approach`` 35 deg closed
+            it faster, but lost two runs 0.6 and 25 deg reach (``docs/teach.md``, "The
+            steering gain, tried and left out").
         max_approach: largest angle to the taught heading the lateral correction asks [rad].
         turn_in_place: above this heading error the robot only turns [rad].
         smoothing: weight of the newest (along, lateral) in their running mean (1 = none);
