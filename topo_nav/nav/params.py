@@ -69,6 +69,13 @@ class FollowParams:
             against it and against the next node differ by as much), the robot slows into
             the node as into the goal, ...
         corner_speed: ... down to this speed [m/s].
+        corner_drift: the speed toward a turn is at most ``corner_drift * k_heading / turn``
+            (and at least ``corner_speed``), ``turn`` the largest the taught route makes
+            within ``corner_reach`` past the node homed on (:func:`~topo_nav.nav.stepkit.\
+            turn_ahead`) [m]. The heading follows a turn with a time constant of
+            ``1 / k_heading``, so the robot overshoots a turn by about ``v * turn /
+            k_heading``: this much, at most.
+        corner_reach: ... over this much of the route [m].
         pass_along: an intermediate node is passed when the along-route error is below this.
         pass_cycles: ... or when the next node has had more inliers for this many cycles.
         min_node_cycles: cycles on a node before its along-route error can pass it (and
@@ -88,6 +95,8 @@ class FollowParams:
     lateral_clip: Annotated[float, POSITIVE] = 1.0
     corner_angle: Annotated[float, ANGLE, "rad"] = math.radians(60.0)
     corner_speed: Annotated[float, NON_NEGATIVE, "m/s"] = 0.1
+    corner_drift: Annotated[float, POSITIVE, "m"] = 0.08
+    corner_reach: Annotated[float, NON_NEGATIVE, "m"] = 0.5
     pass_along: Annotated[float, FINITE] = 0.0
     pass_cycles: Annotated[int, POSITIVE_COUNT] = 2
     min_node_cycles: Annotated[int, COUNT] = 3

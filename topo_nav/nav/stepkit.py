@@ -39,6 +39,7 @@ __all__ = [
     "path_cost",
     "planned",
     "replan",
+    "turn_ahead",
 ]
 
 Step = tuple[NavState, Command | None]
@@ -230,6 +231,31 @@ def chord(ctx: NavContext, path: tuple[int, ...], k: int) -> float | None:
     if not all(c in n for n in (na, nb) for c in ("x", "y")):
         return None
     return math.hypot(float(nb["x"]) - float(na["x"]), float(nb["y"]) - float(na["y"]))
+
+
+def turn_ahead(ctx: NavContext, path: tuple[int, ...], k: int, reach: float) -> float:
+    """The largest turn [rad] the taught route makes from node ``path[k]``'s heading over the
+    nodes after it whose edge begins within ``reach`` metres of it (the next node always), by
+    the straight distances between their taught odometry positions (:func:`chord`), along
+    route edges only (a loop closure joins another run's headings). 0 at the path's last
+    node, and where headings or positions are missing.
+
+    One node's turn is what the corner slow-down looked at; a turn spread over several close
+    nodes never crossed it: plain:4's door turns 130 deg over five nodes of 20-35 deg, and
+    the robot went through it at cruise speed and overshot."""
+    nodes = ctx.graph.nodes
+    theta0 = nodes[path[k]].get("theta")
+    if theta0 is None:
+        return 0.0
+    turn, run = 0.0, 0.0
+    for j in range(k + 1, len(path)):
+        span = chord(ctx, path, j)
+        theta = nodes[path[j]].get("theta")
+        if span is None or theta is None or run > reach:
+            break
+        run += span
+        turn = max(turn, abs(math.remainder(float(theta) - float(theta0), math.tau)))
+    return turn
 
 
 def carried_lag(ctx: NavContext, path: tuple[int, ...], k: int, track: ph.Track) -> float:

@@ -43,6 +43,7 @@ from topo_nav.nav.stepkit import (
     min_driven,
     out_of_time,
     planned,
+    turn_ahead,
 )
 
 __all__ = [
@@ -279,6 +280,10 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         # difference of the compasses): slow into it as into a goal, or the robot overshoots
         # the corner before the next node takes over
         speed = float(np.clip(f.approach_gain * cmp.error, f.corner_speed, f.cruise))
+    if not last:  # and slow toward a turn of the route ahead, however many nodes it spans
+        turn = turn_ahead(ctx, path, k, f.corner_reach)
+        if turn > 0.0:
+            speed = min(speed, max(f.corner_speed, f.corner_drift * f.k_heading / turn))
     v, omega = steering.follow_command(heading, track.lateral, speed, p)
     track = replace(track.turned(omega, p.dt), driven=track.driven + v * p.dt)
     s, cmd = act(s, ctx, "converge" if last else "follow", target, cmp, v, omega,
