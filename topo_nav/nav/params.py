@@ -171,6 +171,10 @@ class RecoveryParams:
         relocalize_attempts: a failed localization is retried this many more times after
             waiting ``relocalize_wait`` [s] (a person in front of the camera moves on).
         relocalize_wait: see ``relocalize_attempts`` [s].
+        relocalize_level: re-localizing near the node homed on takes the best match of at
+            least this fraction of the inliers the robot had been following with (the track's
+            level), between ``localize.weak_inliers`` and ``localize.min_inliers``
+            (:func:`~topo_nav.nav.stepkit.relocalize_need`).
         back_off: distance reversed after a bump ahead, before re-localizing [m].
         yield_bearing: a bump reported farther than this from straight ahead (side or back:
             somebody walked into the robot) only makes it stand still for ``yield_wait`` [s]
@@ -211,6 +215,7 @@ class RecoveryParams:
     max_replans: Annotated[int, COUNT] = 30
     relocalize_attempts: Annotated[int, COUNT] = 3
     relocalize_wait: Annotated[float, NON_NEGATIVE, "s"] = 3.0
+    relocalize_level: Annotated[float, FRACTION] = 0.9
     back_off: Annotated[float, POSITIVE, "m"] = 0.3
     yield_bearing: Annotated[float, ANGLE, "rad"] = math.radians(60.0)
     yield_wait: Annotated[float, NON_NEGATIVE, "s"] = 1.0

@@ -38,6 +38,8 @@ __all__ = [
     "out_of_time",
     "path_cost",
     "planned",
+    "relocalize_need",
+    "relocalize_nodes",
     "replan",
     "turn_ahead",
 ]
@@ -79,6 +81,32 @@ def replan(s: NavState, ctx: NavContext) -> NavState:
                        reason=f"gave up after {replans - 1} re-plans: {s.reason}")  # fmt: skip
     phase = Phase.RELOCALIZE if s.last_target is not None else Phase.LOCALIZE
     return replace(s, phase=phase, replans=replans, attempt=0, retries=0, sequence=Belief())
+
+
+def relocalize_need(s: NavState, ctx: NavContext) -> int:
+    """The fewest inliers a near node's view needs to re-localize on after a failure: the
+    fraction ``relocalize_level`` of the inliers the robot had been following with (the
+    track's level, rounded up), no fewer than ``localize.weak_inliers`` and no more than
+    ``localize.min_inliers``; ``min_inliers`` where no level is known (after a detour).
+
+    A fixed count is the scene's and the light's: warehouse:4 in low sun converged on its
+    goal on 10-16 inliers a view, lost it 8 views in a row 0.13 m from it, and saw it again
+    with 18, below the 20 global localization asks; it turned and looked for 20 s among the
+    racks' look-alikes and ended "not localized" 0.24 m from the goal."""
+    loc = ctx.params.localize
+    level = s.track.level
+    if level <= 0.0:
+        return loc.min_inliers
+    need = math.ceil(ctx.params.recovery.relocalize_level * level)
+    return min(loc.min_inliers, max(loc.weak_inliers, need))
+
+
+def relocalize_nodes(s: NavState, ctx: NavContext) -> tuple[int, ...]:
+    """The nodes within :data:`~topo_nav.nav.phases.RELOCALIZE_HOPS` of the last target,
+    nearest first."""
+    hops = ph.RELOCALIZE_HOPS
+    near = nx.single_source_shortest_path_length(ctx.graph, s.last_target, cutoff=hops)
+    return tuple(near)
 
 
 #: A static obstacle holds its edge while the robot localizes within this [m] of it along the

@@ -43,6 +43,8 @@ from topo_nav.nav.stepkit import (
     min_driven,
     out_of_time,
     planned,
+    relocalize_need,
+    relocalize_nodes,
     turn_ahead,
 )
 
@@ -87,14 +89,6 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
     ):
         return Look(snapshot=True, sector=s.bump_at)
     return None
-
-
-def relocalize_nodes(s: NavState, ctx: NavContext) -> tuple[int, ...]:
-    """The nodes within :data:`~topo_nav.nav.phases.RELOCALIZE_HOPS` of the last target,
-    nearest first."""
-    hops = ph.RELOCALIZE_HOPS
-    near = nx.single_source_shortest_path_length(ctx.graph, s.last_target, cutoff=hops)
-    return tuple(near)
 
 
 def check_nodes(s: NavState, ctx: NavContext) -> tuple[int, ...]:
@@ -174,16 +168,21 @@ def _wait(s: NavState, obs: Observation, ctx: NavContext) -> Step:
 
 def _relocalize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """After a failure the robot is still near the node it homed on: the node within a few
-    hops whose keyframe matches best (at least ``localize.min_inliers``). In a repetitive
-    place (a corridor) this succeeds where global localization cannot tell look-alikes apart."""
-    best, best_inliers = None, ctx.params.localize.min_inliers - 1
+    hops whose keyframe matches best (at least :func:`relocalize_need`); none, a little turn
+    and another look, :data:`~topo_nav.nav.phases.RELOCALIZE_LOOKS` in all (the view that
+    failed may be the one heading's: glare, a person), then global. In a repetitive place
+    (a corridor) this succeeds where global localization cannot tell look-alikes apart."""
+    best, best_inliers = None, relocalize_need(s, ctx) - 1
     for node, cmp in obs.views.items():
         if cmp.inliers > best_inliers:
             best, best_inliers = node, cmp.inliers
-    s, cmd = act(s, ctx, "localize", best, None, 0.0, 0.0)
-    if best is None:
-        return replace(s, phase=Phase.LOCALIZE, attempt=0), cmd
-    return planned(s, best, ctx), cmd
+    if best is not None:
+        s, cmd = act(s, ctx, "localize", best, None, 0.0, 0.0)
+        return planned(s, best, ctx), cmd
+    if s.attempt + 1 < ph.RELOCALIZE_LOOKS and not obs.collided:
+        return act(s, ctx, "localize", None, None, 0.0, ph.LOCALIZE_TURN, attempt=s.attempt + 1)
+    s, cmd = act(s, ctx, "localize", None, None, 0.0, 0.0)
+    return replace(s, phase=Phase.LOCALIZE, attempt=0), cmd
 
 
 # --------------------------------------------------------------------------- following
