@@ -128,6 +128,13 @@ def test_relocalize_takes_the_best_near_node_with_enough_inliers():
     s, cmd = step(s, none, ctx)
     assert cmd.target is None and cmd.omega == 0.0 and s.phase is Phase.LOCALIZE
     assert s.attempt == 0
+    # a later look finds the node (the turn showed another part of the scene)
+    s, _ = _run(NavState(phase=Phase.RELOCALIZE, last_target=2), none, ctx, 2)
+    s, cmd = step(s, _obs((2, _view(19)), (3, _view(21))), ctx)
+    assert cmd.target == 3 and s.phase is Phase.FOLLOW
+    # a bump while turning: back off (then re-plan, near the last target again)
+    s, _ = step(NavState(phase=Phase.RELOCALIZE, last_target=2), _obs(collided=True), ctx)
+    assert s.phase is Phase.BACK_OFF and s.last_target == 2
 
 
 def test_relocalize_asks_a_fraction_of_the_inliers_it_was_following_with():

@@ -133,10 +133,13 @@ def test_two_lost_views_in_a_row_pass_one_node_then_wait():
 
 
 def _turning_ctx(thetas: dict[int, float]) -> NavContext:
-    """The test map with nodes 1-4 taught 0.3 m apart and the keyframe headings ``thetas``."""
+    """The test map with nodes 1-4 taught 0.3 m apart and the keyframe headings ``thetas``;
+    route 1's nodes 10 and 11 beside them, taught heading 2.0 rad."""
     g = _graph()
     for n in (1, 2, 3, 4):
         g.nodes[n].update(x=0.3 * n, y=0.0, theta=thetas.get(n, 0.0))
+    for n in (10, 11):
+        g.nodes[n].update(x=0.9, y=0.3 * (n - 9), theta=2.0)
     return NavContext(g, 4, P)
 
 
@@ -146,7 +149,8 @@ def test_the_turn_ahead_spans_the_nodes_within_reach():
     assert turn_ahead(ctx, path, 1, 0.5) == pytest.approx(1.0)
     assert turn_ahead(ctx, path, 1, 0.2) == pytest.approx(0.3)  # node 4 beyond the reach
     assert turn_ahead(ctx, path, 3, 0.5) == 0.0  # the last node: nothing ahead
-    # a loop closure (3 - 10) joins another run's headings: the sum stops there
+    # a loop closure (3 - 10) joins another run's headings (2.0 rad): the largest turn is
+    # taken up to it, not over it
     assert turn_ahead(ctx, (1, 2, 3, 10, 11), 1, 5.0) == pytest.approx(0.3)
     # the largest turn, wrapped: from 3.0 rad to -3.0 rad is 2 pi - 6 = 0.28 rad
     assert turn_ahead(_turning_ctx({2: 3.0, 3: -3.0, 4: 3.0}), path, 1, 0.5) == pytest.approx(
@@ -154,6 +158,15 @@ def test_the_turn_ahead_spans_the_nodes_within_reach():
     )
     # without headings or taught positions: no turn known
     assert turn_ahead(_ctx(), path, 1, 0.5) == 0.0
+    no_theta = _turning_ctx({3: 0.3, 4: 1.0})
+    del no_theta.graph.nodes[2]["theta"]
+    assert turn_ahead(no_theta, path, 1, 0.5) == 0.0
+    no_xy = _turning_ctx({3: 0.3, 4: 1.0})
+    del no_xy.graph.nodes[3]["x"]
+    assert turn_ahead(no_xy, path, 1, 0.5) == 0.0  # the edge 2 - 3 has no length
+    # a heading that is not a number ends the span as a missing one does
+    nan = _turning_ctx({3: math.nan, 4: 1.0})
+    assert turn_ahead(nan, path, 1, 0.5) == 0.0
 
 
 def test_the_robot_slows_toward_a_turn_spread_over_several_nodes():

@@ -87,7 +87,9 @@ def relocalize_need(s: NavState, ctx: NavContext) -> int:
     """The fewest inliers a near node's view needs to re-localize on after a failure: the
     fraction ``relocalize_level`` of the inliers the robot had been following with (the
     track's level, rounded up), no fewer than ``localize.weak_inliers`` and no more than
-    ``localize.min_inliers``; ``min_inliers`` where no level is known (after a detour).
+    ``localize.min_inliers``; ``min_inliers`` where no level is known (after a finished
+    detour). The level is the track's as it was: after an arrival check that found a rival,
+    the goal's approach's; after a detour that bumped, the edge's before the detour.
 
     A fixed count is the scene's and the light's: warehouse:4 in low sun converged on its
     goal on 10-16 inliers a view, lost it 8 views in a row 0.13 m from it, and saw it again
@@ -263,7 +265,8 @@ def chord(ctx: NavContext, path: tuple[int, ...], k: int) -> float | None:
 
 def turn_ahead(ctx: NavContext, path: tuple[int, ...], k: int, reach: float) -> float:
     """The largest turn [rad] the taught route makes from node ``path[k]``'s heading over the
-    nodes after it whose edge begins within ``reach`` metres of it (the next node always), by
+    nodes after it whose edge begins within ``reach`` metres of it (the next node always,
+    over a route edge with positions), by
     the straight distances between their taught odometry positions (:func:`chord`), along
     route edges only (a loop closure joins another run's headings). 0 at the path's last
     node, and where headings or positions are missing.
@@ -279,7 +282,7 @@ def turn_ahead(ctx: NavContext, path: tuple[int, ...], k: int, reach: float) -> 
     for j in range(k + 1, len(path)):
         span = chord(ctx, path, j)
         theta = nodes[path[j]].get("theta")
-        if span is None or theta is None or run > reach:
+        if span is None or theta is None or not math.isfinite(float(theta)) or run > reach:
             break
         run += span
         turn = max(turn, abs(math.remainder(float(theta) - float(theta0), math.tau)))

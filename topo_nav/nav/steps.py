@@ -168,18 +168,20 @@ def _wait(s: NavState, obs: Observation, ctx: NavContext) -> Step:
 
 def _relocalize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """After a failure the robot is still near the node it homed on: the node within a few
-    hops whose keyframe matches best (at least :func:`relocalize_need`); none, a little turn
-    and another look, :data:`~topo_nav.nav.phases.RELOCALIZE_LOOKS` in all (the view that
-    failed may be the one heading's: glare, a person), then global. In a repetitive place
-    (a corridor) this succeeds where global localization cannot tell look-alikes apart."""
+    hops whose usable keyframe matches best (at least :func:`relocalize_need`); none, a
+    little turn and another look, :data:`~topo_nav.nav.phases.RELOCALIZE_LOOKS` in all (one
+    heading's view may fail: glare, a person), then global; a bump fails (backs off, looks
+    near again). In a corridor this succeeds where global localization cannot tell apart."""
+    if obs.collided:
+        return fail(s, obs, ctx, "bumped while re-localizing")
     best, best_inliers = None, relocalize_need(s, ctx) - 1
     for node, cmp in obs.views.items():
-        if cmp.inliers > best_inliers:
+        if cmp.usable and cmp.inliers > best_inliers:
             best, best_inliers = node, cmp.inliers
     if best is not None:
         s, cmd = act(s, ctx, "localize", best, None, 0.0, 0.0)
         return planned(s, best, ctx), cmd
-    if s.attempt + 1 < ph.RELOCALIZE_LOOKS and not obs.collided:
+    if s.attempt + 1 < ph.RELOCALIZE_LOOKS:
         return act(s, ctx, "localize", None, None, 0.0, ph.LOCALIZE_TURN, attempt=s.attempt + 1)
     s, cmd = act(s, ctx, "localize", None, None, 0.0, 0.0)
     return replace(s, phase=Phase.LOCALIZE, attempt=0), cmd
