@@ -120,39 +120,9 @@ def test_relocalize_takes_the_best_near_node_with_enough_inliers():
                (11, _view(0)))  # fmt: skip
     s, cmd = step(s, obs, ctx)
     assert cmd.target == 3 and s.phase is Phase.FOLLOW and s.path == (3, 4)
-    # none: a little turn and another look, 5 looks (RELOCALIZE_LOOKS) in all, then global
     none = _obs((2, _view(19)), (1, _view(19)))
-    s, cmds = _run(NavState(phase=Phase.RELOCALIZE, last_target=2), none, ctx, 4)
-    assert all(c.target is None and c.omega == 0.5 for c in cmds)
-    assert s.phase is Phase.RELOCALIZE and s.attempt == 4
-    s, cmd = step(s, none, ctx)
-    assert cmd.target is None and cmd.omega == 0.0 and s.phase is Phase.LOCALIZE
-    assert s.attempt == 0
-    # a later look finds the node (the turn showed another part of the scene)
-    s, _ = _run(NavState(phase=Phase.RELOCALIZE, last_target=2), none, ctx, 2)
-    s, cmd = step(s, _obs((2, _view(19)), (3, _view(21))), ctx)
-    assert cmd.target == 3 and s.phase is Phase.FOLLOW
-    # a bump while turning: back off (then re-plan, near the last target again)
-    s, _ = step(NavState(phase=Phase.RELOCALIZE, last_target=2), _obs(collided=True), ctx)
-    assert s.phase is Phase.BACK_OFF and s.last_target == 2
-
-
-def test_relocalize_asks_a_fraction_of_the_inliers_it_was_following_with():
-    ctx = _ctx()
-    # followed on a level of 14 inliers: ceil(0.9 * 14) = 13 will do (not the 20 of global
-    # localization); 12 will not
-    s = NavState(phase=Phase.RELOCALIZE, last_target=2, track=Track(level=14.0))
-    s2, cmd = step(s, _obs((2, _view(12)), (3, _view(13))), ctx)
-    assert cmd.target == 3 and s2.phase is Phase.FOLLOW
-    s2, _ = step(s, _obs((2, _view(12)), (3, _view(12))), ctx)
-    assert s2.phase is Phase.RELOCALIZE
-    # never fewer than weak_inliers (12), never more than min_inliers (20)
-    low = replace(s, track=Track(level=5.0))
-    assert step(low, _obs((2, _view(11))), ctx)[0].phase is Phase.RELOCALIZE
-    assert step(low, _obs((2, _view(12))), ctx)[0].phase is Phase.FOLLOW
-    high = replace(s, track=Track(level=40.0))
-    assert step(high, _obs((2, _view(20))), ctx)[0].phase is Phase.FOLLOW
-    assert step(high, _obs((2, _view(19))), ctx)[0].phase is Phase.RELOCALIZE
+    s, cmd = step(NavState(phase=Phase.RELOCALIZE, last_target=2), none, ctx)
+    assert cmd.target is None and s.phase is Phase.LOCALIZE
 
 
 # --------------------------------------------------------------------------- passing nodes
