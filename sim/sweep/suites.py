@@ -127,7 +127,7 @@ _GENERAL: list[tuple[str, str, tuple[str, ...], tuple[float, float], str]] = [
 #: one lighting preset less).
 _NEW_FAMILIES: list[tuple[str, str, tuple[float, float]]] = [
     ("field3", "field:3", (4.49, 9.15)),
-    ("warehouse2", "warehouse:2", (2.21, 11.4)),
+    ("warehouse2", "warehouse:2", (13.88, 11.56)),
     ("plain3", "plain:3", (16.32, 5.35)),
 ]  # fmt: skip
 
