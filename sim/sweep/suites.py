@@ -112,12 +112,14 @@ LOOP_WEST = "1.0,1.0;1.0,12.9;10.25,12.9"
 CAMERA = "gain=1.4,noise=6,blur=0.05,drop=0.05,freeze=0.02"
 #: generalize's maps: (id, world, routes, a point on the taught path with room to detour round
 #: an obstacle there (x, y) [m], the third lighting preset). The random worlds' points lie on
-#: their ``random:3`` routes (taught with seed = the world's), at 45 % of the length.
+#: their ``random:3`` routes (taught with seed = the world's), at 45 % of the length; random1's
+#: at 45 % of the path the runs take to E0 (2.4 m over a loop closure: the route's 45 % point
+#: is off it, and the obstacle runs met nothing).
 _GENERAL: list[tuple[str, str, tuple[str, ...], tuple[float, float], str]] = [
     ("office", "office", (OFFICE,), (3.0, 1.55), "dim"),
     ("two_rooms", "two_rooms", (TWO_ROOMS,), (3.5, 2.55), "bright"),
     ("corridor", "corridor_loop", (CORRIDOR_TURN,), (14.5, 0.75), "side"),
-    ("random1", "random:1", ("random:3",), (7.59, 6.13), "warm"),
+    ("random1", "random:1", ("random:3",), (3.61, 5.75), "warm"),
     ("random3", "random:3", ("random:3",), (9.4, 1.11), "dim"),
     ("random5", "random:5", ("random:3",), (4.31, 7.99), "side"),
 ]  # fmt: skip
@@ -147,10 +149,12 @@ def _general_runs(seed: int, detour: tuple[float, float], third: str) -> list[di
 
 #: holdout's maps: worlds of every family whose seeds no session tuned on, routes as in
 #: generalize (``random:3`` in the random family, ``random:2`` in the others, taught with seed =
-#: the world's), the detour point at 45 % of the route's length, the third lighting preset.
+#: the world's), the detour point at 45 % of the route's length (random12's at 45 % of the
+#: path its runs take to E0, over a loop closure that leaves the route's point aside), the
+#: third lighting preset.
 _HOLDOUT: list[tuple[str, str, tuple[float, float], str | None]] = [
     ("random11", "random:11", (6.35, 1.52), "warm"),
-    ("random12", "random:12", (5.96, 1.92), "side"),
+    ("random12", "random:12", (3.12, 1.48), "side"),
     ("random18", "random:18", (10.84, 1.68), "dim"),
     ("field4", "field:4", (6.9, 17.02), None),
     ("warehouse4", "warehouse:4", (20.48, 18.35), None),
