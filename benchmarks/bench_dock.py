@@ -5,7 +5,7 @@ with the distance (random:11, the holdout case random11: near features on an obs
 right drop out of the inliers 0.2-0.5 m beyond goal E0), and the stop rule of docking
 (``topo_nav.nav.steps._dock``) can then end there: align, "reached", 0.34 m off.
 
-Teaches the holdout case's route as the sweep does (``sim.runs.teach_route`` with the case of
+Teaches the holdout case's route as the sweep does (``sim.sweep.tasks.teach_case`` with the case of
 ``sim.sweep.suites.holdout()``, into a temporary map, or ``--map-out PATH``), or takes a map
 (``--map MAP``: the world from its meta). Then, in a teleported SimRobot in the map's world
 (teach light, no people, no camera effects), at spots on the route line through the goal
@@ -87,27 +87,18 @@ class Spot:
 
 
 def teach_case(case_id: str, map_path: Path) -> tuple[int, float]:
-    """Teach the holdout case ``case_id`` into ``map_path`` as the sweep does
-    (``sim.sweep.tasks.teach_case``: route i labelled S{i}/E{i}, seed ``teach_seed + i``).
-    Returns (panoramas rendered, wall time [s])."""
-    from sim.runs import teach_route
+    """Teach the holdout case ``case_id`` as the sweep does (``sim.sweep.tasks.teach_case``)
+    and write the map to ``map_path``. Returns (nodes, wall time [s])."""
     from sim.sweep.suites import holdout
+    from sim.sweep.tasks import teach_case as sweep_teach
     from topo_nav.errors import InputError
 
     cases = {c.id: c for c in holdout()}
     if case_id not in cases:
         raise InputError(f"expected a holdout case ({', '.join(cases)}), got {case_id!r}")
-    case = cases[case_id]
-    renders = [0]
-
-    def count(pano, event, odometry, gt) -> None:
-        renders[0] += 1
-
-    t0 = time.perf_counter()
-    for i, route in enumerate(case.routes):
-        teach_route(case.world, route, map_path, append=i > 0, label_start=f"S{i}",
-                    label_end=f"E{i}", seed=case.teach_seed + i, observer=count)  # fmt: skip
-    return renders[0], time.perf_counter() - t0
+    taught = sweep_teach(cases[case_id])
+    map_path.write_bytes(taught.map_bytes)
+    return taught.nodes, taught.teach_wall_time
 
 
 def _start_state(ctx):
@@ -309,7 +300,6 @@ def main() -> None:
         ap.error(f"expected --views and --trials >= 1, got {n_views} and {trials}")
 
     wall0 = time.perf_counter()
-    teach_renders = 0
     try:
         with tempfile.TemporaryDirectory(prefix="bench-dock-") as tmp:
             map_path = Path(a.map) if a.map else Path(a.map_out or Path(tmp) / "map.db")
@@ -318,9 +308,9 @@ def main() -> None:
                     raise InputError(f"--map-out {map_path}: the file exists (not overwritten)")
                 if not map_path.parent.is_dir():
                     raise InputError(f"--map-out {map_path}: no such folder")
-                teach_renders, teach_s = teach_case(a.case, map_path)
+                nodes, teach_s = teach_case(a.case, map_path)
                 print(f"taught holdout case {a.case} into {map_path}: {teach_s:.1f} s, "
-                      f"{teach_renders} panoramas")
+                      f"{nodes} nodes")
             else:
                 print(f"map {map_path}")
             figures, spots, renders = dock_study(map_path, a.goal, alongs, a.across, n_views,
@@ -329,8 +319,7 @@ def main() -> None:
         raise SystemExit(f"bench_dock.py: {type(exc).__name__}: {exc}") from None
     report(figures, spots, trials)
     wall = time.perf_counter() - wall0
-    print(f"\nrenders: {teach_renders + renders} ({teach_renders} teaching, {renders} at the "
-          f"spots); wall time {wall:.1f} s")
+    print(f"\npanoramas rendered at the spots: {renders}; wall time {wall:.1f} s")
 
 
 if __name__ == "__main__":

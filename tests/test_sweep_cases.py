@@ -3,7 +3,6 @@ bad field, the content keys, and the suites' sizes (counted, not run)."""
 
 from __future__ import annotations
 
-import itertools
 import math
 import shutil
 from pathlib import Path
@@ -447,26 +446,18 @@ def test_generalize_suites():
     assert len(small) <= 5 and {r.condition for _, r in small} >= {"kidnap", "obstacle"}
 
 
-def _to_polyline(points: list[tuple[float, float]], q: tuple[float, float]) -> float:
-    """The distance [m] from ``q`` to the polyline through ``points``."""
-    best = math.inf
-    for (ax, ay), (bx, by) in itertools.pairwise(points):
-        dx, dy = bx - ax, by - ay
-        t = ((q[0] - ax) * dx + (q[1] - ay) * dy) / max(dx * dx + dy * dy, 1e-12)
-        t = min(1.0, max(0.0, t))
-        best = min(best, math.hypot(ax + t * dx - q[0], ay + t * dy - q[1]))
-    return best
-
-
 def test_each_obstacle_stands_on_the_route_it_is_meant_to_block():
     # the route the teach run drives (its waypoints, drawn as sim.runs.teach_route draws them
     # from the case's teach seed): the robot driving it meets a cylinder of radius r whose
     # centre is nearer than r plus the robot's radius; one farther off tests nothing.
-    # warehouse2's stood 11.7 m away (its obstacle runs "passed" with 0 bumps)
+    # warehouse2's stood 11.7 m away (its obstacle runs "passed" with 0 bumps). Not checked
+    # here: that the path a run plans to its goal keeps to that part of the route (random1's
+    # and random12's did not, over loop closures; that needs the taught map)
     import numpy as np
 
     from sim.robot import read_geometry
     from sim.runs import _route_waypoints
+    from sim.sweep.metrics import distance_to_polyline
     from sim.world import World, resolve_spec
 
     robot = read_geometry().radius
@@ -480,4 +471,5 @@ def test_each_obstacle_stands_on_the_route_it_is_meant_to_block():
                 route = _route_waypoints(world, case.routes[0],
                                          np.random.default_rng(case.teach_seed))  # fmt: skip
             for x, y, r in cylinders:
-                assert _to_polyline(route, (x, y)) < r + robot, (name, case.id, (x, y))
+                gap = float(distance_to_polyline([(x, y)], route)[0])
+                assert gap < r + robot, (name, case.id, (x, y), gap)
