@@ -148,6 +148,43 @@ def test_a_task_lost_with_a_worker_it_had_not_started_on_keeps_its_retry():
     assert _Sweep._not_the_cause(sweep, lost("ran", "tcp://a:1"))
 
 
+def test_a_run_whose_record_was_lost_with_its_worker_is_awaited_again():
+    # a run finished on a worker that died before the client fetched its record (another
+    # task queued there killed it): Dask computes the run again, so the client waits for it
+    # rather than writing an error; a bounded number of times, and never after a time-out
+    from types import SimpleNamespace
+
+    from sim.sweep.engine import REFETCHES, _Sweep, _Task
+
+    class LostRecord:
+        key, status = "run-x", "finished"
+
+        def result(self, timeout=None):
+            self.status = "lost"  # the scheduler learns the worker is gone
+            raise OSError("connection closed")
+
+    tracked: list = []
+    errors: list = []
+    sweep = SimpleNamespace(refetches={}, tasks={}, teach_keys={},
+                            _track=lambda f, t: tracked.append(f),
+                            _failure=lambda f, late: ("lost", None),
+                            error_record=lambda *a: errors.append(a))  # fmt: skip
+    (case,) = smoke()
+    task = _Task("run", case, case.runs[0], 1, None, 60.0, "ckey")
+    fut = LostRecord()
+    for n in range(REFETCHES):
+        fut.status = "finished"
+        _Sweep.handle_run(sweep, fut, task, None)
+        assert tracked == [fut] * (n + 1) and not errors
+    fut.status = "finished"
+    _Sweep.handle_run(sweep, fut, task, None)  # lost once too often: an error record
+    assert len(tracked) == REFETCHES and len(errors) == 1
+    other = LostRecord()
+    other.key = "run-y"
+    _Sweep.handle_run(sweep, other, task, (3.0, "tcp://a:1"))  # timed out: no waiting
+    assert len(tracked) == REFETCHES and len(errors) == 2
+
+
 # -------------------------------------------------------------------- on a real cluster
 
 

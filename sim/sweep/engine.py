@@ -30,6 +30,8 @@ Faults, each one a record with status ``"error"``, the reason and the traceback:
   setting applies first); lost a second time: "worker lost twice: <Dask's KilledWorker>".
   A task lost with a worker it had not started on (Dask had only queued it there: the runs of
   a map often wait on the worker that holds it) is submitted again without using its retry.
+  A run that finished on a worker that died before its record reached the client is not
+  a fault: Dask computes it again and the client waits for that (at most ``REFETCHES`` times).
 
 Resume: records in ``DIR/runs`` whose key matches a run of this sweep are loaded and skipped
 (``rerun_failed``: only those that succeeded), and a map already in ``DIR/maps`` is not taught
@@ -131,6 +133,9 @@ FREE_RESUBMITS = 3
 #: Times a group's map is sent again from DIR/maps after Dask lost it and its recomputation
 #: was killed too.
 RELOADS = 2
+#: Times a finished run whose record was lost with its worker is awaited again (Dask
+#: computes it anew).
+REFETCHES = 2
 
 
 class _Sweep:
@@ -165,6 +170,7 @@ class _Sweep:
         self.teach_keys: dict[str, str] = {}  # case key -> dask key of its current teach
         self.teach_futures: dict[str, Any] = {}  # case key -> its current teach (or map) future
         self.reloads: dict[str, int] = {}
+        self.refetches: dict[str, int] = {}  # dask key -> times its lost record was awaited
         self.attempts: dict[str, int] = {}  # run key -> its latest attempt
         self.stop = threading.Event()
         self.serial = itertools.count()  # Dask keys are unique per submission
@@ -375,8 +381,15 @@ class _Sweep:
         if fut.status == "finished":  # even just past its limit: it has its result
             try:
                 rec = fut.result(timeout=60)
-            except Exception:  # its worker was restarted under it: the time-out stands
+            except Exception:  # its worker died (or was restarted) before the record came
                 rec = None
+            if rec is None and late is None and fut.status not in ("error", "cancelled") \
+                    and self.refetches.get(fut.key, 0) < REFETCHES:
+                # Dask computes it again (a worker that died after this run finished, while
+                # the record was still on it): wait for that, as for a lost map
+                self.refetches[fut.key] = self.refetches.get(fut.key, 0) + 1
+                self._track(fut, task)
+                return
         if rec is not None:
             rec.update(self.timings(fut.key))
             rec["attempts"] = task.attempt
