@@ -466,3 +466,37 @@ def test_a_map_lost_after_its_teach_is_sent_again_from_dir(one_worker, tmp_path)
     assert rec["status"] == "done" and rec["success"], rec["reason"]
     assert rec["attempts"] == 2  # its own worker lost once; the map's loss used no attempt
     assert out.taught == 1
+
+
+def _teach_slowly(marker: Path, phase: str, case_id: str, run_name: str | None) -> None:
+    """Hook: the teach says it started, then takes its time."""
+    if phase == "teach":
+        marker.write_text("")
+        time.sleep(60)
+
+
+@pytest.mark.slow
+def test_a_cluster_left_without_workers_ends_the_sweep(tmp_path, monkeypatch):
+    from sim.sweep import engine
+
+    monkeypatch.setattr(engine, "NO_WORKER_LIMIT", 5.0)
+    marker = tmp_path / "teaching"
+    stack, c = _local_cluster(1)
+    with stack:
+        def close_every_worker() -> None:  # as a nanny that closes instead of restarting
+            deadline = time.monotonic() + 120
+            while not marker.exists() and time.monotonic() < deadline:
+                time.sleep(0.1)
+            c.scale(0)
+
+        thread = threading.Thread(target=close_every_worker, daemon=True)
+        thread.start()
+        t0 = time.monotonic()
+        out = run_sweep(smoke(), tmp_path / "out", scheduler=c.scheduler_address,
+                        hook=functools.partial(_teach_slowly, marker))  # fmt: skip
+        waited = time.monotonic() - t0
+        thread.join(5)
+    assert marker.exists()
+    assert [r["status"] for r in out.records] == ["error", "error"]
+    assert all(r["reason"] == "teach failed: no worker for 5 s" for r in out.records)
+    assert waited < 50  # ended by the missing workers, not by the teach's 60 s sleep

@@ -114,7 +114,7 @@ def prepare(client, version: str) -> None:
     """Check that every worker runs this code (:func:`check_versions`); OpenCV and BLAS on one
     thread in every worker, and check that it took."""
     check_versions(worker_versions(client), version)
-    # the scheduler's task stream (Dask's per-task timings, see _Sweep.timings) records from
+    # the scheduler's task stream (Dask's per-task timings, see task_timings) records from
     # its first use on
     client.sync(client.scheduler.get_task_stream_index)
     client.register_plugin(SingleThreaded(), name=SingleThreaded.name)
@@ -129,3 +129,39 @@ async def end_process() -> None:
     its process at once, a task's hung thread and all. Its nanny, seeing a worker die, starts a
     new one (a worker without a nanny is gone)."""
     os.kill(os.getpid(), signal.SIGKILL)
+
+
+def task_timings(client, key: str) -> dict:
+    """Dask's own timings of a finished task: ``compute_time`` [s] (the compute interval
+    the worker reports), ``transfer_time`` [s] (fetching its inputs, the map, from other
+    workers) and ``overhead`` [s]: the time the scheduler had it assigned to a worker
+    (processing -> memory, the scheduler's clock) less ``compute_time`` (a duration on the
+    worker's clock): the message to the worker, the transfer, deserialising, and the
+    report back. Both are durations on one clock each. None where Dask no longer has them.
+    """
+    out: dict[str, float | None] = {"overhead": None, "transfer_time": None,
+                                    "compute_time": None}  # fmt: skip
+    try:
+        story = client.sync(client.scheduler.get_story, keys_or_stimuli=[key])
+        stream = client.sync(client.scheduler.get_task_stream, count=64)
+    except Exception:
+        return out
+    t_proc = t_mem = None
+    for t in story:
+        if t[0] != key:
+            continue
+        if t[2] == "processing":
+            t_proc = t[-1]
+        elif t[1] == "processing" and t[2] == "memory":
+            t_mem = t[-1]
+    entry = next((r for r in reversed(stream) if r.get("key") == key), None)
+    if entry is None:
+        return out
+    spans = entry.get("startstops") or ()
+    compute = sum(s["stop"] - s["start"] for s in spans if s.get("action") == "compute")
+    out["compute_time"] = compute
+    out["transfer_time"] = sum(s["stop"] - s["start"] for s in spans
+                               if s.get("action") == "transfer")  # fmt: skip
+    if t_proc is not None and t_mem is not None:
+        out["overhead"] = max(0.0, t_mem - t_proc - compute)
+    return out

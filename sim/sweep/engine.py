@@ -14,7 +14,7 @@ port (scheduler, workers, the scheduler's HTTP server) on 127.0.0.1 and chosen f
 ``scheduler`` (or Dask's ``DASK_SCHEDULER_ADDRESS`` / ``scheduler-address`` configuration) a
 running cluster. Every worker must run the client's code (:func:`check_versions`, else
 InputError). No shared file system is assumed: maps and records travel as task results. Each
-run's Dask overhead comes from Dask's own timings (:meth:`_Sweep.timings`).
+run's Dask overhead comes from Dask's own timings (:func:`~sim.sweep.cluster.task_timings`).
 
 Faults, each one a record with status ``"error"``, the reason and the traceback:
 
@@ -32,6 +32,8 @@ Faults, each one a record with status ``"error"``, the reason and the traceback:
   a map often wait on the worker that holds it) is submitted again without using its retry.
   A run that finished on a worker that died before its record reached the client is not
   a fault: Dask computes it again and the client waits for that (at most ``REFETCHES`` times).
+- no worker at all for :data:`NO_WORKER_LIMIT` seconds: every pending task, "no worker for
+  N s".
 
 Resume: records in ``DIR/runs`` whose key matches a run of this sweep are loaded and skipped
 (``rerun_failed``: only those that succeeded), and a map already in ``DIR/maps`` is not taught
@@ -51,7 +53,7 @@ from pathlib import Path
 from typing import Any
 
 from sim.sweep.cases import Case, Run, case_key, code_version, run_key
-from sim.sweep.cluster import connect, end_process
+from sim.sweep.cluster import connect, end_process, task_timings
 from sim.sweep.store import atomic_write, load_records, write_json
 from sim.sweep.tasks import (
     EVENT_TOPIC,
@@ -133,6 +135,8 @@ FREE_RESUBMITS = 3
 #: Times a group's map is sent again from DIR/maps after Dask lost it and its recomputation
 #: was killed too.
 RELOADS = 2
+#: Seconds the cluster may be without any worker before the sweep gives up its pending tasks.
+NO_WORKER_LIMIT = 300.0
 #: Times a finished run whose record was lost with its worker is awaited again (Dask
 #: computes it anew).
 REFETCHES = 2
@@ -170,6 +174,7 @@ class _Sweep:
         self.teach_keys: dict[str, str] = {}  # case key -> dask key of its current teach
         self.teach_futures: dict[str, Any] = {}  # case key -> its current teach (or map) future
         self.reloads: dict[str, int] = {}
+        self.abandoned: str | None = None  # why every pending task was cancelled
         self.refetches: dict[str, int] = {}  # dask key -> times its lost record was awaited
         self.attempts: dict[str, int] = {}  # run key -> its latest attempt
         self.stop = threading.Event()
@@ -245,8 +250,12 @@ class _Sweep:
                 self.starts[msg["key"]] = (str(msg.get("worker")), time.monotonic())
 
     def watchdog(self) -> None:
+        workers_seen = time.monotonic()
         while not self.stop.wait(0.5):
             now = time.monotonic()
+            if self._workers_gone(now, workers_seen):
+                continue
+            workers_seen = now
             with self.lock:
                 late = [(k, w, self.tasks[k]) for k, (w, t0) in self.starts.items()
                         if k in self.tasks and k not in self.timed_out
@@ -269,6 +278,24 @@ class _Sweep:
                     self._wait_gone(w)
                 with contextlib.suppress(Exception):
                     self.client.cancel(task.future)
+
+    def _workers_gone(self, now: float, seen: float) -> bool:
+        """True while the cluster has no worker. After :data:`NO_WORKER_LIMIT` seconds without
+        one, every pending task is cancelled (its record says why) and the sweep ends rather
+        than waiting for ever (the nannies of a loaded local cluster may close instead of
+        starting new workers)."""
+        try:
+            if self.client.scheduler_info()["workers"]:
+                return False
+        except Exception:  # the scheduler does not answer: as good as no worker
+            pass
+        if now - seen > NO_WORKER_LIMIT and self.abandoned is None:
+            self.abandoned = f"no worker for {NO_WORKER_LIMIT:g} s"
+            with self.lock:
+                futures = [t.future for t in self.tasks.values()]
+            with contextlib.suppress(Exception):
+                self.client.cancel(futures)
+        return True
 
     def _wait_gone(self, worker: str, timeout: float = 60.0) -> None:
         """Until the scheduler has removed ``worker`` (its process ended), at most ``timeout``
@@ -391,7 +418,7 @@ class _Sweep:
                 self._track(fut, task)
                 return
         if rec is not None:
-            rec.update(self.timings(fut.key))
+            rec.update(task_timings(self.client, fut.key))
             rec["attempts"] = task.attempt
             self.record(case, run, rec)
             return
@@ -430,46 +457,11 @@ class _Sweep:
         fut = self.teach_futures.get(ckey)
         return fut if fut is not None else self.submit_map(ckey)
 
-    def timings(self, key: str) -> dict:
-        """Dask's own timings of a finished task: ``compute_time`` [s] (the compute interval
-        the worker reports), ``transfer_time`` [s] (fetching its inputs, the map, from other
-        workers) and ``overhead`` [s]: the time the scheduler had it assigned to a worker
-        (processing -> memory, the scheduler's clock) less ``compute_time`` (a duration on the
-        worker's clock): the message to the worker, the transfer, deserialising, and the
-        report back. Both are durations on one clock each. None where Dask no longer has them.
-        """
-        out: dict[str, float | None] = {"overhead": None, "transfer_time": None,
-                                        "compute_time": None}  # fmt: skip
-        try:
-            story = self.client.sync(self.client.scheduler.get_story, keys_or_stimuli=[key])
-            stream = self.client.sync(self.client.scheduler.get_task_stream, count=64)
-        except Exception:
-            return out
-        t_proc = t_mem = None
-        for t in story:
-            if t[0] != key:
-                continue
-            if t[2] == "processing":
-                t_proc = t[-1]
-            elif t[1] == "processing" and t[2] == "memory":
-                t_mem = t[-1]
-        entry = next((r for r in reversed(stream) if r.get("key") == key), None)
-        if entry is None:
-            return out
-        spans = entry.get("startstops") or ()
-        compute = sum(s["stop"] - s["start"] for s in spans if s.get("action") == "compute")
-        out["compute_time"] = compute
-        out["transfer_time"] = sum(s["stop"] - s["start"] for s in spans
-                                   if s.get("action") == "transfer")  # fmt: skip
-        if t_proc is not None and t_mem is not None:
-            out["overhead"] = max(0.0, t_mem - t_proc - compute)
-        return out
-
     def _failure(self, fut, late) -> tuple[str, str | None]:
         if late is not None:
             return f"timed out after {late[0]:g} s", None
         if fut.status == "cancelled":
-            return "cancelled", None
+            return self.abandoned or "cancelled", None
         exc = fut.exception()
         tb = fut.traceback()
         import traceback as tbm
