@@ -285,6 +285,26 @@ def test_dock_that_stalls_far_from_the_goal_goes_on_until_its_time():
     assert cmd is None and s.phase is Phase.ALIGN
 
 
+def test_dock_out_of_time_near_by_the_offset_but_not_by_the_scale_error_is_not_there():
+    # past a route's end the offset can level off below STALL_OFFSET x its limit while the
+    # scale error grows (random:11 0.3-0.5 m past its goal: offset 0.05-0.09, error 0.07-0.17;
+    # benchmarks/bench_dock.py): an offset of 0.04 (< 0.05) and the error 0.10 (above
+    # goal_near_error 0.07) never end docking by the offset rules ...
+    ctx = _ctx()
+    past = _obs((4, _view(60, offset=(0.04, 0.0), error=0.10)))
+    s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3, visited=(4,), last_target=4)
+    s, _ = _run(s, past, ctx, round(P.goal.dock_time / P.dt))
+    assert s.phase is Phase.DOCK
+    # ... and when the time is spent the scale error says it is not at the goal: an arrival
+    # check, re-localize near it (not align, not "reached")
+    s2, _ = step(s, past, ctx)
+    assert s2.phase is Phase.RELOCALIZE and s2.checks == 1 and s2.visited == ()
+    assert "scale error 0.100 (limit 0.070)" in s2.reason
+    # with the checks spent: failed
+    s3, _ = step(replace(s, checks=P.goal.max_checks), past, ctx)
+    assert s3.phase is Phase.FAILED and not s3.reached
+
+
 def test_dock_holds_still_through_unusable_views():
     ctx = _ctx()
     s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)

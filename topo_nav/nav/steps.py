@@ -382,11 +382,13 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     limit = g.dock_offset * ctx.scale.offset_factor
     last = math.inf if s.dock_mean is None else float(np.hypot(*s.dock_mean))
     if s.count >= round(g.dock_time / p.dt):
-        if last > STALL_OFFSET * limit:
-            # out of time still far by the offset: not at the goal yet (an arrival check);
-            # with the checks spent, not at the goal at all
+        e_limit = g.goal_near_error * ctx.scale.error_factor
+        if last > STALL_OFFSET * limit or s.dock_error >= e_limit:
+            # out of time still far by the offset or by the scale error: not at the goal yet
+            # (an arrival check); with the checks spent, not at the goal at all
             why = (f"not at the goal: docking at node {ctx.goal} ended with the offset "
-                   f"{last:.3f} (limit {limit:.3f})")  # fmt: skip
+                   f"{last:.3f} (limit {limit:.3f}) and the scale error {s.dock_error:.3f} "
+                   f"(limit {e_limit:.3f})")  # fmt: skip
             if s.checks < g.max_checks:
                 return not_arrived(s, obs, ctx, why)
             return replace(s, phase=Phase.FAILED, reason=why, visited=s.visited[:-1]), ph.STOP
