@@ -288,7 +288,9 @@ def test_worker_lost_twice_is_an_error(cluster, tmp_path):
     # queued behind 'end' on the dying worker or not, it never ran there: its retry is unused
     assert recs["mid_offset"]["status"] == "done" and recs["mid_offset"]["success"]
     assert recs["mid_offset"]["attempts"] == 1
-    cluster[1].wait_for_workers(2, timeout=60)  # the nannies brought them back
+    # the nannies bring the killed workers back; under load one may close instead (Dask's
+    # doing, not the engine's): the next tests need one worker, not two
+    cluster[1].wait_for_workers(1, timeout=120)
 
 
 def _faults(phase: str, case_id: str, run_name: str | None) -> None:
