@@ -438,6 +438,34 @@ def test_a_time_out_does_not_cost_the_next_task_on_that_worker_its_retry(one_wor
     assert recs["after"]["attempts"] == 1
 
 
+def _sleep_then(seconds: float, value):
+    time.sleep(seconds)
+    return value
+
+
+@pytest.mark.slow
+def test_the_wait_on_a_busy_worker_is_not_dasks_overhead(one_worker):
+    # two tasks on one map-like input, one thread: Dask hands both to the worker at once (they
+    # have a dependency, so worker-saturation does not hold them back) and the second waits
+    # there for the first's 1.5 s. That wait is the worker's queue, not Dask's overhead.
+    with distributed.Client(one_worker, set_as_default=False) as client:
+        client.sync(client.scheduler.get_task_stream_index)  # records from now on, as prepare
+        x = client.submit(_sleep_then, 0.0, 1, key="queue-test-x")
+        a = client.submit(_sleep_then, 1.5, x, key="queue-test-a")
+        b = client.submit(_sleep_then, 1.5, x, key="queue-test-b")
+        client.gather([a, b])
+        (w,) = client.scheduler_info()["workers"]
+        queued = {f.key: clusterlib.worker_queue_time(client, w, f.key) for f in (a, b)}
+        timings = {f.key: clusterlib.task_timings(client, f.key) for f in (a, b)}
+    second = max(queued, key=queued.get)
+    assert queued[second] >= 1.4  # it cannot start before the other's 1.5 s sleep ended
+    assert min(queued.values()) < queued[second]
+    for key, t in timings.items():
+        assert t["compute_time"] >= 1.5
+        assert 0.0 <= t["overhead"] < 0.5 * queued[second], (key, t, queued)
+    assert clusterlib.worker_queue_time(client=None, worker=None, key="any") is None
+
+
 def _lose_the_map(folder: Path, maps: Path, phase: str, case_id: str,
                   run_name: str | None) -> None:  # fmt: skip
     """Hook: the first run, once the client has written the map into DIR/maps, kills its worker

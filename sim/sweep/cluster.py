@@ -135,9 +135,10 @@ def task_timings(client, key: str) -> dict:
     """Dask's own timings of a finished task: ``compute_time`` [s] (the compute interval
     the worker reports), ``transfer_time`` [s] (fetching its inputs, the map, from other
     workers) and ``overhead`` [s]: the time the scheduler had it assigned to a worker
-    (processing -> memory, the scheduler's clock) less ``compute_time`` (a duration on the
-    worker's clock): the message to the worker, the transfer, deserialising, and the
-    report back. Both are durations on one clock each. None where Dask no longer has them.
+    (processing -> memory, the scheduler's clock) less ``compute_time`` and less the time it
+    waited on the worker for a thread (:func:`worker_queue_time`; both durations on the
+    worker's clock): the message to the worker, the transfer, deserialising, and the report
+    back. Every figure is a duration on one clock. None where Dask no longer has them.
     """
     out: dict[str, float | None] = {"overhead": None, "transfer_time": None,
                                     "compute_time": None}  # fmt: skip
@@ -162,6 +163,34 @@ def task_timings(client, key: str) -> dict:
     out["compute_time"] = compute
     out["transfer_time"] = sum(s["stop"] - s["start"] for s in spans
                                if s.get("action") == "transfer")  # fmt: skip
-    if t_proc is not None and t_mem is not None:
-        out["overhead"] = max(0.0, t_mem - t_proc - compute)
+    queued = worker_queue_time(client, entry.get("worker"), key)
+    if t_proc is not None and t_mem is not None and queued is not None:
+        out["overhead"] = max(0.0, t_mem - t_proc - compute - queued)
     return out
+
+
+def worker_queue_time(client, worker: str | None, key: str) -> float | None:
+    """How long the task ``key`` waited on ``worker`` for a free thread [s]: from its last
+    transition to ``ready`` to ``executing``, on the worker's clock (its transitions log).
+    A task with dependencies is handed to a worker as soon as they exist, a busy one too
+    (``worker-saturation`` queues only tasks without dependencies on the scheduler), so a run
+    whose map has just been taught can wait there behind another run. None where the worker
+    is gone or no longer has the log."""
+    if worker is None:
+        return None
+
+    def story(dask_worker):  # local: pickled by value, runs without topo-nav
+        return [t[1:3] + t[-1:] for t in dask_worker.state.story(key)
+                if len(t) >= 6 and t[0] == key]  # (start, finish, time) of each transition
+
+    try:
+        steps = client.run(story, workers=[worker])[worker]
+    except Exception:
+        return None
+    t_ready = queued = None
+    for start, finish, when in steps:
+        if finish == "ready":
+            t_ready = when
+        elif finish == "executing":  # the last start counts
+            queued = when - t_ready if start == "ready" and t_ready is not None else 0.0
+    return None if queued is None else max(0.0, queued)  # None: the log lost its start
