@@ -136,9 +136,10 @@ def task_timings(client, key: str) -> dict:
     the worker reports), ``transfer_time`` [s] (fetching its inputs, the map, from other
     workers) and ``overhead`` [s]: the time the scheduler had it assigned to a worker
     (processing -> memory, the scheduler's clock) less ``compute_time`` and less the time it
-    waited on the worker for a thread (:func:`worker_queue_time`; both durations on the
-    worker's clock): the message to the worker, the transfer, deserialising, and the report
-    back. Every figure is a duration on one clock. None where Dask no longer has them.
+    waited on the worker before it started, but for the transfer (:func:`worker_queue_time`;
+    durations on the worker's clock): the message to the worker, the transfer, deserialising,
+    and the report back. Every figure is a duration on one clock. None where Dask no longer
+    has them.
     """
     out: dict[str, float | None] = {"overhead": None, "transfer_time": None,
                                     "compute_time": None}  # fmt: skip
@@ -165,32 +166,35 @@ def task_timings(client, key: str) -> dict:
                                if s.get("action") == "transfer")  # fmt: skip
     queued = worker_queue_time(client, entry.get("worker"), key)
     if t_proc is not None and t_mem is not None and queued is not None:
-        out["overhead"] = max(0.0, t_mem - t_proc - compute - queued)
+        # the wait on the worker holds the transfer: that one counts as overhead
+        out["overhead"] = max(0.0, t_mem - t_proc - compute - queued + out["transfer_time"])
     return out
 
 
 def worker_queue_time(client, worker: str | None, key: str) -> float | None:
-    """How long the task ``key`` waited on ``worker`` for a free thread [s]: from its last
-    transition to ``ready`` to ``executing``, on the worker's clock (its transitions log).
-    A task with dependencies is handed to a worker as soon as they exist, a busy one too
-    (``worker-saturation`` queues only tasks without dependencies on the scheduler), so a run
-    whose map has just been taught can wait there behind another run. None where the worker
-    is gone or no longer has the log."""
+    """How long the task ``key`` waited on ``worker`` before it started [s]: from its arrival
+    (the worker's last ``compute-task`` for it) to ``executing``, on the worker's clock (its
+    transitions log), the fetch of its inputs included. A task with dependencies is handed to
+    a worker as soon as they exist, a busy one too (``worker-saturation`` queues only tasks
+    without dependencies on the scheduler), so a run whose map has just been taught can wait
+    there behind another run, for its thread and for the fetch of its map (a worker running a
+    task serves its event loop slowly). None where the worker is gone or no longer has the
+    log."""
     if worker is None:
         return None
 
     def story(dask_worker):  # local: pickled by value, runs without topo-nav
-        return [t[1:3] + t[-1:] for t in dask_worker.state.story(key)
-                if len(t) >= 6 and t[0] == key]  # (start, finish, time) of each transition
+        return [(t[1], t[2] if len(t) >= 6 else None, t[-1])
+                for t in dask_worker.state.story(key) if t[0] == key]
 
     try:
         steps = client.run(story, workers=[worker])[worker]
     except Exception:
         return None
-    t_ready = queued = None
-    for start, finish, when in steps:
-        if finish == "ready":
-            t_ready = when
-        elif finish == "executing":  # the last start counts
-            queued = when - t_ready if start == "ready" and t_ready is not None else 0.0
+    arrived = queued = None
+    for first, finish, when in steps:  # (event or start state, end state or None, time)
+        if first == "compute-task":
+            arrived = when
+        elif finish == "executing" and arrived is not None:  # the last start counts
+            queued = when - arrived
     return None if queued is None else max(0.0, queued)  # None: the log lost its start
