@@ -455,15 +455,34 @@ def test_the_wait_on_a_busy_worker_is_not_dasks_overhead(one_worker):
         b = client.submit(_sleep_then, 1.5, x, key="queue-test-b")
         client.gather([a, b])
         (w,) = client.scheduler_info()["workers"]
-        queued = {f.key: clusterlib.worker_queue_time(client, w, f.key) for f in (a, b)}
+        spans = {f.key: clusterlib.worker_spans(client, w, f.key) for f in (a, b)}
         timings = {f.key: clusterlib.task_timings(client, f.key) for f in (a, b)}
-    second = max(queued, key=queued.get)
-    assert queued[second] >= 1.4  # it cannot start before the other's 1.5 s sleep ended
-    assert min(queued.values()) < queued[second]
+    waited = {k: v[0] for k, v in spans.items()}
+    second = max(waited, key=waited.get)
+    assert waited[second] >= 1.4  # it cannot start before the other's 1.5 s sleep ended
+    assert min(waited.values()) < waited[second]
     for key, t in timings.items():
-        assert t["compute_time"] >= 1.5
-        assert 0.0 <= t["overhead"] < 0.5 * queued[second], (key, t, queued)
-    assert clusterlib.worker_queue_time(client=None, worker=None, key="any") is None
+        assert t["compute_time"] >= 1.5 and spans[key][1] >= t["compute_time"] - 0.01
+        assert 0.0 <= t["overhead"] < 0.5 * waited[second], (key, t, spans)
+    assert clusterlib.worker_spans(client=None, worker=None, key="any") is None
+
+
+@pytest.mark.slow
+def test_a_task_moved_between_workers_counts_no_queue_as_overhead(cluster):
+    # six 1 s tasks on one input, two single-threaded workers: Dask sends them all to the
+    # worker that holds the input and steals some for the other (if a nanny has not closed it),
+    # so the scheduler had most 'processing' for 1-3 s or more, queued; the overhead is what
+    # the task itself cost beyond its compute, not that
+    _, client = cluster
+    client.sync(client.scheduler.get_task_stream_index)
+    x = client.submit(_sleep_then, 0.0, 1, key="steal-test-x", pure=False)
+    fs = [client.submit(_sleep_then, 1.0, x, key=f"steal-test-{i}", pure=False)
+          for i in range(6)]  # fmt: skip
+    client.gather(fs)
+    timings = [clusterlib.task_timings(client, f.key) for f in fs]
+    for t in timings:
+        assert t["compute_time"] >= 1.0
+        assert 0.0 <= t["overhead"] < 0.25 * t["compute_time"], timings
 
 
 def _lose_the_map(folder: Path, maps: Path, phase: str, case_id: str,

@@ -132,30 +132,23 @@ async def end_process() -> None:
 
 
 def task_timings(client, key: str) -> dict:
-    """Dask's own timings of a finished task: ``compute_time`` [s] (the compute interval
-    the worker reports), ``transfer_time`` [s] (fetching its inputs, the map, from other
-    workers) and ``overhead`` [s]: the time the scheduler had it assigned to a worker
-    (processing -> memory, the scheduler's clock) less ``compute_time`` and less the time it
-    waited on the worker before it started, but for the transfer (:func:`worker_queue_time`;
-    durations on the worker's clock): the message to the worker, the transfer, deserialising,
-    and the report back. Every figure is a duration on one clock. None where Dask no longer
-    has them.
+    """Dask's own timings of a finished task, each a duration on one machine's clock:
+    ``compute_time`` [s] (the compute interval the worker reports), ``transfer_time`` [s]
+    (fetching its inputs, the map, from other workers) and ``overhead`` [s]: on the worker
+    that ran it, the time from its start (``executing``) to its result stored (``memory``)
+    beyond ``compute_time`` (deserialising the task, storing the result), plus the transfer
+    (:func:`worker_spans`). What it waited on workers before it started is not overhead: Dask
+    hands a task with dependencies to a worker as soon as they exist, busy or not, and may
+    move it to another later (work stealing), so the scheduler's ``processing`` interval
+    holds minutes of queueing in a sweep of many maps. The scheduler's messages (a few ms on
+    one machine) are not in it either. None where Dask no longer has them.
     """
     out: dict[str, float | None] = {"overhead": None, "transfer_time": None,
                                     "compute_time": None}  # fmt: skip
     try:
-        story = client.sync(client.scheduler.get_story, keys_or_stimuli=[key])
         stream = client.sync(client.scheduler.get_task_stream, count=64)
     except Exception:
         return out
-    t_proc = t_mem = None
-    for t in story:
-        if t[0] != key:
-            continue
-        if t[2] == "processing":
-            t_proc = t[-1]
-        elif t[1] == "processing" and t[2] == "memory":
-            t_mem = t[-1]
     entry = next((r for r in reversed(stream) if r.get("key") == key), None)
     if entry is None:
         return out
@@ -164,22 +157,19 @@ def task_timings(client, key: str) -> dict:
     out["compute_time"] = compute
     out["transfer_time"] = sum(s["stop"] - s["start"] for s in spans
                                if s.get("action") == "transfer")  # fmt: skip
-    queued = worker_queue_time(client, entry.get("worker"), key)
-    if t_proc is not None and t_mem is not None and queued is not None:
-        # the wait on the worker holds the transfer: that one counts as overhead
-        out["overhead"] = max(0.0, t_mem - t_proc - compute - queued + out["transfer_time"])
+    times = worker_spans(client, entry.get("worker"), key)
+    if times is not None:
+        out["overhead"] = max(0.0, times[1] - compute) + out["transfer_time"]
     return out
 
 
-def worker_queue_time(client, worker: str | None, key: str) -> float | None:
-    """How long the task ``key`` waited on ``worker`` before it started [s]: from its arrival
-    (the worker's last ``compute-task`` for it) to ``executing``, on the worker's clock (its
-    transitions log), the fetch of its inputs included. A task with dependencies is handed to
-    a worker as soon as they exist, a busy one too (``worker-saturation`` queues only tasks
-    without dependencies on the scheduler), so a run whose map has just been taught can wait
-    there behind another run, for its thread and for the fetch of its map (a worker running a
-    task serves its event loop slowly). None where the worker is gone or no longer has the
-    log."""
+def worker_spans(client, worker: str | None, key: str) -> tuple[float, float] | None:
+    """``(waited, executed)`` [s] of the task ``key`` on ``worker``, from the worker's own
+    transitions log (its clock): from its arrival there (the last ``compute-task``) to
+    ``executing``, its thread and the fetch of its inputs awaited (a worker busy with a run
+    serves its event loop slowly: generalize's office in dim light waited 41 s there for a
+    17 ms transfer), and from ``executing`` to ``memory``. None where the worker is gone or
+    its log no longer holds the task."""
     if worker is None:
         return None
 
@@ -191,10 +181,14 @@ def worker_queue_time(client, worker: str | None, key: str) -> float | None:
         steps = client.run(story, workers=[worker])[worker]
     except Exception:
         return None
-    arrived = queued = None
+    arrived = started = done = None
     for first, finish, when in steps:  # (event or start state, end state or None, time)
         if first == "compute-task":
-            arrived = when
-        elif finish == "executing" and arrived is not None:  # the last start counts
-            queued = when - arrived
-    return None if queued is None else max(0.0, queued)  # None: the log lost its start
+            arrived, started, done = when, None, None
+        elif finish == "executing":
+            started = when
+        elif first == "executing" and finish == "memory":
+            done = when
+    if arrived is None or started is None or done is None:
+        return None
+    return max(0.0, started - arrived), max(0.0, done - started)
