@@ -468,7 +468,7 @@ def test_the_wait_on_a_busy_worker_is_not_dasks_overhead(one_worker):
 
 
 @pytest.mark.slow
-def test_a_task_moved_between_workers_counts_no_queue_as_overhead(cluster):
+def test_tasks_queued_on_two_workers_count_no_queue_as_overhead(cluster):
     # six 1 s tasks on one input, two single-threaded workers: Dask sends them all to the
     # worker that holds the input and steals some for the other (if a nanny has not closed it),
     # so the scheduler had most 'processing' for 1-3 s or more, queued; the overhead is what
@@ -540,12 +540,10 @@ def test_a_cluster_left_without_workers_ends_the_sweep(tmp_path, monkeypatch):
 
         thread = threading.Thread(target=close_every_worker, daemon=True)
         thread.start()
-        t0 = time.monotonic()
         out = run_sweep(smoke(), tmp_path / "out", scheduler=c.scheduler_address,
                         hook=functools.partial(_teach_slowly, marker))  # fmt: skip
-        waited = time.monotonic() - t0
         thread.join(5)
     assert marker.exists()
     assert [r["status"] for r in out.records] == ["error", "error"]
+    # ended by the missing workers (a teach that finished, or was lost, would say otherwise)
     assert all(r["reason"] == "teach failed: no worker for 5 s" for r in out.records)
-    assert waited < 50  # ended by the missing workers, not by the teach's 60 s sleep

@@ -380,9 +380,9 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
     align = replace(s, phase=Phase.ALIGN, count=0, lost=0, turn_left=None)
     limit = g.dock_offset * ctx.scale.offset_factor
+    e_limit = g.goal_near_error * ctx.scale.error_factor
     last = math.inf if s.dock_mean is None else float(np.hypot(*s.dock_mean))
     if s.count >= round(g.dock_time / p.dt):
-        e_limit = g.goal_near_error * ctx.scale.error_factor
         if last > STALL_OFFSET * limit or s.dock_error >= e_limit:
             # out of time still far by the offset or by the scale error: not at the goal yet
             # (an arrival check); with the checks spent, not at the goal at all
@@ -419,7 +419,7 @@ def _dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         else:
             since += 1
     near = pair < limit or (since >= g.settle_cycles and pair < STALL_OFFSET * limit)
-    if near and error < g.goal_near_error * ctx.scale.error_factor:
+    if near and error < e_limit:
         return align, None
     # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
     ux, uy = toward_keyframe(mean, steering.heading_now(cmp.rotation, s.omega, obs.latency))
