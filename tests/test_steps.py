@@ -17,11 +17,12 @@ import networkx as nx
 import numpy as np
 import pytest
 
+from topo_nav.nav.arrival import dock_progress
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
 from topo_nav.nav.phases import Command, Look, NavContext, NavState, Observation, Phase, Track
 from topo_nav.nav.scene import SceneScale
-from topo_nav.nav.steps import dock_progress, needs, step
+from topo_nav.nav.steps import needs, step
 
 P = NavParams()
 DT = P.dt  # 0.2 s
