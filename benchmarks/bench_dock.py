@@ -3,13 +3,16 @@
 Past the end of a route the bearing-parallax offset from the goal keyframe can stop growing
 with the distance (random:11, the holdout case random11: near features on an obstacle to the
 right drop out of the inliers 0.2-0.5 m beyond goal E0), and the stop rule of docking
-(``topo_nav.nav.steps._dock``) can then end there: align, "reached", 0.34 m off.
+(``topo_nav.nav.arrival.dock``) can then end there: align, "reached", 0.34 m off.
 
 Teaches the holdout case's route as the sweep does (``sim.sweep.tasks.teach_case`` with the case of
 ``sim.sweep.suites.holdout()``, into a temporary map, or ``--map-out PATH``), or takes a map
 (``--map MAP``: the world from its meta). Then, in a teleported SimRobot in the map's world
 (teach light, no people, no camera effects), at spots on the route line through the goal
 (its ground-truth pose and taught heading; ``--along`` offsets, ``--across`` to the left):
+
+With ``--lighting PRESET`` the world is under other light than the teach run's (as
+``topo-nav goto --lighting``); the goal's keyframe is the teach run's.
 
 (a) the view at the spot with the taught heading, as ``Navigator.observe`` compares it with
     the goal keyframe (exposure matched as a whole to the goal, the navigator's view features):
@@ -19,16 +22,18 @@ Teaches the holdout case's route as the sweep does (``sim.sweep.tasks.teach_case
     from ``scene_scale`` as ``Navigator.goto`` computes them;
 (b) the stop rule held in place: ``--views`` views per spot (+-3 cm, the heading +-0.4 rad,
     drawn with a seeded generator) and ``--trials`` dockings from a fresh start, each cycle a
-    view drawn from them and stepped through ``steps._dock`` (the robot does not move: it
+    view drawn from them and stepped through ``arrival.dock`` (the robot does not move: it
     creeps but makes no net progress). Per spot, the share of dockings that ended (handed
     over to align) and by which branch: the offset below the limit (limit), a stall below
     ``STALL_OFFSET`` x the limit (stall), out of time below it (time), views too weak to steer
     by (lost); and the share that failed (out of time above it: not at the goal). A fix of
     the stop rule should drive "ended" to 0 beyond 0.2 m and keep it near 1 at the goal.
+    With them the scale error the stop rule weighs, the larger of two views in a row
+    (median and 90th percentile over pairs of the spot's usable views).
 
 Run: ``python benchmarks/bench_dock.py [--map MAP | --map-out PATH] [--case random11]
-[--goal E0] [--along -0.4:0.5:0.1] [--across 0] [--views 20] [--trials 300] [--seed 17]
-[--quick]``.
+[--goal E0] [--along -0.4:0.5:0.1] [--across 0] [--lighting PRESET] [--views 20]
+[--trials 300] [--seed 17] [--quick]``.
 """
 
 from __future__ import annotations
@@ -115,11 +120,12 @@ def _start_state(ctx):
 
 def dock_once(views, ctx, no_stall, s0, rng) -> str:
     """One docking held in place: each cycle a view drawn from ``views``, stepped through
-    ``steps._dock`` until it leaves docking. The outcome: a branch of :data:`BRANCHES` (the
+    ``arrival.dock`` until it leaves docking. The outcome: a branch of :data:`BRANCHES` (the
     limit and the stall told apart by the same step without stalls, ``no_stall``), or
     "fail"."""
+    from topo_nav.nav.arrival import dock
     from topo_nav.nav.phases import Observation, Phase
-    from topo_nav.nav.steps import _dock, needs
+    from topo_nav.nav.steps import needs
 
     n_max = round(ctx.params.goal.dock_time / ctx.params.dt)
     s = s0
@@ -127,7 +133,7 @@ def dock_once(views, ctx, no_stall, s0, rng) -> str:
         look = needs(s, ctx)
         view = views[rng.integers(len(views))] if look is not None else None
         obs = Observation(views={ctx.goal: view}) if view is not None else Observation()
-        prev, (s, _cmd) = s, _dock(s, obs, ctx)
+        prev, (s, _cmd) = s, dock(s, obs, ctx)
         if s.phase is Phase.DOCK:
             continue
         if s.phase is not Phase.ALIGN:
@@ -136,31 +142,35 @@ def dock_once(views, ctx, no_stall, s0, rng) -> str:
             return "time"
         if not view.usable or not view.offset.any():
             return "lost"
-        return "limit" if _dock(prev, obs, no_stall)[0].phase is Phase.ALIGN else "stall"
+        return "limit" if dock(prev, obs, no_stall)[0].phase is Phase.ALIGN else "stall"
     raise RuntimeError(f"docking did not end in {n_max + 2} cycles")
 
 
 def dock_study(map_path: str | Path, goal: str, alongs: list[float], across: float,
-               n_views: int, trials: int, seed: int) -> tuple[dict, list[Spot], int]:
-    """The route-line views and the held dockings at each spot (see the module docstring).
+               n_views: int, trials: int, seed: int,
+               lighting: str | None = None) -> tuple[dict, list[Spot], int]:  # fmt: skip
+    """The route-line views and the held dockings at each spot (see the module docstring),
+    under the light ``lighting`` (a ``--lighting`` spec; None: the teach run's).
     Returns (the map's and the thresholds' figures, the spots, panoramas rendered).
 
     Raises:
         MapFileError: ``map_path`` is not a map.
-        InputError: the map has no node ``goal``, or no ground-truth pose for it.
+        InputError: the map has no node ``goal``, or no ground-truth pose for it; a bad
+            lighting spec.
     """
     import numpy as np
 
+    from sim.conditions import parse_conditions, repeat_spec
     from sim.robot import SimRobot
     from sim.world import World, resolve_spec
     from topo_nav.errors import InputError
     from topo_nav.nav import phases
+    from topo_nav.nav.arrival import STALL_OFFSET
     from topo_nav.nav.map import TopoMap
     from topo_nav.nav.navigate import Navigator
     from topo_nav.nav.params import NavParams
     from topo_nav.nav.phases import NavContext
     from topo_nav.nav.scene import scene_scale
-    from topo_nav.nav.steps import STALL_OFFSET
 
     rng_views = np.random.default_rng([seed, 0])
     rng_trials = np.random.default_rng([seed, 1])
@@ -175,7 +185,9 @@ def dock_study(map_path: str | Path, goal: str, alongs: list[float], across: flo
         gx, gy, gth = info.gt_pose
         ex, ey = math.cos(gth), math.sin(gth)  # along the route (the taught heading)
         lx, ly = -ey, ex  # to its left
-        with World(resolve_spec(tm.meta["world"])) as world:
+        spec = repeat_spec(resolve_spec(tm.meta["world"]), parse_conditions(lighting=lighting),
+                           (gx, gy), 0.0)  # fmt: skip
+        with World(spec) as world:
             sim = SimRobot(world, (gx, gy, gth), None, seed=seed)
             try:
                 robot = PoseRobot(sim)
@@ -211,7 +223,8 @@ def dock_study(map_path: str | Path, goal: str, alongs: list[float], across: flo
                 sim.close()
         limit = g.dock_offset * scale.offset_factor
         figures = dict(
-            world=tm.meta["world"], goal=goal_id, label=info.label, pose=(gx, gy, gth),
+            world=tm.meta["world"], lighting=lighting, goal=goal_id, label=info.label,
+            pose=(gx, gy, gth),
             nodes=len(tm), keyframe_features=len(nav.keyframe(goal_id)), limit=limit,
             stall_limit=STALL_OFFSET * limit,
             err_thr=g.goal_near_error * scale.error_factor,
@@ -236,12 +249,14 @@ def report(figures: dict, spots: list[Spot], trials: int) -> None:
 
     f = figures
     lim, stall, thr = f["limit"], f["stall_limit"], f["err_thr"]
-    print(f"world {f['world']}, goal node {f['goal']} ({f['label']}) of {f['nodes']} at "
+    light = f" under {f['lighting']}" if f["lighting"] else ""
+    print(f"world {f['world']}{light}, goal node {f['goal']} ({f['label']}) of {f['nodes']} at "
           f"({f['pose'][0]:.3f}, {f['pose'][1]:.3f}, {f['pose'][2]:.4f}), "
           f"{f['keyframe_features']} keyframe features")  # fmt: skip
     per_m = "none" if f["offset_per_m"] is None else f"{f['offset_per_m']:.3f}"
+    e_per_m = "none" if f["error_per_m"] is None else f"{f['error_per_m']:.3f}"
     print(f"offset limit {lim:.3f} (stall {stall:.3f}), error threshold {thr:.4f}; "
-          f"offset per m {per_m}; docking {f['cycles']} cycles")
+          f"offset per m {per_m}, error per m {e_per_m}; docking {f['cycles']} cycles")
     print("\n(a) the view with the taught heading on the route line (along > 0: past the goal)")
     print("  along  across  free  inliers  |offset|  along-off  error  "
           "<limit  <stall  error<thr")
@@ -256,17 +271,20 @@ def report(figures: dict, spots: list[Spot], trials: int) -> None:
               + ("" if v.usable else "  (not usable)"))  # fmt: skip
     print(f"\n(b) docking held at the spot: {trials} dockings of views drawn from the jittered "
           f"ones (+-{JITTER_XY:.2f} m, heading +-{JITTER_TH} rad)")
-    print("  along  views usable  med |off|  med error  ended    by: limit  stall   time   lost"
-          "   failed")
+    print("  along  views usable  med |off|  med error  2 views: med  p90  ended    by: limit"
+          "  stall   time   lost   failed")
     for sp in spots:
         n = sum(sp.outcomes.values())
         use = [v for v in sp.views if v.usable]
         med_off = float(np.median([np.hypot(*v.offset) for v in use])) if use else math.nan
         med_err = float(np.median([v.error for v in use])) if use else math.nan
+        errs = np.array([v.error for v in use])
+        pairs = np.maximum.outer(errs, errs)[~np.eye(len(errs), dtype=bool)]
+        two = np.percentile(pairs, [50, 90]) if pairs.size else (math.nan, math.nan)
         frac = {k: (c / n if n else math.nan) for k, c in sp.outcomes.items()}
         ended = sum(frac[k] for k in BRANCHES)
         print(f"  {sp.along:+.2f}  {len(sp.views):>5} {len(use):>6}  {med_off:9.3f}  "
-              f"{med_err:9.3f}  {ended:5.2f}       "
+              f"{med_err:9.3f}  {two[0]:12.3f} {two[1]:5.3f}  {ended:5.2f}       "
               + "  ".join(f"{frac[k]:5.2f}" for k in BRANCHES)
               + f"  {frac['fail']:7.2f}")  # fmt: skip
 
@@ -285,6 +303,8 @@ def main() -> None:
                     help="spots along the route from the goal [m]: a:b:step or a,b,c "
                          "(default -0.4:0.5:0.1; --quick -0.3,0,0.2,0.4)")
     ap.add_argument("--across", type=float, default=0.0, help="the spots' offset to the left [m]")
+    ap.add_argument("--lighting", default=None,
+                    help="repeat under other light: a preset (low_sun, dusk, ...) or field=value")
     ap.add_argument("--views", type=int, default=None,
                     help="jittered views per spot (default 20; --quick 8)")
     ap.add_argument("--trials", type=int, default=None,
@@ -314,7 +334,7 @@ def main() -> None:
             else:
                 print(f"map {map_path}")
             figures, spots, renders = dock_study(map_path, a.goal, alongs, a.across, n_views,
-                                                 trials, a.seed)  # fmt: skip
+                                                 trials, a.seed, a.lighting)  # fmt: skip
     except TopoNavError as exc:
         raise SystemExit(f"bench_dock.py: {type(exc).__name__}: {exc}") from None
     report(figures, spots, trials)
