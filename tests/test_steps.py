@@ -17,7 +17,7 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from topo_nav.nav.arrival import align_cycles, dock_progress
+from topo_nav.nav.arrival import dock_progress
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
 from topo_nav.nav.phases import Command, Look, NavContext, NavState, Observation, Phase, Track
@@ -371,13 +371,11 @@ def test_dock_holds_still_through_unusable_views():
     s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
     s, cmd = step(s, _obs((4, _view(60, offset=(0.3, 0.0)))), ctx)  # backing to the goal
     assert cmd.v == pytest.approx(-P.goal.dock_speed)
-    # a view with too few inliers says nothing of the goal: stand still, not "arrived"; from
-    # the second in a row, turn on the spot at 0.5 rad/s (WEAK_VIEW_TURN: standing still
-    # the robot would see the same view again); lost_cycles 8 in a row at most: 7 cycles ...
+    # a view with too few inliers says nothing of the goal: stand still, not "arrived";
+    # lost_cycles 8 in a row at most: 7 still cycles ...
     lost = _obs((4, _view(3, usable=False)))
     s, cmds = _run(s, lost, ctx, P.recovery.lost_cycles - 1)
-    assert [(c.label, c.v, c.omega) for c in cmds] == [("dock", 0.0, 0.0)] + [
-        ("dock", 0.0, 0.5)] * (P.recovery.lost_cycles - 2)
+    assert all((c.label, c.v, c.omega) == ("dock", 0.0, 0.0) for c in cmds)
     assert s.phase is Phase.DOCK and s.count == P.recovery.lost_cycles
     # ... a usable view again: docking goes on from its mean toward the two views' median,
     # 0.3 + 0.3 * (0.275 - 0.3) = 0.2925
@@ -431,11 +429,8 @@ def test_align_fails_after_lost_cycles():
     ctx = _ctx()
     s = NavState(phase=Phase.ALIGN, visited=(4,), last_target=4)
     lost = _obs((4, _view(3, usable=False)))
-    # 7 cycles: still, then turning 0.5 rad/s for another look (no turn is measured yet)
-    s, cmds = _run(s, lost, ctx, P.recovery.lost_cycles - 1)
-    assert all(c.label == "align" for c in cmds) and s.phase is Phase.ALIGN
-    assert [c.omega for c in cmds] == [0.0] + [0.5] * (P.recovery.lost_cycles - 2)
-    assert s.turn_left is None
+    s, cmds = _run(s, lost, ctx, P.recovery.lost_cycles - 1)  # 7 still cycles
+    assert all(c.label == "align" and c.omega == 0.0 for c in cmds) and s.phase is Phase.ALIGN
     s, cmd = step(s, lost, ctx)  # the 8th: fails (the goal stays visited), re-localize
     assert cmd.wait is False and s.phase is Phase.RELOCALIZE
     assert s.reason == "heading alignment at node 4 failed" and s.visited == (4,)
@@ -458,17 +453,7 @@ def test_align_turns_on_through_lost_views():
     # until 0.7 ** k < 3 deg = 0.0524 rad: k = 9 (0.0404); then still, and the losses count
     s, cmds = _run(s, lost, ctx, 5)
     assert cmds[-1].omega == 0.0 and cmds[-2].omega != 0.0 and s.lost == 1
-    # the second loss turns 0.1 rad on for another look (0.1404 left: more than 3 deg, turned
-    # back by dead reckoning, the losses counted only while within 3 deg) ...
-    s, cmd = step(s, lost, ctx)
-    assert cmd.omega == 0.5 and s.lost == 2 and s.turn_left == pytest.approx(0.0404, abs=1e-4)
-    s, cmd = step(s, lost, ctx)
-    assert cmd.omega == pytest.approx(-1.5 * 0.1404, abs=1e-3) and s.lost == 2
-    # ... and after lost_cycles 8 losses the alignment fails, within align_cycles
-    for _ in range(align_cycles(ctx)):
-        s, _ = step(s, lost, ctx)
-        if s.phase is not Phase.ALIGN:
-            break
+    s, _ = _run(s, lost, ctx, P.recovery.lost_cycles - 1)
     assert s.phase is Phase.RELOCALIZE and s.reason == "heading alignment at node 4 failed"
 
 

@@ -26,8 +26,8 @@ from topo_nav.nav.phases import NavContext, NavState, Observation, Phase
 from topo_nav.nav.stepkit import Step, act, fail
 
 __all__ = [
-    "DOCK_PROGRESS", "DOCK_VIEWS", "STALL_ERROR", "STALL_OFFSET", "WEAK_VIEW_TURN", "align",
-    "align_cycles", "arrival_rival", "check", "check_nodes", "dock", "dock_progress", "not_arrived",
+    "DOCK_PROGRESS", "DOCK_VIEWS", "STALL_ERROR", "STALL_OFFSET", "align", "align_cycles",
+    "arrival_rival", "check", "check_nodes", "dock", "dock_progress", "not_arrived",
 ]
 
 
@@ -59,14 +59,6 @@ STALL_OFFSET = 2.0
 #: limit keeps the whole threshold (``docs/teach.md``, "A stall is an arrival only where the
 #: scale error says so clearly").
 STALL_ERROR = 0.5
-
-#: Turn rate [rad/s] of docking and the alignment from the second too-weak view in a row on
-#: (``phases.LOCALIZE_TURN``, 0.1 rad a cycle): standing still, the robot sees the same view
-#: again. The office in low sun: docking at its goal, 5-8 inliers at one heading for 8 cycles
-#: held still, then the alignment as many, failed; re-localized and docked again twice the
-#: same way, each time farther off, it ended "not localized" 1.02 m away. One view's inliers
-#: swing 2-3x with a degree of turn.
-WEAK_VIEW_TURN = ph.LOCALIZE_TURN
 
 #: Docking views whose offsets' median the running mean follows.
 DOCK_VIEWS = 5
@@ -129,14 +121,11 @@ def dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     cmp = obs.views[ctx.goal]
     if not cmp.usable or not cmp.offset.any():
         # a view too weak to steer by says nothing of where the goal is: hold still through
-        # it (a person passing), then turn on the spot (the place kept: another heading is
-        # another sampling of the scene, see WEAK_VIEW_TURN), ``lost_cycles`` in a row at
-        # most (then align, which decides)
+        # it, ``lost_cycles`` in a row at most (then align, which decides)
         lost = s.lost + 1
         if lost >= ctx.params.recovery.lost_cycles:
             return aligning, None
-        omega = WEAK_VIEW_TURN if lost > 1 else 0.0
-        return act(s, ctx, "dock", ctx.goal, cmp, 0.0, omega, count=s.count + 1, lost=lost,
+        return act(s, ctx, "dock", ctx.goal, cmp, 0.0, 0.0, count=s.count + 1, lost=lost,
                    dock_v=0.0)  # fmt: skip
     views = (*s.dock_views[1 - DOCK_VIEWS:], (float(cmp.offset[0]), float(cmp.offset[1])))
     median = np.median(np.array(views), axis=0)
@@ -191,8 +180,7 @@ def align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     view that fails mid-turn (plain3 in low sun: 12 inliers, then 3 after 0.1 rad) says
     nothing of the place, and stopping there left the robot 0.08 m from the goal, 156 deg
     off. Once that turn is done a weak view that agrees confirms it (:func:`_weakly_aligned`);
-    with no turn left to make, a weak view after a weak view turns on at
-    :data:`WEAK_VIEW_TURN` for another look; ``lost_cycles`` unusable views in a row, or no
+    else ``lost_cycles`` unusable views in a row (a person in front of the camera), or no
     alignment in :func:`align_cycles`, fail (not at the goal after all)."""
     g = ctx.params.goal
     goal = ctx.goal
@@ -213,8 +201,7 @@ def align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         lost = s.lost + 1
         if lost >= ctx.params.recovery.lost_cycles:
             return fail(replace(s, lost=lost), obs, ctx, why)
-        omega = WEAK_VIEW_TURN if lost > 1 else 0.0
-        return act(s, ctx, "align", goal, cmp, 0.0, omega, lost=lost, count=s.count + 1,
+        return act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=lost, count=s.count + 1,
                    turn_left=left)  # fmt: skip
     n = s.goal_views + 1
     s = replace(s, goal_views=n, goal_level=s.goal_level + (cmp.inliers - s.goal_level) / n)
