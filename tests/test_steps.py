@@ -121,39 +121,9 @@ def test_relocalize_takes_the_best_near_node_with_enough_inliers():
                (11, _view(0)))  # fmt: skip
     s, cmd = step(s, obs, ctx)
     assert cmd.target == 3 and s.phase is Phase.FOLLOW and s.path == (3, 4)
-    # none: a little turn and another look, 5 looks (RELOCALIZE_LOOKS) in all, then global
     none = _obs((2, _view(19)), (1, _view(19)))
-    s, cmds = _run(NavState(phase=Phase.RELOCALIZE, last_target=2), none, ctx, 4)
-    assert all(c.target is None and c.omega == 0.5 for c in cmds)
-    assert s.phase is Phase.RELOCALIZE and s.attempt == 4
-    s, cmd = step(s, none, ctx)
-    assert cmd.target is None and cmd.omega == 0.0 and s.phase is Phase.LOCALIZE
-    assert s.attempt == 0
-    # a later look finds the node (the turn showed another part of the scene)
-    s, _ = _run(NavState(phase=Phase.RELOCALIZE, last_target=2), none, ctx, 2)
-    s, cmd = step(s, _obs((2, _view(19)), (3, _view(21))), ctx)
-    assert cmd.target == 3 and s.phase is Phase.FOLLOW
-    # a bump while turning: back off (then re-plan, near the last target again)
-    s, _ = step(NavState(phase=Phase.RELOCALIZE, last_target=2), _obs(collided=True), ctx)
-    assert s.phase is Phase.BACK_OFF and s.last_target == 2
-
-
-def test_relocalize_asks_a_fraction_of_the_inliers_it_was_following_with():
-    ctx = _ctx()
-    # followed on a level of 14 inliers: ceil(0.9 * 14) = 13 will do (not the 20 of global
-    # localization); 12 will not
-    s = NavState(phase=Phase.RELOCALIZE, last_target=2, track=Track(level=14.0))
-    s2, cmd = step(s, _obs((2, _view(12)), (3, _view(13))), ctx)
-    assert cmd.target == 3 and s2.phase is Phase.FOLLOW
-    s2, _ = step(s, _obs((2, _view(12)), (3, _view(12))), ctx)
-    assert s2.phase is Phase.RELOCALIZE
-    # never fewer than weak_inliers (12), never more than min_inliers (20)
-    low = replace(s, track=Track(level=5.0))
-    assert step(low, _obs((2, _view(11))), ctx)[0].phase is Phase.RELOCALIZE
-    assert step(low, _obs((2, _view(12))), ctx)[0].phase is Phase.FOLLOW
-    high = replace(s, track=Track(level=40.0))
-    assert step(high, _obs((2, _view(20))), ctx)[0].phase is Phase.FOLLOW
-    assert step(high, _obs((2, _view(19))), ctx)[0].phase is Phase.RELOCALIZE
+    s, cmd = step(NavState(phase=Phase.RELOCALIZE, last_target=2), none, ctx)
+    assert cmd.target is None and s.phase is Phase.LOCALIZE
 
 
 # --------------------------------------------------------------------------- passing nodes
@@ -306,44 +276,14 @@ def test_dock_that_stalls_far_from_the_goal_goes_on_until_its_time():
     assert s3.phase is Phase.FAILED and (cmd.v, cmd.omega) == (0.0, 0.0)
     assert s3.reason.startswith("not at the goal: docking at node 4") and not s3.reached
     assert s3.visited == ()  # the goal was not visited after all
-    # stalled at 0.04 (< 0.05) with the scale error 0.03, below STALL_ERROR 0.5 x
-    # goal_near_error 0.07 = 0.035: the first cycle starts the creep, the second sets the
-    # best (two views in a row: 0.04), 15 more without progress end it, on the 17th
-    near = _obs((4, _view(60, offset=(0.04, 0.0), error=0.03)))
+    # stalled at 0.04 (< 0.05): the first cycle starts the creep, the second sets the best
+    # (two views in a row: 0.04), 15 more without progress end it, on the 17th
+    near = _obs((4, _view(60, offset=(0.04, 0.0), error=0.05)))
     s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
     s, _ = _run(s, near, ctx, 16)
     assert s.phase is Phase.DOCK
     s, cmd = step(s, near, ctx)
     assert cmd is None and s.phase is Phase.ALIGN
-
-
-def test_a_stalled_docking_ends_only_where_the_scale_error_is_well_below_its_threshold():
-    # past a route's end the offset levels off below STALL_OFFSET x its limit and stalls
-    # while the scale error is still inside goal_near_error (random:11 0.2-0.3 m past E0:
-    # offset 0.043-0.067, error 0.046-0.075; benchmarks/bench_dock.py): a stall at 0.04 with
-    # the error 0.05 (below 0.07, above half of it, 0.035) does not end docking ...
-    ctx = _ctx()
-    stalled = _obs((4, _view(60, offset=(0.04, 0.0), error=0.05)))
-    s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
-    s, _ = _run(s, stalled, ctx, 40)
-    assert s.phase is Phase.DOCK and s.dock_since >= P.goal.settle_cycles
-    # ... the offset below its limit 0.025 with that error does (the limit branch keeps the
-    # whole threshold: in a field under low sun the error at the goal itself is 0.02-0.03
-    # against a threshold of 0.021) ...
-    s2 = _dock_until_it_ends(s, _obs((4, _view(60, offset=(0.02, 0.0), error=0.05))), ctx)
-    assert s2.phase is Phase.ALIGN
-    # ... and so does the stall once the error falls below 0.035
-    s3 = _dock_until_it_ends(s, _obs((4, _view(60, offset=(0.04, 0.0), error=0.03))), ctx)
-    assert s3.phase is Phase.ALIGN and s3.t - s.t < 1.0
-
-
-def _dock_until_it_ends(s, obs, ctx, n=20):
-    """Docking steps with ``obs`` until the phase changes (at most ``n``)."""
-    for _ in range(n):
-        s, _ = step(s, obs, ctx)
-        if s.phase is not Phase.DOCK:
-            break
-    return s
 
 
 def test_dock_out_of_time_near_by_the_offset_but_not_by_the_scale_error_is_not_there():

@@ -1,7 +1,6 @@
 """The navigator's node passing where views are poor, step by step with made-up views: the
 weak-parallax wait, the lag carried from node to node, the next node's compass, lost views in a
-row, the slow-down toward a turn. The map and the helpers are test_steps.py's (see its
-docstring)."""
+row. The map and the helpers are test_steps.py's (see its docstring)."""
 
 from __future__ import annotations
 
@@ -12,7 +11,7 @@ import pytest
 from test_steps import P, _ctx, _following, _graph, _obs, _view
 
 from topo_nav.nav.phases import NavContext, Track
-from topo_nav.nav.stepkit import carried_lag, compass_agrees, lag_wait, min_along, turn_ahead
+from topo_nav.nav.stepkit import carried_lag, compass_agrees, lag_wait, min_along
 from topo_nav.nav.steps import step
 
 
@@ -130,58 +129,3 @@ def test_two_lost_views_in_a_row_pass_one_node_then_wait():
     s3, _ = step(replace(s, track=replace(s.track, driven=0.13)),
                  _obs((3, _view(5, usable=False)), (4, _view(40))), ctx)  # fmt: skip
     assert s3.path[s3.k] == 4
-
-
-def _turning_ctx(thetas: dict[int, float]) -> NavContext:
-    """The test map with nodes 1-4 taught 0.3 m apart and the keyframe headings ``thetas``;
-    route 1's nodes 10 and 11 beside them, taught heading 2.0 rad."""
-    g = _graph()
-    for n in (1, 2, 3, 4):
-        g.nodes[n].update(x=0.3 * n, y=0.0, theta=thetas.get(n, 0.0))
-    for n in (10, 11):
-        g.nodes[n].update(x=0.9, y=0.3 * (n - 9), theta=2.0)
-    return NavContext(g, 4, P)
-
-
-def test_the_turn_ahead_spans_the_nodes_within_reach():
-    ctx, path = _turning_ctx({3: 0.3, 4: 1.0}), (1, 2, 3, 4)
-    # from node 2: node 3 (0.3 rad) always; node 4's edge begins 0.3 m on, within 0.5 m
-    assert turn_ahead(ctx, path, 1, 0.5) == pytest.approx(1.0)
-    assert turn_ahead(ctx, path, 1, 0.2) == pytest.approx(0.3)  # node 4 beyond the reach
-    assert turn_ahead(ctx, path, 3, 0.5) == 0.0  # the last node: nothing ahead
-    # a loop closure (3 - 10) joins another run's headings (2.0 rad): the largest turn is
-    # taken up to it, not over it
-    assert turn_ahead(ctx, (1, 2, 3, 10, 11), 1, 5.0) == pytest.approx(0.3)
-    # the largest turn, wrapped: from 3.0 rad to -3.0 rad is 2 pi - 6 = 0.28 rad
-    assert turn_ahead(_turning_ctx({2: 3.0, 3: -3.0, 4: 3.0}), path, 1, 0.5) == pytest.approx(
-        2 * math.pi - 6.0
-    )
-    # without headings or taught positions: no turn known
-    assert turn_ahead(_ctx(), path, 1, 0.5) == 0.0
-    no_theta = _turning_ctx({3: 0.3, 4: 1.0})
-    del no_theta.graph.nodes[2]["theta"]
-    assert turn_ahead(no_theta, path, 1, 0.5) == 0.0
-    no_xy = _turning_ctx({3: 0.3, 4: 1.0})
-    del no_xy.graph.nodes[3]["x"]
-    assert turn_ahead(no_xy, path, 1, 0.5) == 0.0  # the edge 2 - 3 has no length
-    # a heading that is not a number ends the span as a missing one does
-    nan = _turning_ctx({3: math.nan, 4: 1.0})
-    assert turn_ahead(nan, path, 1, 0.5) == 0.0
-
-
-def test_the_robot_slows_toward_a_turn_spread_over_several_nodes():
-    # homing on node 2 straight ahead (compass 0, no lateral error), node 3 not passed yet
-    s, obs = _following(k=1), _obs((2, _view(60)), (3, _view(50)))
-    f = P.follow
-    _, cmd = step(s, obs, _turning_ctx({}))
-    assert cmd.v == pytest.approx(f.cruise)  # a straight route: cruise speed
-    # 0.4 rad at each of nodes 3 and 4 (0.8 in all, no node's turn near corner_angle):
-    # at most corner_drift * k_heading / 0.8 = 0.08 * 1.5 / 0.8 = 0.15 m/s
-    _, cmd = step(s, obs, _turning_ctx({3: 0.4, 4: 0.8}))
-    assert cmd.v == pytest.approx(0.15)
-    # a gentle turn ahead: 0.12 / 0.3 = 0.4 is above cruise
-    _, cmd = step(s, obs, _turning_ctx({3: 0.1, 4: 0.3}))
-    assert cmd.v == pytest.approx(f.cruise)
-    # a U-turn: 0.12 / pi = 0.04, but never below corner_speed (0.1 m/s)
-    _, cmd = step(s, obs, _turning_ctx({3: 1.5, 4: math.pi}))
-    assert cmd.v == pytest.approx(f.corner_speed)

@@ -26,8 +26,8 @@ from topo_nav.nav.phases import NavContext, NavState, Observation, Phase
 from topo_nav.nav.stepkit import Step, act, fail
 
 __all__ = [
-    "DOCK_PROGRESS", "DOCK_VIEWS", "STALL_ERROR", "STALL_OFFSET", "align", "align_cycles",
-    "arrival_rival", "check", "check_nodes", "dock", "dock_progress", "not_arrived",
+    "DOCK_PROGRESS", "DOCK_VIEWS", "STALL_OFFSET", "align", "align_cycles", "arrival_rival",
+    "check", "check_nodes", "dock", "dock_progress", "not_arrived",
 ]
 
 
@@ -55,10 +55,6 @@ def align_cycles(ctx: NavContext) -> int:
 #: Docking that has stopped improving ends only below this many times its offset limit
 #: (nearer, the offset's noise hides the progress; farther, the goal is not reached yet).
 STALL_OFFSET = 2.0
-#: ... and only with the scale error below this share of its threshold; the offset below its
-#: limit keeps the whole threshold (``docs/teach.md``, "A stall is an arrival only where the
-#: scale error says so clearly").
-STALL_ERROR = 0.5
 
 #: Docking views whose offsets' median the running mean follows.
 DOCK_VIEWS = 5
@@ -77,10 +73,7 @@ def dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     toward the median of the last :data:`DOCK_VIEWS` views' offsets) is below
     ``dock_offset`` (times the scene's offset factor), or has stopped improving over
     ``settle_cycles`` cycles of creeping below :data:`STALL_OFFSET` times that, while the
-    scale error is below ``goal_near_error`` (times the error factor; after a stall below
-    :data:`STALL_ERROR` times that: past a route's end the offset levels off and stalls
-    inside its stall limit while the error, still inside the threshold, grows, and random:11
-    kidnapped 0.36 m past its goal docked there, "reached" 0.344 m off); or until ``dock_time``
+    scale error is below ``goal_near_error`` (times the error factor); or until ``dock_time``
     is spent. Then align; but out of time with the offset still above :data:`STALL_OFFSET`
     times its limit the goal is not reached: fail, re-localize near it (counted as an arrival
     check, at most ``max_checks`` per run; with those spent, fail the run: random:5 in low
@@ -143,8 +136,8 @@ def dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             best, since = pair, 0
         else:
             since += 1
-    stalled = since >= g.settle_cycles and pair < STALL_OFFSET * limit
-    if (pair < limit and error < e_limit) or (stalled and error < STALL_ERROR * e_limit):
+    near = pair < limit or (since >= g.settle_cycles and pair < STALL_OFFSET * limit)
+    if near and error < e_limit:
         return aligning, None
     # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
     ux, uy = toward_keyframe(mean, steering.heading_now(cmp.rotation, s.omega, obs.latency))

@@ -69,13 +69,6 @@ class FollowParams:
             against it and against the next node differ by as much), the robot slows into
             the node as into the goal, ...
         corner_speed: ... down to this speed [m/s].
-        corner_drift: the speed toward a turn is at most ``corner_drift * k_heading / turn``
-            (and at least ``corner_speed``), ``turn`` the largest the taught route makes
-            within ``corner_reach`` past the node homed on (:func:`~topo_nav.nav.stepkit.\
-            turn_ahead`) [m]. The heading follows a turn with a time constant of
-            ``1 / k_heading``, so the robot overshoots a turn by about ``v * turn /
-            k_heading``: this much, at most.
-        corner_reach: ... over this much of the route [m].
         pass_along: an intermediate node is passed when the along-route error is below this.
         pass_cycles: ... or when the next node has had more inliers for this many cycles.
         min_node_cycles: cycles on a node before its along-route error can pass it (and
@@ -95,8 +88,6 @@ class FollowParams:
     lateral_clip: Annotated[float, POSITIVE] = 1.0
     corner_angle: Annotated[float, ANGLE, "rad"] = math.radians(60.0)
     corner_speed: Annotated[float, NON_NEGATIVE, "m/s"] = 0.1
-    corner_drift: Annotated[float, POSITIVE, "m"] = 0.08
-    corner_reach: Annotated[float, NON_NEGATIVE, "m"] = 0.5
     pass_along: Annotated[float, FINITE] = 0.0
     pass_cycles: Annotated[int, POSITIVE_COUNT] = 2
     min_node_cycles: Annotated[int, COUNT] = 3
@@ -171,10 +162,6 @@ class RecoveryParams:
         relocalize_attempts: a failed localization is retried this many more times after
             waiting ``relocalize_wait`` [s] (a person in front of the camera moves on).
         relocalize_wait: see ``relocalize_attempts`` [s].
-        relocalize_level: re-localizing near the node homed on takes the best match of at
-            least this fraction of the inliers the robot had been following with (the track's
-            level), between ``localize.weak_inliers`` and ``localize.min_inliers``
-            (:func:`~topo_nav.nav.stepkit.relocalize_need`).
         back_off: distance reversed after a bump ahead, before re-localizing [m].
         yield_bearing: a bump reported farther than this from straight ahead (side or back:
             somebody walked into the robot) only makes it stand still for ``yield_wait`` [s]
@@ -215,7 +202,6 @@ class RecoveryParams:
     max_replans: Annotated[int, COUNT] = 30
     relocalize_attempts: Annotated[int, COUNT] = 3
     relocalize_wait: Annotated[float, NON_NEGATIVE, "s"] = 3.0
-    relocalize_level: Annotated[float, FRACTION] = 0.9
     back_off: Annotated[float, POSITIVE, "m"] = 0.3
     yield_bearing: Annotated[float, ANGLE, "rad"] = math.radians(60.0)
     yield_wait: Annotated[float, NON_NEGATIVE, "s"] = 1.0

@@ -16,9 +16,7 @@ Phases (:class:`Phase`) and their transitions:
 - ``WAIT``: stand still ``relocalize_wait`` (a person in front of the camera moves on) ->
   ``LOCALIZE``.
 - ``RELOCALIZE``: after a failure, the node near the last one homed on (within 3 hops) whose
-  keyframe matches best (a fraction of the inliers it had been following with) -> plan ->
-  ``FOLLOW``; none, a little turn and another look, :data:`RELOCALIZE_LOOKS` in all, then
-  ``LOCALIZE``.
+  keyframe matches best -> plan -> ``FOLLOW``, or none -> ``LOCALIZE``.
 - ``FOLLOW``: home along the planned path node by node (recorded as 'follow', and 'converge' on
   the goal); a node is passed by :func:`~topo_nav.nav.steering.node_passed` or at once across a
   loop closure; a view with too few inliers coasts at half speed for ``coast_cycles`` (recorded
@@ -101,10 +99,6 @@ GOAL_VIEWS = 2
 APPROACH_SPEED = 0.15
 #: Hops from the last node homed on within which re-localization looks first.
 RELOCALIZE_HOPS = 3
-#: Looks re-localizing near the last target takes, turning a little between them, before
-#: localizing globally. warehouse:4 in low sun lost its goal 0.13 m from it, 8 views in a row
-#: at 8 inliers; a look 0.07 rad further round saw it with 18.
-RELOCALIZE_LOOKS = 5
 #: Pause cycles at which the first two snapshots of a bump's sector are taken (the third in
 #: the pause's last cycle): the robot rolls on
 #: ~1 cm in the first cycle after a stop (2.6 % of the sector changes), then stands (0.0-0.4 %

@@ -38,10 +38,7 @@ __all__ = [
     "out_of_time",
     "path_cost",
     "planned",
-    "relocalize_need",
-    "relocalize_nodes",
     "replan",
-    "turn_ahead",
 ]
 
 Step = tuple[NavState, Command | None]
@@ -81,34 +78,6 @@ def replan(s: NavState, ctx: NavContext) -> NavState:
                        reason=f"gave up after {replans - 1} re-plans: {s.reason}")  # fmt: skip
     phase = Phase.RELOCALIZE if s.last_target is not None else Phase.LOCALIZE
     return replace(s, phase=phase, replans=replans, attempt=0, retries=0, sequence=Belief())
-
-
-def relocalize_need(s: NavState, ctx: NavContext) -> int:
-    """The fewest inliers a near node's view needs to re-localize on after a failure: the
-    fraction ``relocalize_level`` of the inliers the robot had been following with (the
-    track's level, rounded up), no fewer than ``localize.weak_inliers`` and no more than
-    ``localize.min_inliers``; ``min_inliers`` where no level is known (after a finished
-    detour). The level is the track's as it was: after an arrival check that found a rival,
-    the goal's approach's; after a detour that bumped, the edge's before the detour.
-
-    A fixed count is the scene's and the light's: warehouse:4 in low sun converged on its
-    goal on 10-16 inliers a view, lost it 8 views in a row 0.13 m from it, and saw it again
-    with 18, below the 20 global localization asks; it turned and looked for 20 s among the
-    racks' look-alikes and ended "not localized" 0.24 m from the goal."""
-    loc = ctx.params.localize
-    level = s.track.level
-    if level <= 0.0:
-        return loc.min_inliers
-    need = math.ceil(ctx.params.recovery.relocalize_level * level)
-    return min(loc.min_inliers, max(loc.weak_inliers, need))
-
-
-def relocalize_nodes(s: NavState, ctx: NavContext) -> tuple[int, ...]:
-    """The nodes within :data:`~topo_nav.nav.phases.RELOCALIZE_HOPS` of the last target,
-    nearest first."""
-    hops = ph.RELOCALIZE_HOPS
-    near = nx.single_source_shortest_path_length(ctx.graph, s.last_target, cutoff=hops)
-    return tuple(near)
 
 
 #: A static obstacle holds its edge while the robot localizes within this [m] of it along the
@@ -261,32 +230,6 @@ def chord(ctx: NavContext, path: tuple[int, ...], k: int) -> float | None:
     if not all(c in n for n in (na, nb) for c in ("x", "y")):
         return None
     return math.hypot(float(nb["x"]) - float(na["x"]), float(nb["y"]) - float(na["y"]))
-
-
-def turn_ahead(ctx: NavContext, path: tuple[int, ...], k: int, reach: float) -> float:
-    """The largest turn [rad] the taught route makes from node ``path[k]``'s heading over the
-    nodes after it whose edge begins within ``reach`` metres of it (the next node always,
-    over a route edge with positions), by
-    the straight distances between their taught odometry positions (:func:`chord`), along
-    route edges only (a loop closure joins another run's headings). 0 at the path's last
-    node, and where headings or positions are missing.
-
-    One node's turn is what the corner slow-down looked at; a turn spread over several close
-    nodes never crossed it: plain:4's door turns 130 deg over five nodes of 20-35 deg, and
-    the robot went through it at cruise speed and overshot."""
-    nodes = ctx.graph.nodes
-    theta0 = nodes[path[k]].get("theta")
-    if theta0 is None:
-        return 0.0
-    turn, run = 0.0, 0.0
-    for j in range(k + 1, len(path)):
-        span = chord(ctx, path, j)
-        theta = nodes[path[j]].get("theta")
-        if span is None or theta is None or not math.isfinite(float(theta)) or run > reach:
-            break
-        run += span
-        turn = max(turn, abs(math.remainder(float(theta) - float(theta0), math.tau)))
-    return turn
 
 
 def carried_lag(ctx: NavContext, path: tuple[int, ...], k: int, track: ph.Track) -> float:

@@ -18,6 +18,7 @@ import math
 from collections.abc import Callable
 from dataclasses import replace
 
+import networkx as nx
 import numpy as np
 
 from topo_nav.homing.drive import turn_and_drive
@@ -46,9 +47,6 @@ from topo_nav.nav.stepkit import (
     min_driven,
     out_of_time,
     planned,
-    relocalize_need,
-    relocalize_nodes,
-    turn_ahead,
 )
 
 __all__ = [
@@ -92,6 +90,14 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
     ):
         return Look(snapshot=True, sector=s.bump_at)
     return None
+
+
+def relocalize_nodes(s: NavState, ctx: NavContext) -> tuple[int, ...]:
+    """The nodes within :data:`~topo_nav.nav.phases.RELOCALIZE_HOPS` of the last target,
+    nearest first."""
+    hops = ph.RELOCALIZE_HOPS
+    near = nx.single_source_shortest_path_length(ctx.graph, s.last_target, cutoff=hops)
+    return tuple(near)
 
 
 # --------------------------------------------------------------------------- localization
@@ -151,23 +157,16 @@ def _wait(s: NavState, obs: Observation, ctx: NavContext) -> Step:
 
 def _relocalize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """After a failure the robot is still near the node it homed on: the node within a few
-    hops whose usable keyframe matches best (at least :func:`relocalize_need`); none, a
-    little turn and another look, :data:`~topo_nav.nav.phases.RELOCALIZE_LOOKS` in all (one
-    heading's view may fail: glare, a person), then global; a bump fails (backs off, looks
-    near again). In a corridor this succeeds where global localization cannot tell apart."""
-    if obs.collided:
-        return fail(s, obs, ctx, "bumped while re-localizing")
-    best, best_inliers = None, relocalize_need(s, ctx) - 1
+    hops whose keyframe matches best (at least ``localize.min_inliers``). In a repetitive
+    place (a corridor) this succeeds where global localization cannot tell look-alikes apart."""
+    best, best_inliers = None, ctx.params.localize.min_inliers - 1
     for node, cmp in obs.views.items():
-        if cmp.usable and cmp.inliers > best_inliers:
+        if cmp.inliers > best_inliers:
             best, best_inliers = node, cmp.inliers
-    if best is not None:
-        s, cmd = act(s, ctx, "localize", best, None, 0.0, 0.0)
-        return planned(s, best, ctx), cmd
-    if s.attempt + 1 < ph.RELOCALIZE_LOOKS:
-        return act(s, ctx, "localize", None, None, 0.0, ph.LOCALIZE_TURN, attempt=s.attempt + 1)
-    s, cmd = act(s, ctx, "localize", None, None, 0.0, 0.0)
-    return replace(s, phase=Phase.LOCALIZE, attempt=0), cmd
+    s, cmd = act(s, ctx, "localize", best, None, 0.0, 0.0)
+    if best is None:
+        return replace(s, phase=Phase.LOCALIZE, attempt=0), cmd
+    return planned(s, best, ctx), cmd
 
 
 # --------------------------------------------------------------------------- following
@@ -264,10 +263,6 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         # difference of the compasses): slow into it as into a goal, or the robot overshoots
         # the corner before the next node takes over
         speed = float(np.clip(f.approach_gain * cmp.error, f.corner_speed, f.cruise))
-    if not last:  # and slow toward a turn of the route ahead, however many nodes it spans
-        turn = turn_ahead(ctx, path, k, f.corner_reach)
-        if turn > 0.0:
-            speed = min(speed, max(f.corner_speed, f.corner_drift * f.k_heading / turn))
     v, omega = steering.follow_command(heading, track.lateral, speed, p)
     track = replace(track.turned(omega, p.dt), driven=track.driven + v * p.dt)
     s, cmd = act(s, ctx, "converge" if last else "follow", target, cmp, v, omega,
