@@ -277,8 +277,8 @@ def report(figures: dict, spots: list[Spot], trials: int) -> None:
         n = sum(sp.outcomes.values())
         use = [v for v in sp.views if v.usable]
         med_off = float(np.median([np.hypot(*v.offset) for v in use])) if use else math.nan
-        med_err = float(np.median([v.error for v in use])) if use else math.nan
         errs = np.array([v.error for v in use])
+        med_err = float(np.median(errs)) if use else math.nan
         pairs = np.maximum.outer(errs, errs)[~np.eye(len(errs), dtype=bool)]
         two = np.percentile(pairs, [50, 90]) if pairs.size else (math.nan, math.nan)
         frac = {k: (c / n if n else math.nan) for k, c in sp.outcomes.items()}

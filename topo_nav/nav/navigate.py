@@ -44,6 +44,7 @@ from topo_nav.homing.features import (
 from topo_nav.homing.panorama import bearing_of_column, wrap_angle
 from topo_nav.homing.viewfeatures import dim_view_features, view_params
 from topo_nav.nav import phases
+from topo_nav.nav.arrival import arrival_rival, check_nodes
 from topo_nav.nav.keyframe import ViewComparison, compare_views, map_features
 from topo_nav.nav.localize import Localizer, global_descriptor
 from topo_nav.nav.map import TopoMap
@@ -52,7 +53,7 @@ from topo_nav.nav.phases import NavContext, NavState, Observation
 from topo_nav.nav.robot import BumpBearing, Bumper, FrameLatency, Odometry, Robot
 from topo_nav.nav.scene import parallax_strength, scene_scale
 from topo_nav.nav.steering import follow_command, node_passed
-from topo_nav.nav.steps import arrival_rival, check_nodes, needs, step
+from topo_nav.nav.steps import needs, step
 
 __all__ = [
     "Cycle",

@@ -27,7 +27,6 @@ from topo_nav.nav import anchor, arrival, bumps, retrace, sequence, steering
 from topo_nav.nav import phases as ph
 from topo_nav.nav.arrival import (
     align_cycles,
-    arrival_rival,
     check_nodes,
     not_arrived,
 )
@@ -50,10 +49,7 @@ from topo_nav.nav.stepkit import (
 )
 
 __all__ = [
-    "align_cycles",
-    "arrival_rival",
     "backward",
-    "check_nodes",
     "fail",
     "needs",
     "relocalize_nodes",
