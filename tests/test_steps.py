@@ -259,8 +259,7 @@ def test_dock_that_stalls_far_from_the_goal_goes_on_until_its_time():
     # below goal_near_error 0.07: stalled after settle_cycles 15 of creeping, but farther than
     # STALL_OFFSET 2 x 0.025 = 0.05: docking goes on ...
     far = _obs((4, _view(60, offset=(0.1, 0.0), error=0.05)))
-    s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
-    s, cmds = _run(s, far, ctx, 40)
+    s, cmds = _docking(far, ctx, 40)
     assert s.phase is Phase.DOCK and s.dock_since >= P.goal.settle_cycles
     assert all(c.v == pytest.approx(-P.goal.dock_speed) for c in cmds)  # backing to it
     # ... until dock_time 15 s = 75 cycles are spent; still 0.1 off (> 0.05): not at the
@@ -276,14 +275,47 @@ def test_dock_that_stalls_far_from_the_goal_goes_on_until_its_time():
     assert s3.phase is Phase.FAILED and (cmd.v, cmd.omega) == (0.0, 0.0)
     assert s3.reason.startswith("not at the goal: docking at node 4") and not s3.reached
     assert s3.visited == ()  # the goal was not visited after all
-    # stalled at 0.04 (< 0.05): the first cycle starts the creep, the second sets the best
-    # (two views in a row: 0.04), 15 more without progress end it, on the 17th
-    near = _obs((4, _view(60, offset=(0.04, 0.0), error=0.05)))
+    # stalled at 0.04 (< 0.05) with the scale error 0.03, below STALL_ERROR 0.5 x
+    # goal_near_error 0.07 = 0.035: the first cycle starts the creep, the second sets the
+    # best (two views in a row: 0.04), 15 more without progress end it, on the 17th
+    near = _obs((4, _view(60, offset=(0.04, 0.0), error=0.03)))
     s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
     s, _ = _run(s, near, ctx, 16)
     assert s.phase is Phase.DOCK
     s, cmd = step(s, near, ctx)
     assert cmd is None and s.phase is Phase.ALIGN
+
+
+def test_a_stalled_docking_ends_only_where_the_scale_error_is_well_below_its_threshold():
+    # past a route's end the offset levels off below STALL_OFFSET x its limit and stalls
+    # while the scale error is still inside goal_near_error (random:11 0.2-0.3 m past E0:
+    # offset 0.043-0.067, error 0.046-0.075; benchmarks/bench_dock.py): a stall at 0.04 with
+    # the error 0.05 (below 0.07, above half of it, 0.035) does not end docking ...
+    ctx = _ctx()
+    s, _ = _docking(_obs((4, _view(60, offset=(0.04, 0.0), error=0.05))), ctx, 40)
+    assert s.phase is Phase.DOCK and s.dock_since >= P.goal.settle_cycles
+    # ... the offset below its limit 0.025 with that error does (the limit branch keeps the
+    # whole threshold: in a field under low sun the error at the goal itself is 0.02-0.03
+    # against a threshold of 0.021) ...
+    s2 = _dock_until_it_ends(s, _obs((4, _view(60, offset=(0.02, 0.0), error=0.05))), ctx)
+    assert s2.phase is Phase.ALIGN
+    # ... and so does the stall once the error falls below 0.035
+    s3 = _dock_until_it_ends(s, _obs((4, _view(60, offset=(0.04, 0.0), error=0.03))), ctx)
+    assert s3.phase is Phase.ALIGN and s3.t - s.t < 1.0
+
+
+def _docking(obs, ctx, n):
+    """``n`` docking steps toward goal 4 with ``obs`` from the start of docking."""
+    return _run(NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3), obs, ctx, n)
+
+
+def _dock_until_it_ends(s, obs, ctx, n=20):
+    """Docking steps with ``obs`` until the phase changes (at most ``n``)."""
+    for _ in range(n):
+        s, _ = step(s, obs, ctx)
+        if s.phase is not Phase.DOCK:
+            break
+    return s
 
 
 def test_dock_out_of_time_near_by_the_offset_but_not_by_the_scale_error_is_not_there():

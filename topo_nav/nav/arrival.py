@@ -26,8 +26,8 @@ from topo_nav.nav.phases import NavContext, NavState, Observation, Phase
 from topo_nav.nav.stepkit import Step, act, fail
 
 __all__ = [
-    "DOCK_PROGRESS", "DOCK_VIEWS", "STALL_OFFSET", "align", "align_cycles", "arrival_rival",
-    "check", "check_nodes", "dock", "dock_progress", "not_arrived",
+    "DOCK_PROGRESS", "DOCK_VIEWS", "STALL_ERROR", "STALL_OFFSET", "align", "align_cycles",
+    "arrival_rival", "check", "check_nodes", "dock", "dock_progress", "not_arrived",
 ]
 
 
@@ -55,6 +55,10 @@ def align_cycles(ctx: NavContext) -> int:
 #: Docking that has stopped improving ends only below this many times its offset limit
 #: (nearer, the offset's noise hides the progress; farther, the goal is not reached yet).
 STALL_OFFSET = 2.0
+#: ... and only with the scale error below this share of its threshold (the offset below its
+#: limit keeps the whole threshold): past a route's end the offset levels off and stalls
+#: while the error is still inside the threshold (random:11 0.2 m past E0).
+STALL_ERROR = 0.5
 
 #: Docking views whose offsets' median the running mean follows.
 DOCK_VIEWS = 5
@@ -73,9 +77,11 @@ def dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     toward the median of the last :data:`DOCK_VIEWS` views' offsets) is below
     ``dock_offset`` (times the scene's offset factor), or has stopped improving over
     ``settle_cycles`` cycles of creeping below :data:`STALL_OFFSET` times that, while the
-    scale error is below ``goal_near_error`` (times the error factor); or until ``dock_time``
-    is spent. Then align; but out of time with the offset still above :data:`STALL_OFFSET`
-    times its limit the goal is not reached: fail, re-localize near it (counted as an arrival
+    scale error is below ``goal_near_error`` (times the error factor; a stall asks for
+    :data:`STALL_ERROR` of that: 0.2 m past random:11's goal the offset levels off while
+    the error is still inside the threshold, bench_dock); or until ``dock_time`` is spent.
+    Then align; but out of time with the offset still above :data:`STALL_OFFSET` times its
+    limit the goal is not reached: fail, re-localize near it (counted as an arrival
     check, at most ``max_checks`` per run; with those spent, fail the run: random:5 in low
     sun, lost among look-alike views, stopped 2.8 m from its goal at a view of it with 30-45
     inliers and a small scale error, docked three times for 15 s with the offset never near
@@ -136,8 +142,8 @@ def dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             best, since = pair, 0
         else:
             since += 1
-    near = pair < limit or (since >= g.settle_cycles and pair < STALL_OFFSET * limit)
-    if near and error < e_limit:
+    stalled = since >= g.settle_cycles and pair < STALL_OFFSET * limit
+    if (pair < limit and error < e_limit) or (stalled and error < STALL_ERROR * e_limit):
         return aligning, None
     # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
     ux, uy = toward_keyframe(mean, steering.heading_now(cmp.rotation, s.omega, obs.latency))
