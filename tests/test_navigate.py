@@ -94,6 +94,11 @@ def test_node_passed_rules():
     assert node_passed(_view(60), _view(50), -0.5, 20, 0, P, driven=0.8, **weak)[0]
     assert node_passed(_view(50), _view(60), 1.0, 20, 5, P, driven=0.3, **weak)[0]
     assert node_passed(_view(5, False), _view(40), 1.0, 0, 0, P, driven=0.0, **weak)[0]
+    # across a loop closure (by_inliers False) the inlier rule does not pass, the along rule
+    # and a lost view still do
+    assert not node_passed(_view(50), _view(60), 1.0, 20, 5, P, by_inliers=False)[0]
+    assert node_passed(_view(60), _view(50), -0.5, 20, 0, P, by_inliers=False)[0]
+    assert node_passed(_view(5, False), _view(40), 1.0, 0, 0, P, by_inliers=False)[0]
 
 
 # --------------------------------------------------------------------------- the cell world

@@ -151,12 +151,45 @@ def test_node_passed_after_pass_cycles_once_half_the_edge_is_driven():
             assert cmd.v == pytest.approx(P.follow.cruise)
 
 
-def test_loop_closure_edge_hops_at_once():
+def test_a_loop_closure_edge_is_crossed_once_the_robot_is_at_its_node():
     ctx = _ctx(goal=11)
-    # homing on node 3, the next is node 10 across a loop closure: no distance, no cycles
-    s = _following(path=(2, 3, 10, 11), k=1, track=Track(cycles=0, driven=0.0))
-    s, cmd = step(s, _obs((3, _view(60)), (10, _view(30))), ctx)
-    assert s.k == 2 and s.visited == (3,) and cmd.target == 10
+    path = (2, 3, 10, 11)
+    # homing on node 3, the next is node 10 across a loop closure (one place seen from two
+    # routes): while node 3 is ahead (smoothed along 0.5) it is homed on, and node 10 seen
+    # better for cycle after cycle does not pass it (the inlier rule says nothing there:
+    # moving on from before node 3 cuts the corner the two routes make) ...
+    s = _following(path=path, k=1, track=Track(along=0.5, cycles=10, driven=1.0))
+    s1, cmds = _run(s, _obs((3, _view(60)), (10, _view(80))), ctx, 5)
+    assert s1.k == 1 and all(c.target == 3 for c in cmds) and s1.visited == ()
+    # ... once it is abeam or behind (along below pass_along 0) past half the edge into it
+    # (0.25 m of 0.5), on to node 10 ...
+    s = _following(path=path, k=1,
+                   track=Track(along=-0.1, cycles=P.follow.min_node_cycles, driven=0.3))
+    s2, cmd = step(s, _obs((3, _view(60)), (10, _view(30))), ctx)
+    assert s2.k == 2 and s2.visited == (3,) and cmd.target == 10
+    # ... not before that distance (the along sign of the first views on a node is noise:
+    # random:5 under side light turned toward node 3 and read it behind 0.6 m before it) ...
+    s = _following(path=path, k=1,
+                   track=Track(along=-0.1, cycles=P.follow.min_node_cycles, driven=0.05))
+    s3, cmd = step(s, _obs((3, _view(60)), (10, _view(30))), ctx)
+    assert s3.k == 1 and cmd.target == 3
+    # ... at once where node 3's view is lost and node 10's usable, where node 3 is the
+    # path's first (the robot localized there: it is there), or where node 10 is the goal
+    # (one place: docking closes the gap)
+    s = _following(path=path, k=1, track=Track(along=0.5, cycles=0, driven=0.0))
+    s4, cmd = step(s, _obs((3, _view(5, usable=False)), (10, _view(30))), ctx)
+    assert s4.k == 2 and cmd.target == 10
+    s = _following(path=path[1:], k=0, track=Track(along=0.5, cycles=0, driven=0.0))
+    s5, cmd = step(s, _obs((3, _view(60)), (10, _view(30))), ctx)
+    assert s5.k == 1 and cmd.target == 10
+    s = _following(path=path[:3], k=1, track=Track(along=0.5, cycles=10, driven=1.0))
+    s7, cmd = step(s, _obs((3, _view(60)), (10, _view(30))), _ctx(goal=10))
+    assert s7.k == 2 and cmd.target == 10
+    # on a route edge the inlier rule does pass (node 4 seen better twice, half the edge
+    # driven): the closure's exception is the closure's
+    s = _following(path=(2, 3, 4), k=1, track=Track(along=0.5, cycles=10, driven=1.0))
+    s6, _ = _run(s, _obs((3, _view(60)), (4, _view(80))), _ctx(), 2)
+    assert s6.k == 2
 
 
 def test_backward_edge_turns_the_heading_by_pi():

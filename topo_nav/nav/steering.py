@@ -57,6 +57,7 @@ def node_passed(
     min_driven: float = 0.0,
     lost_pass: bool = False,
     min_along: float = 0.0,
+    by_inliers: bool = True,
 ) -> tuple[bool, int]:
     """The arrival criterion of an intermediate node: is node ``k`` behind, home on ``k + 1``?
 
@@ -94,6 +95,9 @@ def node_passed(
         min_along: distance before the along rule may pass ``k`` [m], if more than
             ``min_driven`` (:func:`~topo_nav.nav.stepkit.min_along`: where the parallax is
             weak its along-route sign is noise).
+        by_inliers: the inlier rule may pass ``k`` (not across a loop closure: ``k + 1`` is
+            ``k``'s place seen from another route, and which of the two matches more says
+            nothing about whether the robot is there yet).
 
     Returns:
         ``(passed, ahead)`` with the updated count.
@@ -106,7 +110,7 @@ def node_passed(
     ahead = ahead + 1 if nxt.inliers > current.inliers else 0
     if driven < min_driven:
         return False, ahead
-    if ahead >= f.pass_cycles:
+    if by_inliers and ahead >= f.pass_cycles:
         return True, ahead
     along_passes = cycles >= f.min_node_cycles and along < f.pass_along
     return along_passes and driven >= min_along, ahead

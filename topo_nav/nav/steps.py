@@ -185,12 +185,17 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         # to have been when the node before was passed (track.lag short of it)
         wait = lag_wait(ctx, path, k, min_driven(ctx, path, k), track.lag)
         wait_along = lag_wait(ctx, path, k, min_along(ctx, path, k, track.from_pass), track.lag)
-        passed, ahead = steering.node_passed(cmp, nxt, track.along, track.cycles, track.ahead, p,
-                                    track.driven, wait, track.lost_pass, wait_along)  # fmt: skip
-        track = replace(track, ahead=ahead)
-        # a loop closure joins two views of one place: on to the other route at once
+        # a loop closure joins two views of one place: on to the other route at once from
+        # the node the robot localized at (the path's first) or onto the goal (docking closes
+        # the gap), elsewhere once the node is passed by its along-route sign or a lost view
+        # (from before it, homing on the other route's node cuts the corner the two make:
+        # random:5's spur, 0.5 m inside it)
         closure = ctx.edge(path[k], path[k + 1]).get("kind") == "loop_closure"
-        if passed or (closure and nxt.usable):
+        passed, ahead = steering.node_passed(cmp, nxt, track.along, track.cycles, track.ahead, p,
+                                    track.driven, wait, track.lost_pass, wait_along,
+                                    by_inliers=not closure)  # fmt: skip
+        track = replace(track, ahead=ahead)
+        if passed or (closure and (k == 0 or k + 1 == len(path) - 1) and nxt.usable):
             # node k is behind: home on k + 1 from this very view
             s = replace(s, visited=(*s.visited, path[k]), bumps=0, edge_start=s.t,
                         edge_budget=budget(ctx, path, k + 1), yields=0)  # fmt: skip
