@@ -13,7 +13,7 @@ from dataclasses import replace
 import networkx as nx
 import numpy as np
 import pytest
-from test_steps import P, _ctx, _following, _obs, _run, _view
+from test_steps import P, _ctx, _following, _graph, _obs, _run, _view
 from test_steps_passing import _placed_ctx
 
 from topo_nav.nav.keyframe import ViewComparison
@@ -400,6 +400,57 @@ def test_a_taught_way_round_a_static_obstacle_beats_a_detour():
     g.edges[1, 3]["cost"] = 40.0
     s3, _ = step(s, Observation(), ctx)
     assert s3.phase is Phase.DETOUR
+
+
+def _corner(out: tuple[float, float], driven: float) -> tuple[NavState, NavContext]:
+    """The last cycle of the pause after a static obstacle met homing on node 3 of the path
+    1-2-3-10-11-12-13 (goal 13), ``driven`` m from node 2's pass. Taught positions: 1, 2, 3
+    0.5 m apart heading east; 10-13 on another route, whose odometry frame starts elsewhere
+    ((5, 5)), 10 joined to 3 by a loop closure; 11 and 12 0.3 and 0.7 m from 10 along ``out``
+    (a unit vector), 13 1.2 m."""
+    g = _graph()
+    for a, b in ((11, 12), (12, 13)):
+        g.add_edge(a, b, cost=0.5, kind="route")
+    at = {1: (0.0, 0.0), 2: (0.5, 0.0), 3: (1.0, 0.0), 10: (5.0, 5.0)}
+    at |= {n: (5.0 + d * out[0], 5.0 + d * out[1]) for n, d in ((11, 0.3), (12, 0.7), (13, 1.2))}
+    for n, (x, y) in at.items():
+        g.nodes[n].update(x=x, y=y)
+    s = NavState(phase=Phase.PAUSE, path=(1, 2, 3, 10, 11, 12, 13), k=2, bumps=1, count=20,
+                 last_target=3, blocked=frozenset({(2, 3)}), bump_edge=(2, 3), bump_at=0.0,
+                 pause_change=0.0, visited=(1, 2),
+                 track=Track(from_pass=True, driven=driven))  # fmt: skip
+    return s, NavContext(g, 13, P)
+
+
+def test_an_obstacle_on_a_corner_node_passes_the_nodes_it_stands_on():
+    # the route turns 90 deg at node 3 (east, then north after the closure to 10), and the
+    # obstacle was met 0.5 - 0.3 = 0.2 m short of node 3: nodes 3, 10 (the same place) and 11
+    # (0.3 m) are within 0.6 m of it and passed; home on 12 (0.7 m) from here, the edge free
+    s, ctx = _corner((0.0, 1.0), driven=0.3)
+    s2, _ = step(s, Observation(), ctx)
+    assert s2.phase is Phase.FOLLOW and s2.path[s2.k] == 12 and s2.visited == (1, 2, 3, 10, 11)
+    assert (2, 3) not in s2.held | s2.blocked and (2, 3) in s2.detoured and s2.replans == 0
+    # a turn of 50 deg is no corner (no more than 60): the detour, on the line
+    s50, ctx50 = _corner((math.cos(0.87), math.sin(0.87)), driven=0.3)
+    s3, _ = step(s50, Observation(), ctx50)
+    assert s3.phase is Phase.DETOUR and s3.path[s3.k] == 3
+    # met 0.7 m short of node 3 (an edge of 1.2 m, 0.5 m driven), the corner is out of reach
+    far, far_ctx = _corner((0.0, 1.0), driven=0.5)
+    far_ctx.graph.nodes[2].update(x=-0.2)
+    assert step(far, Observation(), far_ctx)[0].phase is Phase.DETOUR
+    # without the pass of node 2, nothing says how far node 3 is: the detour
+    s4, _ = step(replace(s, track=Track(driven=0.3)), Observation(), ctx)
+    assert s4.phase is Phase.DETOUR
+
+
+def test_route_offsets_chain_route_edges_and_hold_still_over_a_closure():
+    from topo_nav.nav.stepkit import route_offsets
+
+    _, ctx = _corner((0.0, 1.0), driven=0.3)
+    got = route_offsets(ctx, (1, 2, 3, 10, 11, 12, 13), 1)
+    want = [(0.0, 0.0), (0.5, 0.0), (0.5, 0.0), (0.5, 0.3), (0.5, 0.7), (0.5, 1.2)]
+    np.testing.assert_allclose(np.array(got), np.array(want), atol=1e-12)
+    assert route_offsets(_ctx(), (1, 2, 3), 0) is None  # no taught positions
 
 
 def test_weak_looks_that_agree_while_approaching_localize_as_a_sequence():

@@ -15,11 +15,11 @@ from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav import phases as ph
 from topo_nav.nav.phases import DetourPlan, NavContext, NavState, Observation, Phase
 from topo_nav.nav.plan import plan_path
-from topo_nav.nav.stepkit import Step, act, budget, chord, fail, path_cost, replan
+from topo_nav.nav.stepkit import Step, act, budget, chord, fail, path_cost, replan, route_offsets
 
-__all__ = ["DETOUR_TURN", "SIDE_MARGIN", "SIDE_MIN", "back_off", "detour", "detour_ending",
-           "detour_reached", "detour_side", "detour_window", "first_side", "other_side", "pause",
-           "pause_cycles"]
+__all__ = ["CORNER_REACH", "CORNER_STEP", "DETOUR_TURN", "SIDE_MARGIN", "SIDE_MIN", "back_off",
+           "corner_beyond", "detour", "detour_ending", "detour_reached", "detour_side",
+           "detour_window", "first_side", "other_side", "pause", "pause_cycles"]
 
 def back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Move ``back_off`` metres away from the bump slowly (backward, unless the bump was
@@ -70,6 +70,9 @@ def pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
                            detour_pose=pose), None  # fmt: skip
         if _round_about(s, edge, ctx):
             return replan(s, ctx), None
+        beyond = corner_beyond(s, ctx)
+        if beyond is not None:
+            return _past_corner(s, edge, beyond, ctx), None
         # away from the bump: an obstacle on the left (bearing > 0) is passed on the right
         side = -1.0 if s.bump_at is not None and s.bump_at > 0 else 1.0
         legs = first_side(side, detour_side(r.detour_side, s.bump_at), ctx)
@@ -91,6 +94,66 @@ def _round_about(s: NavState, edge: tuple[int, int], ctx: NavContext) -> bool:
     except DegenerateInputError:
         return False
     return path_cost(ctx, other) <= path_cost(ctx, rest) + ctx.params.recovery.detour_max_extra
+
+
+#: An obstacle met this near [m] a node where the route turns stands on the corner: the nodes
+#: this near the corner node are taken as passed.
+CORNER_REACH = 0.6
+#: The route's first step out of a corner node is its first node this far from it [m].
+CORNER_STEP = 0.1
+
+
+def corner_beyond(s: NavState, ctx: NavContext) -> int | None:
+    """The path index to home on past a corner a static obstacle stands on, or None.
+
+    A detour comes back to the line it started on past the obstacle: it takes the route to go
+    on straight. Where the robot met the obstacle within :data:`CORNER_REACH` of the node it
+    homed on, ``path[k]`` (by dead reckoning from the pass of ``path[k - 1]``: the edge's
+    straight length and the lag, less the distance driven), and the route turns there by
+    more than ``corner_angle`` (from the edge in to the first step out, the two views of a
+    loop closure one place), the obstacle stands on the corner and the robot is as near the
+    node as it lets it be: the nodes within the reach of ``path[k]`` are passed, and the
+    robot homes on the first beyond from where it backed off (the goal, if that is within).
+    Positions are the nodes' taught odometry (:func:`~topo_nav.nav.stepkit.route_offsets`).
+
+    random:5's obstacle stands 0.18 m from the corner node of its spur, where the path to E0
+    turns 90 deg over a loop closure, in a door; the detour came back to the line in through
+    the door, into the room beyond, and the run ended "blocked" after 6 bumps. random:11's
+    stands beside its corner of 130 deg: met at the corner node, the detour's sides met a
+    pillar and the obstacle again (3 bumps)."""
+    path, k, track = s.path, s.k, s.track
+    span = chord(ctx, path, k)
+    if span is None or not track.from_pass or k + 1 >= len(path):
+        return None
+    if track.lag + span - track.driven > CORNER_REACH:
+        return None
+    offsets = route_offsets(ctx, path, k - 1)
+    if offsets is None:
+        return None
+    (x0, y0), (xk, yk) = offsets[0], offsets[1]
+    heading_in = math.atan2(yk - y0, xk - x0)
+    out, beyond = None, len(path) - 1
+    for j, (x, y) in enumerate(offsets[2:], start=k + 1):
+        d = math.hypot(x - xk, y - yk)
+        if out is None and d >= CORNER_STEP:
+            out = math.atan2(y - yk, x - xk)
+        if d >= CORNER_REACH:
+            beyond = j
+            break
+    if out is None or abs(wrap_angle(out - heading_in)) <= ctx.params.follow.corner_angle:
+        return None
+    return beyond
+
+
+def _past_corner(s: NavState, edge: tuple[int, int], beyond: int, ctx: NavContext) -> NavState:
+    """Home on ``path[beyond]`` from here, the nodes before it passed (:func:`corner_beyond`);
+    the edge is no longer held (the robot goes round it), and counts as detoured."""
+    done = frozenset({edge})
+    s = replace(s, blocked=s.blocked - done, held=s.held - done, detoured=s.detoured | done,
+                visited=(*s.visited, *s.path[s.k : beyond]), k=beyond, bump_edge=None,
+                detour_pose=None)  # fmt: skip
+    return replace(s, phase=Phase.FOLLOW, track=ph.Track(), lost=0, edge_start=s.t,
+                   edge_budget=budget(ctx, s.path, beyond), follow_v=0.0)
 
 
 #: Turn rate of a detour's turns [rad/s].

@@ -39,6 +39,7 @@ __all__ = [
     "path_cost",
     "planned",
     "replan",
+    "route_offsets",
 ]
 
 Step = tuple[NavState, Command | None]
@@ -230,6 +231,33 @@ def chord(ctx: NavContext, path: tuple[int, ...], k: int) -> float | None:
     if not all(c in n for n in (na, nb) for c in ("x", "y")):
         return None
     return math.hypot(float(nb["x"]) - float(na["x"]), float(nb["y"]) - float(na["y"]))
+
+
+def route_offsets(ctx: NavContext, path: tuple[int, ...],
+                  start: int) -> list[tuple[float, float]] | None:
+    """The taught positions of ``path[start:]`` in one frame [m]: each route edge adds the
+    step between its nodes' odometry positions, a loop closure none (its two nodes are one
+    place seen from two routes, whose odometry frames need not agree). None where a node has
+    no position or an edge is neither."""
+    out: list[tuple[float, float]] = []
+    for j in range(start, len(path)):
+        node = ctx.graph.nodes[path[j]]
+        if "x" not in node or "y" not in node:
+            return None
+        if j == start:
+            out.append((0.0, 0.0))
+            continue
+        kind = ctx.edge(path[j - 1], path[j]).get("kind")
+        if kind == "loop_closure":
+            out.append(out[-1])
+            continue
+        if kind != "route":
+            return None
+        prev = ctx.graph.nodes[path[j - 1]]
+        x, y = out[-1]
+        out.append((x + float(node["x"]) - float(prev["x"]),
+                    y + float(node["y"]) - float(prev["y"])))  # fmt: skip
+    return out
 
 
 def carried_lag(ctx: NavContext, path: tuple[int, ...], k: int, track: ph.Track) -> float:
