@@ -47,8 +47,9 @@ def pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     between two in a row counts: a person who stood still for the first two seconds, in
     two_rooms_corner with people, had been held as a static obstacle and the run ended
     "blocked"): a static obstacle holds the edge, and one detour round it is tried first,
-    unless a taught way round is about as short; after that detour bumps, one more round the
-    other side (:func:`other_side`)."""
+    unless a taught way round is about as short, or the obstacle stands on a corner of the
+    route (:func:`corner_beyond`: the nodes on the corner are passed); after that detour
+    bumps, one more round the other side (:func:`other_side`)."""
     r = ctx.params.recovery
     if obs.change is not None and s.count > ph.SNAPSHOT_CYCLES[0]:
         s = replace(s, pause_change=max(obs.change, s.pause_change or 0.0))
