@@ -30,6 +30,7 @@ from sim.world import World
 from topo_nav.checks import NON_NEGATIVE, POSITIVE, checked
 from topo_nav.errors import InputError
 from topo_nav.homing.drive import Pose, clip_command, wheel_speeds
+from topo_nav.nav.floor import FloorCamera
 
 URDF_PATH = Path(__file__).parent / "robot.urdf"
 
@@ -320,6 +321,12 @@ class SimRobot:
     def collided(self) -> bool:
         """True if the robot touched anything but the floor during the last :meth:`step`."""
         return self._collided
+
+    def floor_camera(self) -> FloorCamera:
+        """The camera's rows and height (:class:`topo_nav.nav.robot.FloorView`)."""
+        c = self.params.camera
+        return FloorCamera.equal_angle(c.height, c.elevation_min_deg, c.elevation_max_deg,
+                                       c.mount_height)  # fmt: skip
 
     def bump_bearing(self) -> float | None:
         """Bearing [rad] of the last contact during the last :meth:`step` in the robot frame

@@ -12,10 +12,12 @@ import pytest
 
 from topo_nav.errors import InputError
 from topo_nav.homing.drive import Pose
+from topo_nav.nav.floor import FloorCamera
 from topo_nav.nav.robot import (
     BumpBearing,
     Bumper,
     FakeRobot,
+    FloorView,
     FrameLatency,
     Odometry,
     OdometryRobot,
@@ -170,9 +172,13 @@ def test_fake_robot_rejects_bad_commands():
 
 
 class _Equipped(_Good):
-    """A good robot with every optional ability: bumper, bump bearing, frame latency, odometry."""
+    """A good robot with every optional ability: bumper, bump bearing, frame latency, odometry,
+    floor camera."""
 
     latency = 0.2
+
+    def floor_camera(self):
+        return FloorCamera.equal_angle(8, -30.0, 30.0, 0.5)  # _Good's panorama: 8 rows
 
     def collided(self):
         return False
@@ -198,11 +204,16 @@ class _NegativeLatency(_Good):
     latency = -0.1
 
 
+class _FloorOfOtherRows(_Good):
+    def floor_camera(self):
+        return FloorCamera.equal_angle(172, -30.0, 30.0, 0.5)
+
+
 def test_abilities_are_declared_protocols():
     fake, equipped, plain = FakeRobot(), _Equipped(), _Good()
     assert isinstance(fake, Odometry) and not isinstance(fake, Bumper)
     assert not isinstance(fake, FrameLatency) and not isinstance(fake, BumpBearing)
-    for ability in (Bumper, BumpBearing, FrameLatency, Odometry):
+    for ability in (Bumper, BumpBearing, FrameLatency, Odometry, FloorView):
         assert isinstance(equipped, ability), ability.__name__
         assert not isinstance(plain, ability), ability.__name__
     check_robot(equipped)
@@ -213,6 +224,7 @@ def test_ability_violations_are_named():
         _BumperSaysYes: "collided() returned 'yes', expected a bool",
         _BearingNaN: "bump_bearing() returned nan",
         _NegativeLatency: "latency is -0.1",
+        _FloorOfOtherRows: "floor_camera() gave 172, expected a FloorCamera of 8 row elevations",
     }
     for cls, words in bad.items():
         with pytest.raises(InputError) as err:

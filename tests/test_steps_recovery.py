@@ -122,9 +122,10 @@ def _bumped_ahead(bearing: float = 0.3, change: float = 0.0, late: float = 0.0) 
     assert needs(s, ctx) == Look(snapshot=True, sector=bearing)
     s, _ = step(s, Observation(change=change), ctx)
     assert s.pause_change == change
-    # and one more in the pause's last cycle (count 19 of 20), against the second
+    # and one more in the pause's last cycle (count 19 of 20), against the second, with a
+    # look at the free floor (tests/test_steps_detour_room.py)
     s, _ = _run(s, _obs(), ctx, 7)
-    assert s.count == 19 and needs(s, ctx) == Look(snapshot=True, sector=bearing)
+    assert s.count == 19 and needs(s, ctx) == Look(snapshot=True, sector=bearing, floor=True)
     s, _ = step(s, Observation(change=late), ctx)
     assert s.pause_change == max(change, late)
     assert s.phase is Phase.PAUSE and s.count == 20

@@ -13,13 +13,14 @@ from dataclasses import replace
 from topo_nav.errors import DegenerateInputError
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav import phases as ph
+from topo_nav.nav.floor import FreeFloor, room
 from topo_nav.nav.phases import DetourPlan, NavContext, NavState, Observation, Phase
 from topo_nav.nav.plan import plan_path
 from topo_nav.nav.stepkit import Step, act, budget, chord, fail, path_cost, replan, route_offsets
 
 __all__ = ["CORNER_REACH", "CORNER_STEP", "DETOUR_TURN", "SIDE_MARGIN", "SIDE_MIN", "back_off",
            "corner_beyond", "detour", "detour_ending", "detour_reached", "detour_side",
-           "detour_window", "first_side", "other_side", "pause", "pause_cycles"]
+           "detour_window", "first_side", "other_side", "pause", "pause_cycles", "side_room"]
 
 def back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Move ``back_off`` metres away from the bump slowly (backward, unless the bump was
@@ -49,13 +50,19 @@ def pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     "blocked"): a static obstacle holds the edge, and one detour round it is tried first,
     unless a taught way round is about as short, or the obstacle stands on a corner of the
     route (:func:`corner_beyond`: the nodes on the corner are passed); after that detour
-    bumps, one more round the other side (:func:`other_side`)."""
+    bumps, one more round the other side (:func:`other_side`). A side without room in the
+    free floor seen in the pause's last cycle (:func:`side_room`) is not tried: the first
+    detour goes round the other side, or, with no room on either, the robot re-plans with the
+    edge held (office's blocked corridor: one bump, not three)."""
     r = ctx.params.recovery
     if obs.change is not None and s.count > ph.SNAPSHOT_CYCLES[0]:
         s = replace(s, pause_change=max(obs.change, s.pause_change or 0.0))
+    if obs.floor is not None:
+        s = replace(s, pause_floor=obs.floor)
     if s.count >= pause_cycles(s, ctx):
-        edge, change, pose = s.bump_edge, s.pause_change, s.detour_pose
-        s = replace(s, count=0, bump_edge=None, pause_change=None, detour_pose=None)
+        edge, change, pose, seen = s.bump_edge, s.pause_change, s.detour_pose, s.pause_floor
+        s = replace(s, count=0, bump_edge=None, pause_change=None, detour_pose=None,
+                    pause_floor=None)  # fmt: skip
         if edge is None or change is None or change >= r.static_change:
             return replan(s, ctx), None
         s = replace(s, held=s.held | {edge}, just_held=edge)
@@ -66,6 +73,8 @@ def pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             if pose is None or edge in s.detoured_twice:
                 return replan(s, ctx), None
             legs = other_side(pose, -s.detour_plan.side, ctx)
+            if not side_room(seen, legs, ctx):
+                return replan(s, ctx), None
             return replace(s, phase=Phase.DETOUR, leg=0, detour_plan=legs, bump_edge=edge,
                            detoured_twice=s.detoured_twice | {edge},
                            detour_pose=pose), None  # fmt: skip
@@ -76,7 +85,12 @@ def pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             return _past_corner(s, edge, beyond, ctx), None
         # away from the bump: an obstacle on the left (bearing > 0) is passed on the right
         side = -1.0 if s.bump_at is not None and s.bump_at > 0 else 1.0
-        legs = first_side(side, detour_side(r.detour_side, s.bump_at), ctx)
+        length = detour_side(r.detour_side, s.bump_at)
+        legs = first_side(side, length, ctx)
+        if not side_room(seen, legs, ctx):  # the free floor says: the other side, or neither
+            legs = first_side(-side, length, ctx)
+            if not side_room(seen, legs, ctx):
+                return replan(s, ctx), None
         return replace(s, phase=Phase.DETOUR, leg=0, detour_plan=legs, bump_edge=edge,
                        detoured=s.detoured | {edge}, detour_pose=(0.0, 0.0, 0.0)), None  # fmt: skip
     return act(s, ctx, "back_off", None, None, 0.0, 0.0, count=s.count + 1)
@@ -191,6 +205,32 @@ def first_side(side: float, length: float, ctx: NavContext) -> DetourPlan:
     return DetourPlan(side, (turn, _drive(length, r.detour_speed, dt), back,
                              _drive(r.detour_pass, r.detour_speed, dt),
                              *_rejoin(side, length, ctx)))  # fmt: skip
+
+
+#: The legs of a detour whose room the free floor is asked about: the turn, the leg aside,
+#: the turn back (the pass beyond runs behind the obstacle, out of sight).
+ROOM_LEGS = 3
+#: Spacing of the points of those legs checked for room [m].
+ROOM_STEP = 0.1
+
+
+def side_room(seen: FreeFloor | None, plan: DetourPlan, ctx: NavContext) -> bool:
+    """Whether the free floor ``seen`` leaves ``detour_clearance`` round the first
+    :data:`ROOM_LEGS` legs of ``plan`` (driven from the robot's pose in the pause); True
+    without a view of the floor or with no clearance asked (a blind detour)."""
+    clearance = ctx.params.recovery.detour_clearance
+    if seen is None or clearance <= 0.0:
+        return True
+    dt, pose, points, run = ctx.params.dt, (0.0, 0.0, 0.0), [], 0.0
+    for v, omega, n in plan.legs[:ROOM_LEGS]:
+        for _ in range(n):
+            pose = _moved(pose, v, omega, dt)
+            run += abs(v) * dt
+            if run >= ROOM_STEP:
+                points.append(pose[:2])
+                run = 0.0
+    points.append(pose[:2])
+    return room(seen, points, clearance)
 
 
 def _rejoin(side: float, length: float, ctx: NavContext) -> tuple[tuple[float, float, int], ...]:

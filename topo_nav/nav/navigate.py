@@ -45,12 +45,13 @@ from topo_nav.homing.panorama import bearing_of_column, wrap_angle
 from topo_nav.homing.viewfeatures import dim_view_features, view_params
 from topo_nav.nav import phases
 from topo_nav.nav.arrival import arrival_rival, check_nodes
+from topo_nav.nav.floor import free_floor
 from topo_nav.nav.keyframe import ViewComparison, compare_views, map_features
 from topo_nav.nav.localize import Localizer, global_descriptor
 from topo_nav.nav.map import TopoMap
 from topo_nav.nav.params import FollowParams, GoalParams, NavParams, RecoveryParams
 from topo_nav.nav.phases import NavContext, NavState, Observation
-from topo_nav.nav.robot import BumpBearing, Bumper, FrameLatency, Odometry, Robot
+from topo_nav.nav.robot import BumpBearing, Bumper, FloorView, FrameLatency, Odometry, Robot
 from topo_nav.nav.scene import parallax_strength, scene_scale
 from topo_nav.nav.steering import follow_command, node_passed
 from topo_nav.nav.steps import needs, step
@@ -204,6 +205,7 @@ class Navigator:
         self._bearing = robot if isinstance(robot, BumpBearing) else None
         self._latency = robot if isinstance(robot, FrameLatency) else None
         self._odometry = robot if isinstance(robot, Odometry) else None
+        self._floor_camera = robot.floor_camera() if isinstance(robot, FloorView) else None
         self.frames = 0  # panoramas processed
         self._last_crc: int | None = None  # of the last panorama: a stale frame repeats it
         self._snapshot: np.ndarray | None = None  # grey panorama of the last snapshot look
@@ -291,6 +293,9 @@ class Navigator:
         self.frames += 1
         pano = self.robot.panorama()
         change = None
+        floor = None  # the free floor round the robot, from a colour panorama
+        if look.floor and self._floor_camera is not None and pano.ndim == 3:
+            floor = free_floor(pano, self._floor_camera)
         if look.snapshot:
             grey = pano if pano.ndim == 2 else pano.mean(axis=2).astype(np.uint8)
             if self._snapshot is not None and self._snapshot.shape == grey.shape:
@@ -298,7 +303,7 @@ class Navigator:
             self._snapshot = grey
             if not look.nodes and not look.localize:
                 return Observation(collided=collided, bump_bearing=bearing, change=change,
-                                   odometry=odometry)
+                                   odometry=odometry, floor=floor)
         # a dropped or frozen frame: the very same image again (zlib.crc32 of 300 KB: ~0.1 ms)
         crc = zlib.crc32(np.ascontiguousarray(pano).data)
         stale, self._last_crc = crc == self._last_crc, crc
@@ -330,7 +335,7 @@ class Navigator:
                 views[candidate] = compare_views(feats, self.keyframe(candidate),
                                                  self.params.compare)  # fmt: skip
         return Observation(views, localized, collided, bearing, latency, stale, change,
-                           candidate, candidates, odometry)  # fmt: skip
+                           candidate, candidates, odometry, floor)  # fmt: skip
 
     def arrival_rival(self, goal: int) -> int | None:
         """The arrival check at ``goal`` from the current view: a node that matches clearly

@@ -36,6 +36,9 @@ Phases (:class:`Phase`) and their transitions:
   a static one holds the edge blocked while the robot localizes near it
   (``stepkit.HELD_NEAR``), and the robot tries one
   ``DETOUR`` round it; a person's edge may be unblocked again when no other way is left.
+  With a :class:`~topo_nav.nav.robot.FloorView`, the last snapshot also sees the free floor
+  (:mod:`topo_nav.nav.floor`): a side without room for the detour's legs is not tried
+  (``bumps.side_room``), and with no room on either side the robot re-plans at once.
 - ``DETOUR``: turn ``detour_angle`` away from the bump, drive ``detour_side``, turn back, drive
   ``detour_pass``, then home on the same node again; a bump on the way ends the detour, and
   after its back-off and pause the robot tries the other side once, from where the commands
@@ -66,6 +69,7 @@ import networkx as nx
 import numpy as np
 
 from topo_nav.homing.panorama import wrap_angle
+from topo_nav.nav.floor import FreeFloor
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
 from topo_nav.nav.scene import SceneScale
@@ -330,6 +334,9 @@ class NavState:
         bump_at: ... and the bump's bearing in the robot frame [rad] (None: unknown).
         pause_change: the largest change between two of the pause's snapshots in a row (None
             before the second).
+        pause_floor: the free floor round the robot seen in the pause's last snapshot (None:
+            not yet, or a robot without :class:`~topo_nav.nav.robot.FloorView`): which
+            detour side has room (``bumps.side_room``).
         sign: direction of backing off (-1 backward, +1 forward); leg: 0, or 1 once reversed.
         dock_mean: running mean of the docking offset (keyframe frame), None before the first.
         dock_views: the last docking views' offsets (keyframe frame), newest last: the running
@@ -381,6 +388,7 @@ class NavState:
     bump_edge: tuple[int, int] | None = None
     bump_at: float | None = None
     pause_change: float | None = None
+    pause_floor: FreeFloor | None = field(default=None, compare=False)
     sign: float = -1.0
     leg: int = 0
     dock_mean: tuple[float, float] | None = None
@@ -415,12 +423,14 @@ class Look:
         snapshot: keep this panorama and say how much of the sector around ``sector`` changed
             since the last snapshot (:attr:`Observation.change`).
         sector: bearing of the sector's centre in the robot frame [rad] (None: all round).
+        floor: also see where the floor round the robot is free (:attr:`Observation.floor`).
     """
 
     nodes: tuple[int, ...] = ()
     localize: bool = False
     snapshot: bool = False
     sector: float | None = None
+    floor: bool = False
 
 
 @dataclass(frozen=True)
@@ -443,6 +453,9 @@ class Observation:
         candidates: a global localization's shortlist, ``(node, inliers)`` pairs (the
             evidence of :mod:`topo_nav.nav.sequence`); empty when none was asked.
         odometry: the robot's odometry pose (x [m], y [m], theta [rad]), None without.
+        floor: with a floor look, the free floor along each bearing
+            (:func:`topo_nav.nav.floor.free_floor`, learned from behind the robot); None
+            without one or without a :class:`~topo_nav.nav.robot.FloorView`.
     """
 
     views: Mapping[int, ViewComparison] = field(default_factory=dict)
@@ -455,6 +468,7 @@ class Observation:
     candidate: int | None = None
     candidates: tuple[tuple[int, int], ...] = ()
     odometry: tuple[float, float, float] | None = None
+    floor: FreeFloor | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)

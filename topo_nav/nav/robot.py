@@ -12,7 +12,10 @@ navigator tests with ``isinstance``:
 - :class:`FrameLatency`: ``latency``, the age [s] of the frame ``panorama()`` returns (a camera
   that delivers a frame while the last one is processed hands over one a control period old;
   the navigator then adds what it has turned since the frame was taken to the visual compass);
-- :class:`Odometry`: ``odometry()``, the dead-reckoned :class:`~topo_nav.homing.drive.Pose`.
+- :class:`Odometry`: ``odometry()``, the dead-reckoned :class:`~topo_nav.homing.drive.Pose`;
+- :class:`FloorView`: ``floor_camera()``, the camera's calibration (the elevation of each
+  panorama row, its height over the floor), which lets the navigator see free floor round a
+  bump (:mod:`topo_nav.nav.floor`).
 
 ``sim.robot.SimRobot`` is one implementation, :class:`FakeRobot` another (for tests, no
 simulator), a real robot later a third. :func:`check_robot` exercises any object against the
@@ -32,11 +35,13 @@ from numpy.typing import NDArray
 
 from topo_nav.errors import InputError
 from topo_nav.homing.drive import Pose, arc, clip_command
+from topo_nav.nav.floor import FloorCamera
 
 __all__ = [
     "BumpBearing",
     "Bumper",
     "FakeRobot",
+    "FloorView",
     "FrameLatency",
     "Odometry",
     "OdometryRobot",
@@ -110,6 +115,15 @@ class FrameLatency(Protocol):
         ...
 
 
+@runtime_checkable
+class FloorView(Protocol):
+    """A calibrated camera: where each panorama row looks, and how high over the floor."""
+
+    def floor_camera(self) -> FloorCamera:
+        """The camera's :class:`~topo_nav.nav.floor.FloorCamera` (fixed for the robot)."""
+        ...
+
+
 def _fail(robot: object, what: str) -> InputError:
     return InputError(f"{type(robot).__name__} breaks the Robot contract: {what}")
 
@@ -145,7 +159,9 @@ def check_robot(robot: object, *, dt: float = 0.1, speed: float = 0.1) -> None:
     accepts a positive ``dt`` and rejects NaN and negative ones. The optional abilities, where
     the robot declares them: a :class:`Bumper`'s ``collided()`` is a bool; a
     :class:`BumpBearing`'s ``bump_bearing()`` is None or a finite angle; a
-    :class:`FrameLatency`'s ``latency`` is a finite number >= 0; an :class:`Odometry`'s pose is
+    :class:`FrameLatency`'s ``latency`` is a finite number >= 0; a :class:`FloorView`'s
+    ``floor_camera()`` is a :class:`~topo_nav.nav.floor.FloorCamera` of one elevation per
+    panorama row; an :class:`Odometry`'s pose is
     three finite floats, changes after driving at ``speed`` [m/s] for a few steps and does
     not change while stopped (a stopped robot's odometry is still).
 
@@ -186,13 +202,14 @@ def check_robot(robot: object, *, dt: float = 0.1, speed: float = 0.1) -> None:
         raise _fail(robot, f"panorama() changed shape from {shape} to {second.shape}")
     if second is first or np.shares_memory(first, second):
         raise _fail(robot, "panorama() returned the same buffer twice (copy it)")
-    _check_abilities(robot)
+    _check_abilities(robot, shape[0])
     if isinstance(robot, Odometry):
         _check_odometry(r, robot, dt, speed)
 
 
-def _check_abilities(robot: object) -> None:
-    """The bumper, its bearing and the frame latency, where the robot declares them."""
+def _check_abilities(robot: object, rows: int) -> None:
+    """The bumper, its bearing, the frame latency and the floor camera (for a panorama of
+    ``rows`` rows), where the robot declares them."""
     if isinstance(robot, Bumper):
         hit = robot.collided()
         if not isinstance(hit, bool | np.bool_):
@@ -208,6 +225,12 @@ def _check_abilities(robot: object) -> None:
         if not (isinstance(latency, int | float | np.number) and math.isfinite(latency)
                 and latency >= 0):  # fmt: skip
             raise _fail(robot, f"latency is {latency!r}, expected a finite number >= 0 [s]")
+    if isinstance(robot, FloorView):
+        cam = robot.floor_camera()
+        if not isinstance(cam, FloorCamera) or len(cam.elevations) != rows:
+            got = len(cam.elevations) if isinstance(cam, FloorCamera) else type(cam).__name__
+            raise _fail(robot, f"floor_camera() gave {got}, expected a FloorCamera of {rows} "
+                               "row elevations (the panorama's height)")  # fmt: skip
 
 
 def _check_odometry(r: Robot, robot: Odometry, dt: float, speed: float) -> None:

@@ -81,10 +81,10 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
         return Look((ctx.goal, *nodes)) if nodes else None
     if s.phase is Phase.DETOUR and bumps.detour_ending(s):
         return Look(bumps.detour_window(s, ctx))
-    if s.phase is Phase.PAUSE and s.bump_edge is not None and (
-        s.count in ph.SNAPSHOT_CYCLES or s.count == bumps.pause_cycles(s, ctx) - 1
-    ):
-        return Look(snapshot=True, sector=s.bump_at)
+    if s.phase is Phase.PAUSE and s.bump_edge is not None:
+        last = s.count == bumps.pause_cycles(s, ctx) - 1
+        if last or s.count in ph.SNAPSHOT_CYCLES:
+            return Look(snapshot=True, sector=s.bump_at, floor=last)
     return None
 
 
