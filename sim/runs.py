@@ -31,6 +31,7 @@ from topo_nav.checks import POSITIVE, POSITIVE_ANGLE, checked
 from topo_nav.errors import InputError
 from topo_nav.homing.drive import Pose, turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
+from topo_nav.nav.floor import FloorCamera
 from topo_nav.nav.map import TopoMap
 from topo_nav.nav.navigate import Cycle, Navigator, NavParams
 from topo_nav.nav.teach import Teacher, TeachParams
@@ -276,11 +277,11 @@ class BlindRobot:
     """A :class:`SimRobot` seen through the Robot protocol only: no pose of any kind.
 
     The navigator gets panoramas, gives velocities, lets time pass, and may ask whether it
-    bumped into something and where (a bumper ring a real robot would have) and how old the
-    frame is. It is a :class:`~topo_nav.nav.robot.Bumper`, a
-    :class:`~topo_nav.nav.robot.BumpBearing` and a :class:`~topo_nav.nav.robot.FrameLatency`,
-    not an :class:`~topo_nav.nav.robot.Odometry` (:class:`BlindOdometryRobot` is; see
-    :func:`blind`).
+    bumped into something and where (a bumper ring a real robot would have), how old the
+    frame is and how the camera is calibrated. It is a :class:`~topo_nav.nav.robot.Bumper`, a
+    :class:`~topo_nav.nav.robot.BumpBearing`, a :class:`~topo_nav.nav.robot.FrameLatency` and
+    a :class:`~topo_nav.nav.robot.FloorView`, not an :class:`~topo_nav.nav.robot.Odometry`
+    (:class:`BlindOdometryRobot` is; see :func:`blind`).
     """
 
     def __init__(self, robot: SimRobot, after_step: Callable[[], None] | None = None) -> None:
@@ -308,6 +309,10 @@ class BlindRobot:
     def latency(self) -> float:
         """Age of the last panorama [s] (the camera thread's frame is one step old)."""
         return self._robot.latency
+
+    def floor_camera(self) -> FloorCamera:
+        """The camera's calibration (row elevations, height): a real robot's is known."""
+        return self._robot.floor_camera()
 
 
 class BlindOdometryRobot(BlindRobot):
