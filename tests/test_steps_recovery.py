@@ -224,11 +224,32 @@ def test_a_person_who_stood_still_and_then_left_is_not_held():
 def test_no_route_left_round_a_held_edge_stops_blocked():
     ctx = _ctx()
     # route 1-2-3-4 is the only way from 1 to 4: (2, 3) held (and blocked) -> no path, and a
-    # held edge is never unblocked: the run ends, "blocked"
+    # held edge is not unblocked like a person's: the run ends, "blocked", after one more look
     s = NavState(phase=Phase.RELOCALIZE, last_target=1, blocked=frozenset({(2, 3)}),
                  held=frozenset({(2, 3)}))  # fmt: skip
     s2, _ = step(s, _obs((1, _view(80))), ctx)
-    assert s2.phase is Phase.FAILED and s2.reason.startswith("blocked"), s2.reason
+    assert s2.phase is Phase.RECHECK and s2.reason.startswith("blocked"), s2.reason
+    # before stopping: stand blocked_wait (8 s = 40 cycles) and look all round in the first
+    # cycle after the stop and in the last (count 39)
+    assert needs(s2, ctx) is None
+    s2, _ = step(s2, _obs(), ctx)
+    assert needs(s2, ctx) == Look(snapshot=True)
+    s2, cmds = _run(s2, Observation(change=None), ctx, 38)
+    assert s2.count == 39 and needs(s2, ctx) == Look(snapshot=True)
+    assert all(c.v == 0.0 and c.omega == 0.0 for c in cmds)
+    # nothing moved: "blocked"
+    s4, _ = step(s2, Observation(change=0.01), ctx)
+    assert s4.phase is Phase.FAILED and s4.reason.startswith("blocked"), s4.reason
+    # something moved (6 % of the view, above static_change 5 %): the held edge is let go,
+    # once: re-plan, and the plan goes through it
+    s5, _ = step(s2, Observation(change=0.06), ctx)
+    assert s5.phase is Phase.RELOCALIZE and not s5.held and s5.rechecked
+    assert (2, 3) not in s5.blocked and s5.replans == 1
+    s6, _ = step(s5, _obs((1, _view(80))), ctx)
+    assert s6.phase is Phase.FOLLOW and s6.path == (1, 2, 3, 4)
+    # held again after that: no second look, "blocked"
+    s7, _ = step(replace(s, rechecked=True), _obs((1, _view(80))), ctx)
+    assert s7.phase is Phase.FAILED and s7.reason.startswith("blocked"), s7.reason
     # blocked by a person only: unblocked again, as every way is blocked (it may have moved)
     s3, _ = step(replace(s, held=frozenset()), _obs((1, _view(80))), ctx)
     assert s3.phase is Phase.FOLLOW and s3.path == (1, 2, 3, 4) and not s3.blocked
@@ -243,7 +264,8 @@ def test_a_held_edge_far_from_where_the_robot_localizes_is_let_go():
         g.add_edge(a, a + 1, cost=1.0, kind="route")
     ctx = NavContext(g, 6, P)
     held = frozenset({(4, 5)})
-    s = NavState(phase=Phase.RELOCALIZE, last_target=3, blocked=held, held=held)
+    s = NavState(phase=Phase.RELOCALIZE, last_target=3, blocked=held, held=held,
+                 rechecked=True)  # looked again already (test_no_route_left_...)
     near, _ = step(s, _obs((3, _view(80))), ctx)
     assert near.phase is Phase.FAILED and near.reason.startswith("blocked"), near.reason
     far, _ = step(replace(s, last_target=1), _obs((1, _view(80))), ctx)

@@ -20,7 +20,8 @@ from topo_nav.nav.stepkit import Step, act, budget, chord, fail, path_cost, repl
 
 __all__ = ["CORNER_REACH", "CORNER_STEP", "DETOUR_TURN", "SIDE_MARGIN", "SIDE_MIN", "back_off",
            "corner_beyond", "detour", "detour_ending", "detour_reached", "detour_side",
-           "detour_window", "first_side", "other_side", "pause", "pause_cycles", "side_room"]
+           "detour_window", "first_side", "other_side", "pause", "pause_cycles", "recheck",
+           "recheck_cycles", "side_room"]
 
 def back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Move ``back_off`` metres away from the bump slowly (backward, unless the bump was
@@ -94,6 +95,31 @@ def pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         return replace(s, phase=Phase.DETOUR, leg=0, detour_plan=legs, bump_edge=edge,
                        detoured=s.detoured | {edge}, detour_pose=(0.0, 0.0, 0.0)), None  # fmt: skip
     return act(s, ctx, "back_off", None, None, 0.0, 0.0, count=s.count + 1)
+
+
+def recheck_cycles(ctx: NavContext) -> int:
+    """Cycles of ``RECHECK``: ``blocked_wait`` (at least 3: a look, a wait, a look)."""
+    p = ctx.params
+    return max(3, round(p.recovery.blocked_wait / p.dt))
+
+
+def recheck(s: NavState, obs: Observation, ctx: NavContext) -> Step:
+    """No route left round a held edge: stand still and look all round in the first cycle
+    after stopping and in the last (``steps.needs``); if more than ``static_change`` of the
+    view changed between the two, what held the edge may have been a person who stood still
+    through the pause (two_rooms_corner with people: held, no room either side, "blocked"
+    with the person about to walk on): let every held edge go and re-plan. Else "blocked"
+    (the reason :func:`~topo_nav.nav.stepkit.planned` gave)."""
+    n = recheck_cycles(ctx)
+    if s.count >= n - 1 and obs.change is not None:
+        if obs.change >= ctx.params.recovery.static_change:
+            s = replace(s, held=frozenset(), blocked=s.blocked - s.held, count=0,
+                        reason=f"{s.reason}; something moved: the held edges let go")  # fmt: skip
+            return replan(s, ctx), None
+        return replace(s, phase=Phase.FAILED, count=0), ph.STOP
+    if s.count >= n:  # no look came (a robot without a camera frame): as before
+        return replace(s, phase=Phase.FAILED, count=0), ph.STOP
+    return act(s, ctx, "recheck", None, None, 0.0, 0.0, count=s.count + 1)
 
 
 def _round_about(s: NavState, edge: tuple[int, int], ctx: NavContext) -> bool:

@@ -193,6 +193,8 @@ class RecoveryParams:
         detour_side: ... drives this far [m], turns back, ...
         detour_pass: ... and drives this far past the obstacle [m] ...
         detour_speed: ... at this speed [m/s].
+        blocked_wait: with no route left round a held edge, stand this long [s] and look
+            again before stopping "blocked" (0: stop at once).
         detour_clearance: with a :class:`~topo_nav.nav.robot.FloorView`, a detour side is
             tried only where the free floor seen in the pause leaves this much [m] either side
             of its legs (about the robot's half width); 0: detours are blind.
@@ -222,6 +224,7 @@ class RecoveryParams:
     detour_pass: Annotated[float, NON_NEGATIVE, "m"] = 1.0
     detour_speed: Annotated[float, POSITIVE, "m/s"] = 0.15
     detour_clearance: Annotated[float, NON_NEGATIVE, "m"] = 0.25
+    blocked_wait: Annotated[float, NON_NEGATIVE, "s"] = 8.0
 
 
 @dataclass(frozen=True)

@@ -44,6 +44,10 @@ Phases (:class:`Phase`) and their transitions:
   after its back-off and pause the robot tries the other side once, from where the commands
   put it (``bumps.other_side``); a bump there too ends it (and, with the edge held and no
   other route, the run: "blocked").
+- ``RECHECK``: no route left round a held edge: before stopping "blocked", stand
+  ``blocked_wait`` and compare the view all round at its start and end; something moved (a
+  person who stood still through the pause, taken for a static obstacle) -> the held edges are
+  let go, once a run, and the robot re-plans; nothing moved -> "blocked".
 - ``DOCK``: close the last centimetres by the bearing-parallax offset -> ``ALIGN``.
 - ``ALIGN``: turn on the spot by the compass -> ``CHECK``; lost -> fails.
 - ``CHECK``: the arrival check: a rival node matching clearly better than the goal (in this
@@ -137,6 +141,7 @@ class Phase(enum.Enum):
     BACK_OFF = "back_off"
     PAUSE = "pause"
     DETOUR = "detour"
+    RECHECK = "recheck"
     DOCK = "dock"
     ALIGN = "align"
     CHECK = "check"
@@ -326,6 +331,7 @@ class NavState:
         just_held: the edge held last, as driven (from, to), until the next plan: that plan
             starts on its near side (``stepkit.behind_hold``).
         detoured: edges a detour was tried on; detoured_twice: ... on both sides.
+        rechecked: the robot looked again before stopping "blocked" (``RECHECK``, once a run).
         detour_plan: the legs of the detour under way (or last).
         detour_pose: where the commands since the detour began put the robot, in the frame it
             had then (x ahead, y left, heading) [m, m, rad]; kept through a bump of the detour
@@ -399,6 +405,7 @@ class NavState:
     detour_plan: DetourPlan = field(default_factory=DetourPlan)
     detour_pose: tuple[float, float, float] | None = None
     detoured_twice: frozenset[tuple[int, int]] = frozenset()
+    rechecked: bool = False
     dock_error: float = math.inf
     sequence: Belief = field(default_factory=Belief)
 

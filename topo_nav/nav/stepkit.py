@@ -125,7 +125,8 @@ def _path_from(ctx: NavContext, starts: tuple[int, ...],
 def planned(s: NavState, node: int, ctx: NavContext) -> NavState:
     """Localized at ``node``: plan to the goal leaving out blocked edges (all of them again
     if every way is blocked: the blockage may have moved), and follow; from the near side of
-    a held edge when ``node`` is just past it (:func:`behind_hold`)."""
+    a held edge when ``node`` is just past it (:func:`behind_hold`). No route left round a
+    held edge: ``RECHECK`` first (once a run), then "blocked"."""
     near = behind_hold(ctx.graph, node, s.just_held) if s.just_held in s.held else node
     s = replace(s, start_node=near if s.start_node is None else s.start_node, just_held=None)
     blocked = s.blocked
@@ -152,8 +153,10 @@ def planned(s: NavState, node: int, ctx: NavContext) -> NavState:
             path = plan_path(ctx.graph, node, ctx.goal, blocked=blocked)
         except DegenerateInputError:
             edges = ", ".join(str(e) for e in sorted(s.held))
-            return replace(s, phase=Phase.FAILED,
-                           reason=f"blocked: no route left round the obstacle on edge {edges}")
+            why = f"blocked: no route left round the obstacle on edge {edges}"
+            if not s.rechecked and ctx.params.recovery.blocked_wait > 0:
+                return replace(s, phase=Phase.RECHECK, count=0, rechecked=True, reason=why)
+            return replace(s, phase=Phase.FAILED, reason=why)
     path = tuple(path)
     return replace(
         s, phase=Phase.FOLLOW, blocked=blocked, path=path, k=0, track=ph.Track(), lost=0,

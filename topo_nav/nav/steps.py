@@ -81,6 +81,8 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
         return Look((ctx.goal, *nodes)) if nodes else None
     if s.phase is Phase.DETOUR and bumps.detour_ending(s):
         return Look(bumps.detour_window(s, ctx))
+    if s.phase is Phase.RECHECK and s.count in (1, bumps.recheck_cycles(ctx) - 1):
+        return Look(snapshot=True)  # all round
     if s.phase is Phase.PAUSE and s.bump_edge is not None:
         last = s.count == bumps.pause_cycles(s, ctx) - 1
         if last or s.count in ph.SNAPSHOT_CYCLES:
@@ -330,6 +332,7 @@ _STEPS: dict[Phase, Callable[[NavState, Observation, NavContext], Step]] = {
     Phase.BACK_OFF: bumps.back_off,
     Phase.PAUSE: bumps.pause,
     Phase.DETOUR: bumps.detour,
+    Phase.RECHECK: bumps.recheck,
     Phase.DOCK: arrival.dock,
     Phase.ALIGN: arrival.align,
     Phase.CHECK: arrival.check,

@@ -1,0 +1,353 @@
+"""Study: does the panorama's free floor tell which side of an obstacle a detour has room on?
+
+Samples: in each world of :data:`WORLDS` (rng seeded 1000 + the world's index in WORLDS), up to
+``--n`` obstacles (in 60 tries): a random route of 2 waypoints (``world.random_route``), at least
+3 m long; an obstacle of radius 0.15-0.5 m at a random arc length (1.2 m from the start to 0.8 m
+from the end), up to 0.7 (r + R) off the line; the pose where the robot following the route
+first touches it (arc length in steps of 0.02 m, at least 0.6 m), backed off ``back_off``
+(0.3 m) along the route, with the heading at contact, and the bearing of the bump.
+
+For each sample and each detour side (+1 left, -1 right): the detour plan the navigator makes
+(``bumps.first_side`` with ``bumps.detour_side``), driven kinematically from that pose (the
+navigator's commands, every ``dt``), against the world's inflated grid with the obstacle
+(``world.is_free``). Truth "side": the first three legs (the turn, the leg aside, the turn back)
+free; "all": the whole plan free. Estimates, from the panorama rendered at the pose under each
+light of :data:`LIGHTS` (``floor.free_floor``):
+
+- ``room``: what the navigator asks, ``bumps.side_room`` (``floor.room`` with clearance
+  ``detour_clearance`` on the points of the first three legs every 0.1 m driven); checked to
+  agree with ``floor.room`` on :func:`room_points` and with ``ray_room(..., floor.BLIND)``;
+- ``b0.40`` ... ``b0.80``: :func:`ray_room`, ``floor.room`` with a sector that sees no floor
+  at its bottom row taken free out to that distance instead of ``floor.BLIND`` (the choice of
+  BLIND);
+- ``room12``: ``floor.room`` on every (n // 12)-th point of the three legs' ``dt`` steps (the
+  points of /work/exp/floor/detour_eval.py, for comparison with its figures).
+
+Tables: per family (a bundled world is its own) x light and per estimate, the decisions (two
+sides per sample), the share with room in truth ("side"), false room, false no room (counts),
+and false no room against the whole plan; and the side-choice policies: "blind" (the side away
+from the bump first, then the other, each tried until one has room in truth), and each estimate
+(only the sides it says have room tried, in the same order; none: re-plan at once), with the
+detours that succeed, those lost (room on a side, none tried there), the bumps (the first, one
+more per failed try), the samples with 3 bumps, and those without room on either side that cost
+fewer than 3.
+
+The figures behind ``floor.BLIND`` (docs/teach.md) come from the default run. Writes
+``OUT/detour_room.json`` (one row per decision; ``detour_room_quick.json`` with ``--quick``).
+
+Run: ``python benchmarks/study_detour_room.py [--n 6] [--quick] [--out DIR]`` (default DIR
+``out/study_detour_room``; the default run, 20 worlds x 6 obstacles x 3 lights, takes some
+10-15 min on one core; ``--quick``: 2 worlds x 2 obstacles, the worlds' own light).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections import defaultdict
+from itertools import pairwise
+from pathlib import Path
+from types import SimpleNamespace
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _timing  # noqa: F401  (thread settings before numpy)
+import numpy as np
+
+#: Robot radius [m] (the clearance of the original's room checks; ``detour_clearance`` now).
+R = 0.25
+WORLDS = ["office", "two_rooms", "corridor_loop", "plain", "warehouse", "field",
+          *[f"random:{s}" for s in (2, 7, 13, 21)], *[f"plain:{s}" for s in (2, 5)],
+          *[f"warehouse:{s}" for s in (2, 5)], *[f"field:{s}" for s in (2, 5)]]  # fmt: skip
+#: The lights the panoramas are rendered under ("teach": the world's own).
+LIGHTS = ("teach", "low_sun", "dusk")
+#: The BLIND distances tried [m].
+BLINDS = (0.4, 0.5, 0.6, 0.7, 0.8)
+#: Tries per world to place ``--n`` obstacles.
+TRIES = 60
+
+
+def spec_of(name: str):
+    from sim.catalog import resolve_spec
+
+    if name.startswith("random:"):
+        return resolve_spec("random", seed=int(name.split(":")[1]))
+    return resolve_spec(name)
+
+
+def along(route: list, s: float) -> tuple[tuple[float, float], float]:
+    """Point and tangent heading at arc length ``s`` of ``route`` (clamped to its end)."""
+    for a, b in pairwise(route):
+        length = math.dist(a, b)
+        if s <= length or b is route[-1]:
+            t = min(s / length, 1.0) if length > 0 else 0.0
+            return ((a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])),
+                    math.atan2(b[1] - a[1], b[0] - a[0]))  # fmt: skip
+        s -= length
+    return route[-1], 0.0
+
+
+def ray_room(free, points, clearance: float, blind: float) -> bool:
+    """``floor.room`` with ``blind`` for ``floor.BLIND``: every sector whose ray crosses the disc
+    of ``clearance`` round a point (and the sector nearest the point's bearing) is free out to
+    the disc's far side (at most ``free.far``); a sector without floor at its bottom row counts
+    as free out to ``blind``; points within ``clearance`` of the robot are free."""
+    from topo_nav.homing.panorama import wrap_angle
+
+    pts = np.asarray(points, dtype=np.float64)
+    d = np.hypot(pts[:, 0], pts[:, 1])[:, None]
+    off = np.asarray(wrap_angle(free.bearings[None, :] - np.arctan2(pts[:, 1], pts[:, 0])[:, None]))
+    ahead, perp = d * np.cos(off), d * np.abs(np.sin(off))
+    cross = (perp < clearance) & (ahead > 0)
+    cross[np.arange(len(d)), np.argmin(np.abs(off), axis=1)] = True
+    need = np.minimum(ahead + np.sqrt(np.clip(clearance**2 - perp**2, 0.0, None)), free.far)
+    reach = np.where(free.distance > 0, free.distance, blind)[None, :]
+    ok = np.all(~cross | (reach >= need - 1e-9), axis=1) | (d[:, 0] <= clearance)
+    return bool(np.all(ok))
+
+
+def plan_points(legs, dt: float) -> np.ndarray:
+    """(m, 2) the robot's positions after each command of ``legs`` [(v, omega, n)], from the
+    origin heading +x (the navigator's dead reckoning, ``bumps._moved``)."""
+    x = y = h = 0.0
+    pts = []
+    for v, om, n in legs:
+        for _ in range(n):
+            x += v * dt * math.cos(h)
+            y += v * dt * math.sin(h)
+            h += om * dt
+            pts.append((x, y))
+    return np.array(pts)
+
+
+def room_points(legs, dt: float) -> np.ndarray:
+    """(m, 2) the points ``bumps.side_room`` checks: along the first ``ROOM_LEGS`` legs, one
+    every ``ROOM_STEP`` driven, and the last."""
+    from topo_nav.nav.bumps import ROOM_LEGS, ROOM_STEP
+
+    x = y = h = run = 0.0
+    pts = []
+    for v, om, n in legs[:ROOM_LEGS]:
+        for _ in range(n):
+            x, y, h = x + v * dt * math.cos(h), y + v * dt * math.sin(h), h + om * dt
+            run += abs(v) * dt
+            if run >= ROOM_STEP:
+                pts.append((x, y))
+                run = 0.0
+    pts.append((x, y))
+    return np.array(pts)
+
+
+def to_world(pts: np.ndarray, pose) -> np.ndarray:
+    x, y, h = pose
+    c, s = math.cos(h), math.sin(h)
+    return np.c_[x + c * pts[:, 0] - s * pts[:, 1], y + s * pts[:, 0] + c * pts[:, 1]]
+
+
+def sample_obstacles(world, name: str, n: int, rng: np.random.Generator, back_off: float):
+    """Up to ``n`` obstacles on random routes of ``world`` and the poses backed off from them."""
+    samples = []
+    for _ in range(TRIES):
+        if len(samples) >= n:
+            break
+        route = world.random_route(2, rng)
+        total = sum(math.dist(p, q) for p, q in pairwise(route))
+        if total < 3.0:
+            continue
+        s_obs = rng.uniform(1.2, total - 0.8)
+        (px, py), hd = along(route, s_obs)
+        r = rng.uniform(0.15, 0.5)
+        off = rng.uniform(-0.7, 0.7) * (r + R)
+        ox, oy = px - math.sin(hd) * off, py + math.cos(hd) * off
+        s = 0.0  # contact: the first arc length where the robot's disc touches the obstacle
+        while s < s_obs:
+            (qx, qy), _ = along(route, s)
+            if math.hypot(qx - ox, qy - oy) <= r + R:
+                break
+            s += 0.02
+        if s < 0.6:
+            continue
+        (cx, cy), ch = along(route, s)
+        (bx, by), _ = along(route, s - back_off)
+        bump_at = math.atan2(oy - cy, ox - cx) - ch
+        bump_at = (bump_at + math.pi) % (2 * math.pi) - math.pi
+        samples.append({"world": name, "obstacle": (ox, oy, r), "pose": (bx, by, ch),
+                        "bump_at": bump_at})  # fmt: skip
+    return samples
+
+
+def measure(worlds: list[str], n: int, lights: tuple[str, ...]) -> list[dict]:
+    """One row per sample x light x side (see the module docstring)."""
+    from sim.conditions import Conditions, Obstacle, repeat_spec
+    from sim.world import World
+    from topo_nav.errors import InputError
+    from topo_nav.nav import bumps
+    from topo_nav.nav import floor as fl
+    from topo_nav.nav.params import NavParams
+
+    params = NavParams()
+    ctx = SimpleNamespace(params=params)  # what first_side and side_room read of a NavContext
+    rec = params.recovery
+    clearance = rec.detour_clearance
+    rows: list[dict] = []
+    for wi, name in enumerate(worlds):
+        spec = spec_of(name)
+        rng = np.random.default_rng(1000 + (WORLDS.index(name) if name in WORLDS else wi))
+        with World(spec) as w0:
+            c = w0.camera
+            cam = fl.FloorCamera.equal_angle(c.height, c.elevation_min_deg, c.elevation_max_deg,
+                                             c.mount_height)  # fmt: skip
+            samples = sample_obstacles(w0, name, n, rng, rec.back_off)
+        for smp in samples:
+            ob = Obstacle(*smp["obstacle"])
+            truth = None
+            for light in lights:
+                cond = Conditions(lighting=None if light == "teach" else light, obstacles=(ob,))
+                try:
+                    sp = repeat_spec(spec, cond, smp["pose"][:2], R)
+                except InputError:  # the obstacle off the floor or over the pose: no sample
+                    break
+                with World(sp) as w1:
+                    if truth is None:  # per side, once (light does not move walls)
+                        truth = {}
+                        length = bumps.detour_side(rec.detour_side, smp["bump_at"])
+                        for side in (1.0, -1.0):
+                            plan = bumps.first_side(side, length, ctx)
+                            wp = to_world(plan_points(plan.legs, params.dt), smp["pose"])
+                            n3 = sum(leg[2] for leg in plan.legs[:3])
+                            truth[side] = (all(w1.is_free(x, y) for x, y in wp),
+                                           all(w1.is_free(x, y) for x, y in wp[:n3]), plan, n3)
+                        start_free = w1.is_free(*smp["pose"][:2])
+                    pano = w1.render_panorama(*smp["pose"])
+                t0 = time.perf_counter()
+                ff = fl.free_floor(pano, cam)
+                ms = 1e3 * (time.perf_counter() - t0)
+                for side in (1.0, -1.0):
+                    ok_all, ok_side, plan, n3 = truth[side]
+                    nav = bumps.side_room(ff, plan, ctx)
+                    pts = room_points(plan.legs, params.dt)
+                    est = fl.room(ff, pts, clearance)
+                    ours = ray_room(ff, pts, clearance, fl.BLIND)
+                    if not nav == est == ours:
+                        raise AssertionError(f"side_room {nav}, floor.room {est}, ray_room at "
+                                             f"BLIND {ours} differ: {smp}, light {light}")
+                    three = plan_points(plan.legs, params.dt)[:n3]
+                    sub = three[:: max(1, len(three) // 12)]
+                    ests = {f"b{bl:.2f}": ray_room(ff, pts, clearance, bl) for bl in BLINDS}
+                    rows.append({"world": name, "light": light, "side": side,
+                                 "pref": (-1.0 if smp["bump_at"] > 0 else 1.0) == side,
+                                 "truth_all": ok_all, "truth_side": ok_side, "room": bool(nav),
+                                 **ests, "room12": fl.room(ff, sub, clearance),
+                                 "start_free": start_free, "bump_at": smp["bump_at"],
+                                 "obstacle": smp["obstacle"], "pose": smp["pose"],
+                                 "ms": ms})  # fmt: skip
+        print(f"{name}: {len(samples)} obstacles", flush=True)
+    return rows
+
+
+def keys_of(rows: list[dict]) -> list[str]:
+    return ["room", *[k for k in rows[0] if k.startswith("b0")], "room12"] if rows else []
+
+
+def summarize(rows: list[dict], key: str) -> list[str]:
+    """Per family x light: decisions, room in truth %, false room, false no room, false no
+    room against the whole plan (counts)."""
+    g = defaultdict(list)
+    for r in rows:
+        g[(r["world"].split(":")[0], r["light"])].append(r)
+    out = [f"{'family':14s} {'light':8s} {'n':>4s} {'room%':>6s} {'FR(side)':>9s} "
+           f"{'FNR(side)':>9s} {'FNR(all)':>9s}"]  # fmt: skip
+    for k in sorted(g):
+        rs = g[k]
+        n = len(rs)
+        room = sum(r["truth_side"] for r in rs)
+        fr = sum(r[key] and not r["truth_side"] for r in rs)
+        fnr = sum((not r[key]) and r["truth_side"] for r in rs)
+        fnra = sum((not r[key]) and r["truth_all"] for r in rs)
+        out.append(f"{k[0]:14s} {k[1]:8s} {n:4d} {100 * room / n:6.0f} {fr:9d} {fnr:9d} "
+                   f"{fnra:9d}")  # fmt: skip
+    return out
+
+
+def policy(rows: list[dict]) -> dict:
+    """{(policy, truth): counts} of the side choices over the samples with both sides."""
+    pairs: dict = defaultdict(dict)
+    for r in rows:
+        pairs[(r["world"], tuple(r["pose"]), r["light"])][r["pref"]] = r
+    tot: dict = defaultdict(lambda: defaultdict(int))
+    keys = keys_of(rows)
+    for d in pairs.values():
+        if len(d) < 2:
+            continue
+        p, o = d[True], d[False]
+        for truth in ("truth_all", "truth_side"):
+            ok = p[truth] or o[truth]
+            b = 1 + (not p[truth]) + ((not p[truth]) and (not o[truth]))
+            t = tot[("blind", truth)]
+            t["n"] += 1
+            t["bumps"] += b
+            t["ok"] += ok
+            t["3b"] += b == 3
+            t["lost"] += 0
+            t["noroom_saved"] += 0
+            for k in keys:
+                b, okk = 1, False
+                for x in (y for y in (p, o) if y[k]):
+                    if x[truth]:
+                        okk = True
+                        break
+                    b += 1
+                t = tot[(k, truth)]
+                t["n"] += 1
+                t["bumps"] += b
+                t["ok"] += okk
+                t["3b"] += b == 3
+                t["lost"] += ok and not okk
+                t["noroom_saved"] += (not ok) and b < 3
+    return tot
+
+
+def policy_lines(tot: dict) -> list[str]:
+    out = [f"{'truth':10s} {'policy':6s} {'n':>4s} {'detour ok':>9s} {'lost':>4s} "
+           f"{'bumps':>5s} {'3-bump':>6s} {'no room, <3 bumps':>17s}"]  # fmt: skip
+    for (k, truth), t in sorted(tot.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        out.append(f"{truth:10s} {k:6s} {t['n']:4d} {t['ok']:9d} {t['lost']:4d} {t['bumps']:5d} "
+                   f"{t['3b']:6d} {t['noroom_saved']:17d}")  # fmt: skip
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=6, help="obstacles per world (6)")
+    ap.add_argument("--worlds", nargs="*", default=None, help=f"worlds (default: {len(WORLDS)})")
+    ap.add_argument("--lights", nargs="*", default=None, choices=LIGHTS,
+                    help="lights (default: all three)")  # fmt: skip
+    ap.add_argument("--quick", action="store_true",
+                    help="2 worlds x 2 obstacles, the worlds' own light")  # fmt: skip
+    ap.add_argument("--out", type=Path,
+                    default=Path(__file__).resolve().parents[1] / "out" / "study_detour_room",
+                    help="directory of the json rows")  # fmt: skip
+    ap.add_argument("--threads", type=int, default=1, help="OpenCV/BLAS threads")
+    a = ap.parse_args()
+    worlds = a.worlds or (WORLDS[:2] if a.quick else WORLDS)
+    n = 2 if a.quick and a.n == 6 else a.n
+    lights = tuple(a.lights or (("teach",) if a.quick else LIGHTS))
+    t0 = time.time()
+    rows = measure(worlds, n, lights)
+    a.out.mkdir(parents=True, exist_ok=True)
+    path = a.out / ("detour_room_quick.json" if a.quick else "detour_room.json")
+    path.write_text(json.dumps(rows))
+    print(f"{len(rows)} decisions in {time.time() - t0:.0f} s; side_room, floor.room and "
+          "ray_room at floor.BLIND agree on all")
+    for key in keys_of(rows):
+        print(f"\n== {key}")
+        print("\n".join(summarize(rows, key)))
+    print("\n== side choice (blind: away from the bump first, then the other)")
+    print("\n".join(policy_lines(policy(rows))))
+    print(f"\nwritten: {path}")
+
+
+if __name__ == "__main__":
+    main()
