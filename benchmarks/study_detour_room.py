@@ -21,7 +21,7 @@ light of :data:`LIGHTS` (``floor.free_floor``):
   at its bottom row taken free out to that distance instead of ``floor.BLIND`` (the choice of
   BLIND);
 - ``room12``: ``floor.room`` on every (n // 12)-th point of the three legs' ``dt`` steps (the
-  points of /work/exp/floor/detour_eval.py, for comparison with its figures).
+  points of the study's first version, for comparison).
 
 Tables: per family (a bundled world is its own) x light and per estimate, the decisions (two
 sides per sample), the share with room in truth ("side"), false room, false no room (counts),

@@ -238,7 +238,7 @@ def truth_floor(col: np.ndarray, near: float, far: float):
 
 
 def room_at_study(free, points, clearance: float) -> bool:
-    """``floor.room`` as it was when the study's tables (/work/exp/floor/study.md) were made:
+    """``floor.room`` as it was when the constants of ``free_floor`` were chosen (session 22):
     every sector whose ray (from the robot, ahead of it) passes within ``clearance`` of a point
     must be free out to the point's distance (at most ``free.far``); a sector whose bottom row
     sees no floor (distance 0) is blocked; points within ``clearance`` of the robot are free.

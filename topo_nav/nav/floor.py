@@ -29,16 +29,16 @@ Method
    sector takes the 20 % quantile of its columns' distances (a pole of a few columns still
    counts, one stray column does not).
 
-Measured on /work/exp/floor/study.py (442 poses in five world families, three lights, gain
+Measured with benchmarks/study_floor.py (442 poses in five world families, three lights, gain
 and noise; truth from rays cast against the collision shapes), with these constants: the
 false-no-room rate (no room said, room there) of the 0.6 m detour leg is <= 1.7 % in every
 indoor family and condition (0 % in the plain family); the per-sector error where the floor
 ends within 2.5 m has a median of 0.014-0.026 m under the worlds' own light and up to 0.09 m at
 dusk with noise; 3.3-5.7 ms per call at 1014 x 172. A lower THRESHOLD or MIN_SIGMA of L takes
 more floor patches for obstacles (false-no-room up to 10 % at THRESHOLD 5); a higher one takes
-more walls for floor. Known failures (study.md): floors that look like the walls (the plain
-family at dusk or with noise: false-room 27-38 %), grass (often seen as an obstacle, though
-passable: field false-no-room 9-10 %).
+more walls for floor. Known failures (docs/teach.md, session 22): floors that look like the
+walls (the plain family at dusk or with noise: false-room 27-38 %), grass (often seen as an
+obstacle, though passable: field false-no-room 9-10 %).
 """
 
 from __future__ import annotations
@@ -269,8 +269,8 @@ def free_floor(panorama: NDArray[np.uint8], camera: FloorCamera, *, reference: f
 #: the points of a path within about ``BLIND - clearance`` of the robot need nothing of such a
 #: sector: the obstacle the robot backed off from (0.55 m ahead of its centre) takes no room
 #: from a detour leg turned 70 deg away from it, while a wall beside the leg's end does.
-#: Chosen on /work/exp/floor/detour_eval.py (docs/teach.md): 0.4-0.6 m lost detours that had
-#: room, 0.7 m none of 288 decisions' first legs.
+#: Chosen with benchmarks/study_detour_room.py (docs/teach.md, session 22): at 0.4-0.6 m
+#: detours that had room were lost, at 0.7 m none of 288 samples' first legs.
 BLIND = 0.7
 
 
