@@ -31,14 +31,14 @@ Method
 
 Measured with benchmarks/study_floor.py (442 poses in five world families, three lights, gain
 and noise; truth from rays cast against the collision shapes), with these constants: the
-false-no-room rate (no room said, room there) of the 0.6 m detour leg is <= 1.7 % in every
-indoor family and condition (0 % in the plain family); the per-sector error where the floor
-ends within 2.5 m has a median of 0.014-0.026 m under the worlds' own light and up to 0.09 m at
-dusk with noise; 3.3-5.7 ms per call at 1014 x 172. A lower THRESHOLD or MIN_SIGMA of L takes
-more floor patches for obstacles (false-no-room up to 10 % at THRESHOLD 5); a higher one takes
-more walls for floor. Known failures (docs/teach.md, session 22): floors that look like the
-walls (the plain family at dusk or with noise: false-room 27-38 %), grass (often seen as an
-obstacle, though passable: field false-no-room 9-10 %).
+false-no-room rate (no room said, room there) of the 0.6 m detour leg by :func:`room` is <= 1.7
+% in every indoor family and condition (0 % in the plain family); the per-sector error where
+the floor ends within 2.5 m has a median of 0.014-0.026 m under the worlds' own light and up to
+0.09 m at dusk with noise; 3.3-5.7 ms per call at 1014 x 172. A lower THRESHOLD or MIN_SIGMA of
+L takes more floor patches for obstacles (false-no-room up to 10 % at THRESHOLD 5); a higher
+one takes more walls for floor. Known failures (docs/teach.md, session 22): floors that look
+like the walls (the plain family at dusk or with noise: false-room 18-26 % by :func:`room`),
+grass (often seen as an obstacle, though passable: field false-no-room 1-6 % by :func:`room`).
 """
 
 from __future__ import annotations
