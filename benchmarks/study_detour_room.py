@@ -56,6 +56,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _timing  # noqa: F401  (thread settings before numpy)
 import numpy as np
 
+from topo_nav.nav import bumps
+
 #: Robot radius [m] (the clearance of the original's room checks; ``detour_clearance`` now).
 R = 0.25
 WORLDS = ["office", "two_rooms", "corridor_loop", "plain", "warehouse", "field",
@@ -123,21 +125,8 @@ def plan_points(legs, dt: float) -> np.ndarray:
 
 
 def room_points(legs, dt: float) -> np.ndarray:
-    """(m, 2) the points ``bumps.side_room`` checks: along the first ``ROOM_LEGS`` legs, one
-    every ``ROOM_STEP`` driven, and the last."""
-    from topo_nav.nav.bumps import ROOM_LEGS, ROOM_STEP
-
-    x = y = h = run = 0.0
-    pts = []
-    for v, om, n in legs[:ROOM_LEGS]:
-        for _ in range(n):
-            x, y, h = x + v * dt * math.cos(h), y + v * dt * math.sin(h), h + om * dt
-            run += abs(v) * dt
-            if run >= ROOM_STEP:
-                pts.append((x, y))
-                run = 0.0
-    pts.append((x, y))
-    return np.array(pts)
+    """(m, 2) the points ``bumps.side_room`` checks (``bumps.room_points``)."""
+    return np.array(bumps.room_points(bumps.DetourPlan(0.0, tuple(legs)), dt))
 
 
 def to_world(pts: np.ndarray, pose) -> np.ndarray:
@@ -330,14 +319,20 @@ def main() -> None:
                     default=Path(__file__).resolve().parents[1] / "out" / "study_detour_room",
                     help="directory of the json rows")  # fmt: skip
     ap.add_argument("--threads", type=int, default=1, help="OpenCV/BLAS threads")
+    ap.add_argument("--room-pass", type=float, default=None,
+                    help="metres of the pass leg side_room checks (default bumps.ROOM_PASS)")
     a = ap.parse_args()
+    if a.room_pass is not None:
+        bumps.ROOM_PASS = a.room_pass
     worlds = a.worlds or (WORLDS[:2] if a.quick else WORLDS)
     n = 2 if a.quick and a.n == 6 else a.n
     lights = tuple(a.lights or (("teach",) if a.quick else LIGHTS))
     t0 = time.time()
     rows = measure(worlds, n, lights)
     a.out.mkdir(parents=True, exist_ok=True)
-    path = a.out / ("detour_room_quick.json" if a.quick else "detour_room.json")
+    stem = "detour_room" + ("_quick" if a.quick else "") + (
+        f"_pass{a.room_pass:g}" if a.room_pass is not None else "")
+    path = a.out / f"{stem}.json"
     path.write_text(json.dumps(rows))
     print(f"{len(rows)} decisions in {time.time() - t0:.0f} s; side_room, floor.room and "
           "ray_room at floor.BLIND agree on all")

@@ -21,7 +21,7 @@ from topo_nav.nav.stepkit import Step, act, budget, chord, fail, path_cost, repl
 __all__ = ["CORNER_REACH", "CORNER_STEP", "DETOUR_TURN", "SIDE_MARGIN", "SIDE_MIN", "back_off",
            "corner_beyond", "detour", "detour_ending", "detour_reached", "detour_side",
            "detour_window", "first_side", "other_side", "pause", "pause_cycles", "recheck",
-           "recheck_cycles", "side_room"]
+           "recheck_cycles", "room_points", "side_room"]
 
 def back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Move ``back_off`` metres away from the bump slowly (backward, unless the bump was
@@ -234,29 +234,38 @@ def first_side(side: float, length: float, ctx: NavContext) -> DetourPlan:
 
 
 #: The legs of a detour whose room the free floor is asked about: the turn, the leg aside,
-#: the turn back (the pass beyond runs behind the obstacle, out of sight).
+#: the turn back ...
 ROOM_LEGS = 3
+#: ... and this much of the pass beyond [m]: farther on it runs behind the obstacle.
+ROOM_PASS = 0.0
 #: Spacing of the points of those legs checked for room [m].
 ROOM_STEP = 0.1
 
 
-def side_room(seen: FreeFloor | None, plan: DetourPlan, ctx: NavContext) -> bool:
-    """Whether the free floor ``seen`` leaves ``detour_clearance`` round the first
-    :data:`ROOM_LEGS` legs of ``plan`` (driven from the robot's pose in the pause); True
-    without a view of the floor or with no clearance asked (a blind detour)."""
-    clearance = ctx.params.recovery.detour_clearance
-    if seen is None or clearance <= 0.0:
-        return True
-    dt, pose, points, run = ctx.params.dt, (0.0, 0.0, 0.0), [], 0.0
-    for v, omega, n in plan.legs[:ROOM_LEGS]:
-        for _ in range(n):
+def room_points(plan: DetourPlan, dt: float) -> list[tuple[float, float]]:
+    """The points of ``plan`` (robot frame at its start, x ahead, y left [m]) whose room the
+    free floor is asked about: along its first :data:`ROOM_LEGS` legs and :data:`ROOM_PASS`
+    of the next, one every :data:`ROOM_STEP` driven, and the last."""
+    pose, points, run, legs = (0.0, 0.0, 0.0), [], 0.0, plan.legs
+    for j, (v, omega, n) in enumerate(legs[: ROOM_LEGS + 1]):
+        for _ in range(n if j < ROOM_LEGS else round(ROOM_PASS / max(abs(v) * dt, 1e-9))):
             pose = _moved(pose, v, omega, dt)
             run += abs(v) * dt
             if run >= ROOM_STEP:
                 points.append(pose[:2])
                 run = 0.0
     points.append(pose[:2])
-    return room(seen, points, clearance)
+    return points
+
+
+def side_room(seen: FreeFloor | None, plan: DetourPlan, ctx: NavContext) -> bool:
+    """Whether the free floor ``seen`` leaves ``detour_clearance`` round the points of
+    ``plan`` (:func:`room_points`, driven from the robot's pose in the pause); True without a
+    view of the floor or with no clearance asked (a blind detour)."""
+    clearance = ctx.params.recovery.detour_clearance
+    if seen is None or clearance <= 0.0:
+        return True
+    return room(seen, room_points(plan, ctx.params.dt), clearance)
 
 
 def _rejoin(side: float, length: float, ctx: NavContext) -> tuple[tuple[float, float, int], ...]:
