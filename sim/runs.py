@@ -6,8 +6,9 @@ it feeds gets only panoramas and wheel odometry; ground truth is stored in the m
 evaluation only.
 
 A goto run gives the navigator a :class:`sim.robot.SimRobot` wrapped so that it exposes no pose
-at all (:class:`BlindRobot`); the trajectory and the success figures are computed here, from
-the simulator's ground truth, after the navigator has decided on its own that it arrived.
+at all (:class:`sim.blind.BlindRobot`); the trajectory and the success figures are computed
+here, from the simulator's ground truth, after the navigator has decided on its own that it
+arrived.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from typing import Annotated, Any
 
 import numpy as np
 
+from sim.blind import blind
 from sim.conditions import Conditions, Stage, check_kidnap_poses, repeat_spec
 from sim.people import random_people
 from sim.robot import RobotParams, SimRobot, read_geometry
@@ -31,7 +33,6 @@ from topo_nav.checks import POSITIVE, POSITIVE_ANGLE, checked
 from topo_nav.errors import InputError
 from topo_nav.homing.drive import Pose, turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
-from topo_nav.nav.floor import FloorCamera
 from topo_nav.nav.map import TopoMap
 from topo_nav.nav.navigate import Cycle, Navigator, NavParams
 from topo_nav.nav.teach import Teacher, TeachParams
@@ -271,62 +272,6 @@ def _route_waypoints(world: World, route, rng) -> list[tuple[float, float]]:
 
 
 # --------------------------------------------------------------------------- repeat
-
-
-class BlindRobot:
-    """A :class:`SimRobot` seen through the Robot protocol only: no pose of any kind.
-
-    The navigator gets panoramas, gives velocities, lets time pass, and may ask whether it
-    bumped into something and where (a bumper ring a real robot would have), how old the
-    frame is and how the camera is calibrated. It is a :class:`~topo_nav.nav.robot.Bumper`, a
-    :class:`~topo_nav.nav.robot.BumpBearing`, a :class:`~topo_nav.nav.robot.FrameLatency` and
-    a :class:`~topo_nav.nav.robot.FloorView`, not an :class:`~topo_nav.nav.robot.Odometry`
-    (:class:`BlindOdometryRobot` is; see :func:`blind`).
-    """
-
-    def __init__(self, robot: SimRobot, after_step: Callable[[], None] | None = None) -> None:
-        self._robot = robot
-        self._after_step = after_step  # the run's conditions (sim.conditions.Stage)
-
-    def panorama(self) -> np.ndarray:
-        return self._robot.panorama()
-
-    def set_velocity(self, v: float, omega: float) -> None:
-        self._robot.set_velocity(v, omega)
-
-    def step(self, dt: float) -> None:
-        self._robot.step(dt)
-        if self._after_step is not None:
-            self._after_step()
-
-    def collided(self) -> bool:
-        return self._robot.collided()
-
-    def bump_bearing(self) -> float | None:
-        return self._robot.bump_bearing()
-
-    @property
-    def latency(self) -> float:
-        """Age of the last panorama [s] (the camera thread's frame is one step old)."""
-        return self._robot.latency
-
-    def floor_camera(self) -> FloorCamera:
-        """The camera's calibration (row elevations, height): a real robot's is known."""
-        return self._robot.floor_camera()
-
-
-class BlindOdometryRobot(BlindRobot):
-    """A :class:`BlindRobot` with wheel odometry (dead reckoning, never the true pose)."""
-
-    def odometry(self) -> Pose:
-        return self._robot.odometry()
-
-
-def blind(robot: SimRobot, odometry: bool = False,
-          after_step: Callable[[], None] | None = None) -> BlindRobot:  # fmt: skip
-    """``robot`` without its pose: a :class:`BlindRobot`, with odometry a
-    :class:`BlindOdometryRobot`; ``after_step()`` runs after each of its steps."""
-    return (BlindOdometryRobot if odometry else BlindRobot)(robot, after_step)
 
 
 @dataclass(frozen=True)

@@ -267,7 +267,7 @@ def test_a_person_walks_round_a_parked_robot():
 
 
 def test_blind_robot_declares_its_abilities_but_no_pose(make_robot):
-    from sim.runs import BlindOdometryRobot, BlindRobot, blind
+    from sim.blind import BlindOdometryRobot, BlindRobot, blind
 
     robot = make_robot()
     plain, with_odometry = blind(robot), blind(robot, odometry=True)
