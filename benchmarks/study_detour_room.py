@@ -16,8 +16,8 @@ light of :data:`LIGHTS` (``floor.free_floor``):
 
 - ``room``: what the navigator asks, ``bumps.side_room`` (``floor.room`` with clearance
   ``detour_clearance`` on the points of the first three legs every 0.1 m driven); checked to
-  agree with ``floor.room`` on :func:`room_points` and with ``ray_room(..., floor.BLIND)``;
-- ``b0.40`` ... ``b0.80``: :func:`ray_room`, ``floor.room`` with a sector that sees no floor
+  agree with ``floor.room`` on :func:`room_points`;
+- ``b0.40`` ... ``b0.80``: ``floor.room(..., blind=B)``: a sector that sees no floor
   at its bottom row taken free out to that distance instead of ``floor.BLIND`` (the choice of
   BLIND);
 - ``room12``: ``floor.room`` on every (n // 12)-th point of the three legs' ``dt`` steps (the
@@ -89,25 +89,6 @@ def along(route: list, s: float) -> tuple[tuple[float, float], float]:
                     math.atan2(b[1] - a[1], b[0] - a[0]))  # fmt: skip
         s -= length
     return route[-1], 0.0
-
-
-def ray_room(free, points, clearance: float, blind: float) -> bool:
-    """``floor.room`` with ``blind`` for ``floor.BLIND``: every sector whose ray crosses the disc
-    of ``clearance`` round a point (and the sector nearest the point's bearing) is free out to
-    the disc's far side (at most ``free.far``); a sector without floor at its bottom row counts
-    as free out to ``blind``; points within ``clearance`` of the robot are free."""
-    from topo_nav.homing.panorama import wrap_angle
-
-    pts = np.asarray(points, dtype=np.float64)
-    d = np.hypot(pts[:, 0], pts[:, 1])[:, None]
-    off = np.asarray(wrap_angle(free.bearings[None, :] - np.arctan2(pts[:, 1], pts[:, 0])[:, None]))
-    ahead, perp = d * np.cos(off), d * np.abs(np.sin(off))
-    cross = (perp < clearance) & (ahead > 0)
-    cross[np.arange(len(d)), np.argmin(np.abs(off), axis=1)] = True
-    need = np.minimum(ahead + np.sqrt(np.clip(clearance**2 - perp**2, 0.0, None)), free.far)
-    reach = np.where(free.distance > 0, free.distance, blind)[None, :]
-    ok = np.all(~cross | (reach >= need - 1e-9), axis=1) | (d[:, 0] <= clearance)
-    return bool(np.all(ok))
 
 
 def plan_points(legs, dt: float) -> np.ndarray:
@@ -218,13 +199,12 @@ def measure(worlds: list[str], n: int, lights: tuple[str, ...]) -> list[dict]:
                     nav = bumps.side_room(ff, plan, ctx)
                     pts = room_points(plan.legs, params.dt)
                     est = fl.room(ff, pts, clearance)
-                    ours = ray_room(ff, pts, clearance, fl.BLIND)
-                    if not nav == est == ours:
-                        raise AssertionError(f"side_room {nav}, floor.room {est}, ray_room at "
-                                             f"BLIND {ours} differ: {smp}, light {light}")
+                    if nav != est:
+                        raise AssertionError(f"side_room {nav} and floor.room {est} differ: "
+                                             f"{smp}, light {light}")
                     three = plan_points(plan.legs, params.dt)[:n3]
                     sub = three[:: max(1, len(three) // 12)]
-                    ests = {f"b{bl:.2f}": ray_room(ff, pts, clearance, bl) for bl in BLINDS}
+                    ests = {f"b{bl:.2f}": fl.room(ff, pts, clearance, blind=bl) for bl in BLINDS}
                     rows.append({"world": name, "light": light, "side": side,
                                  "pref": (-1.0 if smp["bump_at"] > 0 else 1.0) == side,
                                  "truth_all": ok_all, "truth_side": ok_side, "room": bool(nav),
@@ -334,8 +314,8 @@ def main() -> None:
         f"_pass{a.room_pass:g}" if a.room_pass is not None else "")
     path = a.out / f"{stem}.json"
     path.write_text(json.dumps(rows))
-    print(f"{len(rows)} decisions in {time.time() - t0:.0f} s; side_room, floor.room and "
-          "ray_room at floor.BLIND agree on all")
+    print(f"{len(rows)} decisions in {time.time() - t0:.0f} s; side_room and floor.room "
+          "agree on all")
     for key in keys_of(rows):
         print(f"\n== {key}")
         print("\n".join(summarize(rows, key)))

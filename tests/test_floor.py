@@ -228,6 +228,8 @@ def test_a_sector_without_floor_takes_no_room_near_the_robot():
     for d, ok in ((0.3, True), (0.5, False)):
         p = [[d * math.cos(math.radians(-100)), d * math.sin(math.radians(-100))]]
         assert room(free, p, 0.25) is ok
+        # taken free to 0.8 m instead, the 0.73 m the 0.5 m point needs is there
+        assert room(free, p, 0.25, blind=0.8)
     assert pytest.approx(0.7) == floor.BLIND
 
 

@@ -52,6 +52,10 @@ def test_the_pauses_last_snapshot_also_looks_at_the_floor():
     s19 = replace(s, count=19)
     assert needs(s19, ctx) == Look(snapshot=True, sector=0.3, floor=True)
     assert needs(replace(s, count=1), ctx) == Look(snapshot=True, sector=0.3)
+    # no look at the floor where no detour would use it
+    r = ctx.params.recovery
+    for off in (replace(r, detour_clearance=0.0), replace(r, detour=False)):
+        assert needs(s19, _ctx(recovery=off)) == Look(snapshot=True, sector=0.3)
     seen = _floor()
     s2, _ = step(s19, Observation(change=0.0, floor=seen), ctx)
     assert s2.pause_floor is seen

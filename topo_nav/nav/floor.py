@@ -274,7 +274,8 @@ def free_floor(panorama: NDArray[np.uint8], camera: FloorCamera, *, reference: f
 BLIND = 0.7
 
 
-def free_points(free: FreeFloor, points: ArrayLike, clearance: float) -> NDArray[np.bool_]:
+def free_points(free: FreeFloor, points: ArrayLike, clearance: float, *,
+                blind: float = BLIND) -> NDArray[np.bool_]:  # fmt: skip
     """(m,) whether each point has free floor (see :func:`room`)."""
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
@@ -288,18 +289,18 @@ def free_points(free: FreeFloor, points: ArrayLike, clearance: float) -> NDArray
     cross[np.arange(len(d)), np.argmin(np.abs(off), axis=1)] = True  # and the nearest one
     # how far each ray must be free: to the disc's far side (its nearest point if it misses)
     need = np.minimum(along + np.sqrt(np.clip(clearance**2 - perp**2, 0.0, None)), free.far)
-    reach = np.where(free.distance > 0, free.distance, BLIND)[None, :]
+    reach = np.where(free.distance > 0, free.distance, blind)[None, :]
     ok = np.all(~cross | (reach >= need - 1e-9), axis=1)
     return ok | (d[:, 0] <= clearance)
 
 
-def room(free: FreeFloor, points: ArrayLike, clearance: float) -> bool:
+def room(free: FreeFloor, points: ArrayLike, clearance: float, *, blind: float = BLIND) -> bool:
     """Whether each point (m, 2) [x ahead, y left, metres, robot frame] has free floor round it:
     every sector whose ray (from the robot) crosses the disc of radius ``clearance`` round the
     point, and the sector nearest the point's bearing, is free out to the disc's far side
     along it (at most ``free.far``). A sector whose bottom row sees no floor counts as free
-    out to :data:`BLIND`. Points with ``d <= clearance`` are taken as free (the robot is
-    there).
+    out to ``blind`` [m] (default :data:`BLIND`). Points with ``d <= clearance`` are taken as
+    free (the robot is there).
 
     Returns:
         True when every point has free floor (True for no points).
@@ -307,4 +308,4 @@ def room(free: FreeFloor, points: ArrayLike, clearance: float) -> bool:
     Raises:
         InputError: points not finite (m, 2), clearance not finite >= 0.
     """
-    return bool(np.all(free_points(free, points, clearance)))
+    return bool(np.all(free_points(free, points, clearance, blind=blind)))

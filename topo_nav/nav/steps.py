@@ -86,7 +86,9 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
     if s.phase is Phase.PAUSE and s.bump_edge is not None:
         last = s.count == bumps.pause_cycles(s, ctx) - 1
         if last or s.count in ph.SNAPSHOT_CYCLES:
-            return Look(snapshot=True, sector=s.bump_at, floor=last)
+            r = ctx.params.recovery  # the free floor, where a detour would ask it
+            floor = last and r.detour and r.detour_clearance > 0
+            return Look(snapshot=True, sector=s.bump_at, floor=floor)
     return None
 
 
