@@ -70,8 +70,10 @@ def _run(s, obs, ctx, n):
 
 def test_following_looks_at_the_node_and_the_next():
     ctx = _ctx()
-    assert needs(_following(k=1), ctx) == Look((2, 3))
-    assert needs(_following(k=3), ctx) == Look((4,))  # the goal: no next node
+    # and, once a second, the floor (the trail: tests/test_trail.py)
+    assert needs(_following(k=1, trail_t=0.0), ctx) == Look((2, 3))
+    assert needs(_following(k=3, trail_t=0.0), ctx) == Look((4,))  # the goal: no next node
+    assert needs(_following(k=1), ctx) == Look((2, 3), floor=True)
     assert needs(_following(k=1, t=P.max_time), ctx) is None  # out of time: no look
 
 

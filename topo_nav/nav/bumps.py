@@ -10,18 +10,22 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import numpy as np
+
 from topo_nav.errors import DegenerateInputError
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav import phases as ph
 from topo_nav.nav.floor import FreeFloor, room
-from topo_nav.nav.phases import DetourPlan, NavContext, NavState, Observation, Phase
+from topo_nav.nav.phases import DetourPlan, NavContext, NavState, Observation, Phase, Seen
 from topo_nav.nav.plan import plan_path
 from topo_nav.nav.stepkit import Step, act, budget, chord, fail, path_cost, replan, route_offsets
+from topo_nav.nav.trail import seen as trail_seen
 
-__all__ = ["CORNER_REACH", "CORNER_STEP", "DETOUR_TURN", "SIDE_MARGIN", "SIDE_MIN", "back_off",
-           "corner_beyond", "detour", "detour_ending", "detour_reached", "detour_side",
-           "detour_window", "first_side", "other_side", "pause", "pause_cycles", "recheck",
-           "recheck_cycles", "room_points", "side_room"]
+__all__ = ["CORNER_REACH", "CORNER_STEP", "DETOUR_TURN", "NARROW_ANGLE", "SIDE_MARGIN",
+           "SIDE_MIN", "back_off", "corner_beyond", "detour", "detour_ending",
+           "detour_reached", "detour_side", "detour_window", "first_side", "first_sides",
+           "other_side", "pause", "pause_cycles", "recheck", "recheck_cycles", "room_points",
+           "side_room"]
 
 def back_off(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """Move ``back_off`` metres away from the bump slowly (backward, unless the bump was
@@ -52,9 +56,11 @@ def pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     unless a taught way round is about as short, or the obstacle stands on a corner of the
     route (:func:`corner_beyond`: the nodes on the corner are passed); after that detour
     bumps, one more round the other side (:func:`other_side`). A side without room in the
-    free floor seen in the pause's last cycle (:func:`side_room`) is not tried: the first
-    detour goes round the other side, or, with no room on either, the robot re-plans with the
-    edge held (office's blocked corridor: one bump, not three)."""
+    free floor seen in the pause's last cycle (:func:`side_room`), or in the floor seen on the
+    way within the camera's blind zone (:mod:`topo_nav.nav.trail`), is not tried: the first
+    detour goes round the other side, then either at :data:`NARROW_ANGLE`
+    (:func:`first_sides`: random:18's doorway), or, with no room on any, the robot re-plans
+    with the edge held (office's blocked corridor: one bump, not three)."""
     r = ctx.params.recovery
     if obs.change is not None and s.count > ph.SNAPSHOT_CYCLES[0]:
         s = replace(s, pause_change=max(obs.change, s.pause_change or 0.0))
@@ -66,6 +72,7 @@ def pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
                     pause_floor=None)  # fmt: skip
         if edge is None or change is None or change >= r.static_change:
             return replan(s, ctx), None
+        way = (s.trail, obs.odometry)  # the floor seen on the way, and where the robot is
         s = replace(s, held=s.held | {edge}, just_held=edge)
         if not r.detour or not s.path:
             return replan(s, ctx), None
@@ -74,7 +81,7 @@ def pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             if pose is None or edge in s.detoured_twice:
                 return replan(s, ctx), None
             legs = other_side(pose, -s.detour_plan.side, ctx)
-            if not side_room(seen, legs, ctx):
+            if not side_room(seen, legs, ctx, *way):
                 return replan(s, ctx), None
             return replace(s, phase=Phase.DETOUR, leg=0, detour_plan=legs, bump_edge=edge,
                            detoured_twice=s.detoured_twice | {edge},
@@ -87,13 +94,13 @@ def pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         # away from the bump: an obstacle on the left (bearing > 0) is passed on the right
         side = -1.0 if s.bump_at is not None and s.bump_at > 0 else 1.0
         length = detour_side(r.detour_side, s.bump_at)
-        legs = first_side(side, length, ctx)
-        if not side_room(seen, legs, ctx):  # the free floor says: the other side, or neither
-            legs = first_side(-side, length, ctx)
-            if not side_room(seen, legs, ctx):
-                return replan(s, ctx), None
-        return replace(s, phase=Phase.DETOUR, leg=0, detour_plan=legs, bump_edge=edge,
-                       detoured=s.detoured | {edge}, detour_pose=(0.0, 0.0, 0.0)), None  # fmt: skip
+        # the free floor says: this side, the other, either at a narrower angle, or none
+        for legs in first_sides(side, length, ctx):
+            if side_room(seen, legs, ctx, *way):
+                return replace(s, phase=Phase.DETOUR, leg=0, detour_plan=legs, bump_edge=edge,
+                               detoured=s.detoured | {edge},
+                               detour_pose=(0.0, 0.0, 0.0)), None  # fmt: skip
+        return replan(s, ctx), None
     return act(s, ctx, "back_off", None, None, 0.0, 0.0, count=s.count + 1)
 
 
@@ -221,16 +228,32 @@ def detour_side(full: float, bearing: float | None) -> float:
     return full * min(1.0, max(SIDE_MIN, 1.0 - abs(math.sin(bearing)) + SIDE_MARGIN))
 
 
-def first_side(side: float, length: float, ctx: NavContext) -> DetourPlan:
-    """The detour from where the robot backed off the bump: turn ``detour_angle`` to
-    ``side`` (+1 left), drive ``length`` aside, turn back, drive ``detour_pass``, and come
-    back to the line it started on (:func:`_rejoin`)."""
+def first_side(side: float, length: float, ctx: NavContext,
+               angle: float | None = None) -> DetourPlan:  # fmt: skip
+    """The detour from where the robot backed off the bump: turn ``angle`` (default
+    ``detour_angle``) to ``side`` (+1 left), drive aside as far as ``length`` along
+    ``detour_angle`` would take it sideways, turn back, drive ``detour_pass``, and come back
+    to the line it started on (:func:`_rejoin`)."""
     r, dt = ctx.params.recovery, ctx.params.dt
-    turn = _turn(side * r.detour_angle, dt)
-    back = _turn(-side * r.detour_angle, dt)
-    return DetourPlan(side, (turn, _drive(length, r.detour_speed, dt), back,
+    a = r.detour_angle if angle is None else angle
+    aside = length * math.sin(r.detour_angle) / math.sin(a)
+    turn = _turn(side * a, dt)
+    back = _turn(-side * a, dt)
+    return DetourPlan(side, (turn, _drive(aside, r.detour_speed, dt), back,
                              _drive(r.detour_pass, r.detour_speed, dt),
-                             *_rejoin(side, length, ctx)))  # fmt: skip
+                             *_rejoin(side, aside, ctx, a)))  # fmt: skip
+
+
+#: The narrower angle of a first detour where neither side has room at ``detour_angle`` [rad].
+NARROW_ANGLE = math.radians(45.0)
+
+
+def first_sides(side: float, length: float, ctx: NavContext) -> tuple[DetourPlan, ...]:
+    """The first detours the pause asks the free floor about, in order: to ``side`` and to
+    the other at ``detour_angle``, then both at :data:`NARROW_ANGLE` (when narrower)."""
+    a = ctx.params.recovery.detour_angle
+    angles = (a, NARROW_ANGLE) if a - 1e-9 > NARROW_ANGLE else (a,)
+    return tuple(first_side(sd, length, ctx, angle) for angle in angles for sd in (side, -side))
 
 
 #: The legs of a detour whose room the free floor is asked about: the turn, the leg aside,
@@ -258,26 +281,42 @@ def room_points(plan: DetourPlan, dt: float) -> list[tuple[float, float]]:
     return points
 
 
-def side_room(seen: FreeFloor | None, plan: DetourPlan, ctx: NavContext) -> bool:
+def side_room(seen: FreeFloor | None, plan: DetourPlan, ctx: NavContext,
+              trail: tuple[Seen, ...] = (), odometry: tuple[float, float, float] | None = None,
+              ) -> bool:  # fmt: skip
     """Whether the free floor ``seen`` leaves ``detour_clearance`` round the points of
     ``plan`` (:func:`room_points`, driven from the robot's pose in the pause); True without a
-    view of the floor or with no clearance asked (a blind detour)."""
+    view of the floor or with no clearance asked (a blind detour).
+
+    With the floor seen on the way (``trail``, the robot at ``odometry``): no point within
+    the camera's blind zone (nearer than ``seen.near``, where ``seen`` cannot tell) may have
+    been seen with something in its disc, unless another view saw that disc free
+    (:func:`~topo_nav.nav.trail.seen`)."""
     clearance = ctx.params.recovery.detour_clearance
     if seen is None or clearance <= 0.0:
         return True
-    return room(seen, room_points(plan, ctx.params.dt), clearance)
+    pts = np.asarray(room_points(plan, ctx.params.dt), dtype=np.float64)
+    if not room(seen, pts, clearance):
+        return False
+    if not trail or odometry is None:
+        return True
+    blind = np.hypot(pts[:, 0], pts[:, 1]) < seen.near
+    occupied, free = trail_seen(trail, odometry, pts[blind], clearance)
+    return not np.any(occupied & ~free)
 
 
-def _rejoin(side: float, length: float, ctx: NavContext) -> tuple[tuple[float, float, int], ...]:
-    """The legs back to the start line from ``length`` along ``detour_angle`` to ``side`` of
-    it: turn ``detour_angle`` back toward it, drive ``length``, turn to the start heading.
-    Homing on the node from beside the line cut the corner: plain:3's obstacle stands in a
-    corridor between two doors 1.2 m wide; the detour passed it 0.65 m east of the route,
-    then homed straight at the node beyond the south door and met the door's jamb, and the
-    other side's detour the wall: "blocked", 4 bumps."""
+def _rejoin(side: float, length: float, ctx: NavContext,
+            angle: float | None = None) -> tuple[tuple[float, float, int], ...]:  # fmt: skip
+    """The legs back to the start line from ``length`` along ``angle`` (default
+    ``detour_angle``) to ``side`` of it: turn ``angle`` back toward it, drive ``length``, turn
+    to the start heading. Homing on the node from beside the line cut the corner: plain:3's
+    obstacle stands in a corridor between two doors 1.2 m wide; the detour passed it 0.65 m
+    east of the route, then homed straight at the node beyond the south door and met the
+    door's jamb, and the other side's detour the wall: "blocked", 4 bumps."""
     r, dt = ctx.params.recovery, ctx.params.dt
-    return (_turn(-side * r.detour_angle, dt), _drive(length, r.detour_speed, dt),
-            _turn(side * r.detour_angle, dt))  # fmt: skip
+    a = r.detour_angle if angle is None else angle
+    return (_turn(-side * a, dt), _drive(length, r.detour_speed, dt),
+            _turn(side * a, dt))  # fmt: skip
 
 
 def other_side(pose: tuple[float, float, float], side: float, ctx: NavContext) -> DetourPlan:

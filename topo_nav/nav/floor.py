@@ -53,7 +53,8 @@ from numpy.typing import ArrayLike, NDArray
 from topo_nav.errors import InputError
 from topo_nav.homing.panorama import check_panorama, wrap_angle
 
-__all__ = ["BLIND", "FloorCamera", "FreeFloor", "free_floor", "free_points", "room"]
+__all__ = ["BLIND", "END_SLACK", "FloorCamera", "FreeFloor", "free_floor", "free_points", "room",
+           "seen_discs"]
 
 BLUR_SIGMA = 4.0  # [px] Gaussian blur across (along the rows only) before the colour model
 REFERENCE_DISTANCE = 1.2  # [m] floor rows of the reference sector the model is learned from
@@ -294,6 +295,40 @@ def free_points(free: FreeFloor, points: ArrayLike, clearance: float, *,
     return ok | (d[:, 0] <= clearance)
 
 
+#: A floor's end this much short of a disc [m] counts as in it: the end is the row below what
+#: stands there (0.02-0.1 m short), and a wall's face at the disc's edge is what would touch.
+END_SLACK = 0.1
+
+
+def seen_discs(free: FreeFloor, points: ArrayLike,
+               clearance: float) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:  # fmt: skip
+    """``(occupied, free)``, (m,) each: what this view says of the disc of radius
+    ``clearance`` round each point (m, 2) [robot frame]. Of the sectors whose ray crosses the
+    disc (as in :func:`free_points`), ``free`` when every one is free out to the disc's far
+    side (or to ``far``); ``occupied`` when the floor seen along one of them ends within the
+    disc, or :data:`END_SLACK` short of it (something stands in it). A ray whose floor ends
+    before that (something in front hides the disc) and a sector that sees no floor at its
+    bottom row say neither. Points
+    whose disc reaches nearer than ``near`` are neither: the camera sees no floor there."""
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
+        raise InputError(f"expected finite points of shape (m, 2) [m], got {pts.shape}")
+    if not (_finite(clearance) and clearance >= 0):
+        raise InputError(f"expected a finite clearance >= 0 [m], got {clearance!r}")
+    d = np.hypot(pts[:, 0], pts[:, 1])[:, None]
+    off = np.asarray(wrap_angle(free.bearings[None, :] - np.arctan2(pts[:, 1], pts[:, 0])[:, None]))
+    along, perp = d * np.cos(off), d * np.abs(np.sin(off))
+    cross = (perp < clearance) & (along > 0)
+    cross[np.arange(len(d)), np.argmin(np.abs(off), axis=1)] = True
+    half = np.sqrt(np.clip(clearance**2 - perp**2, 0.0, None))
+    entry, exit_ = along - half, np.minimum(along + half, free.far)
+    reach = np.asarray(free.distance, dtype=np.float64)[None, :]
+    ok = reach >= exit_ - 1e-9
+    inside = (reach > 0) & (reach >= entry - END_SLACK) & ~ok
+    seen = d[:, 0] >= free.near + clearance
+    return seen & np.any(cross & inside, axis=1), seen & np.all(~cross | ok, axis=1)
+
+
 def room(free: FreeFloor, points: ArrayLike, clearance: float, *, blind: float = BLIND) -> bool:
     """Whether each point (m, 2) [x ahead, y left, metres, robot frame] has free floor round it:
     every sector whose ray (from the robot) crosses the disc of radius ``clearance`` round the
@@ -309,3 +344,4 @@ def room(free: FreeFloor, points: ArrayLike, clearance: float, *, blind: float =
         InputError: points not finite (m, 2), clearance not finite >= 0.
     """
     return bool(np.all(free_points(free, points, clearance, blind=blind)))
+

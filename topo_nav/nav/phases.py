@@ -37,8 +37,10 @@ Phases (:class:`Phase`) and their transitions:
   (``stepkit.HELD_NEAR``), and the robot tries one
   ``DETOUR`` round it; a person's edge may be unblocked again when no other way is left.
   With a :class:`~topo_nav.nav.robot.FloorView`, the last snapshot also sees the free floor
-  (:mod:`topo_nav.nav.floor`): a side without room for the detour's legs is not tried
-  (``bumps.side_room``), and with no room on either side the robot re-plans at once.
+  (:mod:`topo_nav.nav.floor`), and the floor seen on the way (:mod:`topo_nav.nav.trail`)
+  what stands in the camera's blind zone: a side without room for the detour's legs is not
+  tried (``bumps.side_room``), then both at 45 deg (``bumps.first_sides``), and with no room
+  on any the robot re-plans at once.
 - ``DETOUR``: turn ``detour_angle`` away from the bump, drive ``detour_side``, turn back, drive
   ``detour_pass``, then home on the same node again; a bump on the way ends the detour, and
   after its back-off and pause the robot tries the other side once, from where the commands
@@ -88,6 +90,7 @@ __all__ = [
     "NavState",
     "Observation",
     "Phase",
+    "Seen",
     "Track",
 ]
 
@@ -266,6 +269,19 @@ JUMPED = "the view jumped"
 
 
 @dataclass(frozen=True)
+class Seen:
+    """One view of the floor kept on the way (:mod:`topo_nav.nav.trail`).
+
+    Attributes:
+        pose: odometry pose of the robot when it was taken (x [m], y [m], theta [rad]).
+        floor: the free floor it saw (robot frame then).
+    """
+
+    pose: tuple[float, float, float]
+    floor: FreeFloor = field(compare=False)
+
+
+@dataclass(frozen=True)
 class Anchor:
     """Where the robot was localized and its odometry there (:mod:`topo_nav.nav.anchor`).
 
@@ -343,6 +359,9 @@ class NavState:
         pause_floor: the free floor round the robot seen in the pause's last snapshot (None:
             not yet, or a robot without :class:`~topo_nav.nav.robot.FloorView`): which
             detour side has room (``bumps.side_room``).
+        trail: the floor seen on the way, by odometry (:mod:`topo_nav.nav.trail`), and
+        trail_t: the robot time of its last floor look (-inf before the first), and
+        trail_mark: the odometry pose there (None before the first).
         sign: direction of backing off (-1 backward, +1 forward); leg: 0, or 1 once reversed.
         dock_mean: running mean of the docking offset (keyframe frame), None before the first.
         dock_views: the last docking views' offsets (keyframe frame), newest last: the running
@@ -395,6 +414,9 @@ class NavState:
     bump_at: float | None = None
     pause_change: float | None = None
     pause_floor: FreeFloor | None = field(default=None, compare=False)
+    trail: tuple[Seen, ...] = field(default=(), compare=False)
+    trail_t: float = -math.inf
+    trail_mark: tuple[float, float, float] | None = None
     sign: float = -1.0
     leg: int = 0
     dock_mean: tuple[float, float] | None = None

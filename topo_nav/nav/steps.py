@@ -23,7 +23,7 @@ import numpy as np
 
 from topo_nav.homing.drive import turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
-from topo_nav.nav import anchor, arrival, bumps, retrace, sequence, steering
+from topo_nav.nav import anchor, arrival, bumps, retrace, sequence, steering, trail
 from topo_nav.nav import phases as ph
 from topo_nav.nav.arrival import (
     align_cycles,
@@ -71,7 +71,7 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
     if s.phase is Phase.FOLLOW:
         if out_of_time(s, ctx):
             return None
-        return Look(s.path[s.k : s.k + 2])
+        return Look(s.path[s.k : s.k + 2], floor=trail.wants(s, ctx))
     if s.phase is Phase.DOCK:
         return None if s.count >= round(p.goal.dock_time / p.dt) else Look((ctx.goal,))
     if s.phase is Phase.ALIGN:
@@ -356,6 +356,7 @@ def step(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """
     after, cmd = _STEPS[s.phase](s, obs, ctx)
     after = retrace.keep_good(s, anchor.follow_up(s, after, obs, ctx), obs)
+    after = trail.remember(s, after, obs)
     if s.phase is Phase.FOLLOW and len(after.visited) > len(s.visited):
         doubted = anchor.pass_doubt(after, after.visited[-1], obs, ctx)
         if doubted is not None:  # carried off unnoticed: the wheels never went there
