@@ -5,10 +5,15 @@ Samples: in each world of :data:`WORLDS` (rng seeded 1000 + the world's index in
 3 m long; an obstacle of radius 0.15-0.5 m at a random arc length (1.2 m from the start to 0.8 m
 from the end), up to 0.7 (r + R) off the line; the pose where the robot following the route
 first touches it (arc length in steps of 0.02 m, at least 0.6 m), backed off ``back_off``
-(0.3 m) along the route, with the heading at contact, and the bearing of the bump.
+(0.3 m) along the route, with the heading at contact, and the bearing of the bump; and the
+trail's views on the way in (``topo_nav.nav.trail``): poses on the route every
+:data:`TRAIL_SPACING` from :data:`TRAIL_FIRST` before the contact back to 3 m before the
+backed-off pose (true poses: the study's odometry is exact), those after driving forward
+(``trail.drove``) kept.
 
-For each sample and each detour side (+1 left, -1 right): the detour plan the navigator makes
-(``bumps.first_side`` with ``bumps.detour_side``), driven kinematically from that pose (the
+For each sample, each detour side (+1 left, -1 right) and each angle of :data:`ANGLES`: the
+detour plan the navigator makes (``bumps.first_side`` with ``bumps.detour_side`` and that
+angle), driven kinematically from that pose (the
 navigator's commands, every ``dt``), against the world's inflated grid with the obstacle
 (``world.is_free``). Truth "side": the first three legs (the turn, the leg aside, the turn back)
 free; "all": the whole plan free. Estimates, from the panorama rendered at the pose under each
@@ -20,6 +25,8 @@ light of :data:`LIGHTS` (``floor.free_floor``):
 - ``b0.40`` ... ``b0.80``: ``floor.room(..., blind=B)``: a sector that sees no floor
   at its bottom row taken free out to that distance instead of ``floor.BLIND`` (the choice of
   BLIND);
+- ``trail``: ``bumps.side_room`` with the trail (the floor seen on the way: what stands in
+  the camera's blind zone);
 - ``room12``: ``floor.room`` on every (n // 12)-th point of the three legs' ``dt`` steps (the
   points of the study's first version, for comparison).
 
@@ -30,14 +37,16 @@ from the bump first, then the other, each tried until one has room in truth), an
 (only the sides it says have room tried, in the same order; none: re-plan at once), with the
 detours that succeed, those lost (room on a side, none tried there), the bumps (the first, one
 more per failed try), the samples with 3 bumps, and those without room on either side that cost
-fewer than 3.
+fewer than 3 (all of these at ``detour_angle``); and the side choice with the narrower
+angles after it (:func:`ladder`; ``bumps.first_sides`` tries 70 then 45 deg).
 
 The figures behind ``floor.BLIND`` (docs/teach.md) come from the default run. Writes
 ``OUT/detour_room.json`` (one row per decision; ``detour_room_quick.json`` with ``--quick``).
 
 Run: ``python benchmarks/study_detour_room.py [--n 6] [--quick] [--out DIR]`` (default DIR
-``out/study_detour_room``; the default run, 20 worlds x 6 obstacles x 3 lights, takes some
-10-15 min on one core; ``--quick``: 2 worlds x 2 obstacles, the worlds' own light).
+``out/study_detour_room``; the default run, 16 worlds x 6 obstacles x 3 lights, takes some
+6 min on one core, with the trail's views rendered; ``--quick``: 2 worlds x 2 obstacles, the
+worlds' own light).
 """
 
 from __future__ import annotations
@@ -69,6 +78,14 @@ LIGHTS = ("teach", "low_sun", "dusk")
 BLINDS = (0.4, 0.5, 0.6, 0.7, 0.8)
 #: Tries per world to place ``--n`` obstacles.
 TRIES = 60
+#: The trail's views (``topo_nav.nav.trail``): the last this far before the contact [m] ...
+TRAIL_FIRST = 0.15
+#: ... and one every this much before it (``TRAIL_PERIOD`` at cruise speed) [m], ...
+TRAIL_SPACING = 0.25
+#: ... out to ``trail.TRAIL_DISTANCE`` from the backed-off pose.
+TRAIL_DISTANCE = 3.0
+#: The detour angles tried [deg]: ``detour_angle`` first.
+ANGLES = (70, 45, 30)
 
 
 def spec_of(name: str):
@@ -143,8 +160,14 @@ def sample_obstacles(world, name: str, n: int, rng: np.random.Generator, back_of
         (bx, by), _ = along(route, s - back_off)
         bump_at = math.atan2(oy - cy, ox - cx) - ch
         bump_at = (bump_at + math.pi) % (2 * math.pi) - math.pi
+        way = []  # the trail's views on the way in: true poses along the route, as driven
+        d = TRAIL_FIRST
+        while s - d >= 0 and d - back_off <= TRAIL_DISTANCE:
+            (tx, ty), th = along(route, s - d)
+            way.insert(0, (tx, ty, th))
+            d += TRAIL_SPACING
         samples.append({"world": name, "obstacle": (ox, oy, r), "pose": (bx, by, ch),
-                        "bump_at": bump_at})  # fmt: skip
+                        "bump_at": bump_at, "trail": way})  # fmt: skip
     return samples
 
 
@@ -153,9 +176,10 @@ def measure(worlds: list[str], n: int, lights: tuple[str, ...]) -> list[dict]:
     from sim.conditions import Conditions, Obstacle, repeat_spec
     from sim.world import World
     from topo_nav.errors import InputError
-    from topo_nav.nav import bumps
+    from topo_nav.nav import bumps, trail
     from topo_nav.nav import floor as fl
     from topo_nav.nav.params import NavParams
+    from topo_nav.nav.phases import Seen
 
     params = NavParams()
     ctx = SimpleNamespace(params=params)  # what first_side and side_room read of a NavContext
@@ -180,22 +204,30 @@ def measure(worlds: list[str], n: int, lights: tuple[str, ...]) -> list[dict]:
                 except InputError:  # the obstacle off the floor or over the pose: no sample
                     break
                 with World(sp) as w1:
-                    if truth is None:  # per side, once (light does not move walls)
+                    if truth is None:  # per side and angle, once (light does not move walls)
                         truth = {}
                         length = bumps.detour_side(rec.detour_side, smp["bump_at"])
                         for side in (1.0, -1.0):
-                            plan = bumps.first_side(side, length, ctx)
-                            wp = to_world(plan_points(plan.legs, params.dt), smp["pose"])
-                            n3 = sum(leg[2] for leg in plan.legs[:3])
-                            truth[side] = (all(w1.is_free(x, y) for x, y in wp),
-                                           all(w1.is_free(x, y) for x, y in wp[:n3]), plan, n3)
+                            for deg in ANGLES:
+                                plan = bumps.first_side(side, length, ctx, math.radians(deg))
+                                wp = to_world(plan_points(plan.legs, params.dt), smp["pose"])
+                                n3 = sum(leg[2] for leg in plan.legs[:3])
+                                truth[side, deg] = (all(w1.is_free(x, y) for x, y in wp),
+                                                    all(w1.is_free(x, y) for x, y in wp[:n3]),
+                                                    plan, n3)  # fmt: skip
                         start_free = w1.is_free(*smp["pose"][:2])
                     pano = w1.render_panorama(*smp["pose"])
+                    views = [(q, fl.free_floor(w1.render_panorama(*q), cam)) for q in smp["trail"]]
                 t0 = time.perf_counter()
                 ff = fl.free_floor(pano, cam)
                 ms = 1e3 * (time.perf_counter() - t0)
-                for side in (1.0, -1.0):
-                    ok_all, ok_side, plan, n3 = truth[side]
+                way, mark = [], None  # the navigator's trail: views after driving forward
+                for q, v in views:
+                    if trail.drove(mark, q):
+                        way.append(Seen(q, v))
+                    mark = q
+                way = tuple(way)
+                for (side, deg), (ok_all, ok_side, plan, n3) in truth.items():
                     nav = bumps.side_room(ff, plan, ctx)
                     pts = room_points(plan.legs, params.dt)
                     est = fl.room(ff, pts, clearance)
@@ -205,7 +237,8 @@ def measure(worlds: list[str], n: int, lights: tuple[str, ...]) -> list[dict]:
                     three = plan_points(plan.legs, params.dt)[:n3]
                     sub = three[:: max(1, len(three) // 12)]
                     ests = {f"b{bl:.2f}": fl.room(ff, pts, clearance, blind=bl) for bl in BLINDS}
-                    rows.append({"world": name, "light": light, "side": side,
+                    ests["trail"] = bumps.side_room(ff, plan, ctx, way, smp["pose"])
+                    rows.append({"world": name, "light": light, "side": side, "angle": deg,
                                  "pref": (-1.0 if smp["bump_at"] > 0 else 1.0) == side,
                                  "truth_all": ok_all, "truth_side": ok_side, "room": bool(nav),
                                  **ests, "room12": fl.room(ff, sub, clearance),
@@ -217,14 +250,17 @@ def measure(worlds: list[str], n: int, lights: tuple[str, ...]) -> list[dict]:
 
 
 def keys_of(rows: list[dict]) -> list[str]:
-    return ["room", *[k for k in rows[0] if k.startswith("b0")], "room12"] if rows else []
+    if not rows:
+        return []
+    swept = [k for k in rows[0] if k[0] == "b" and k[1] == "0"]
+    return ["room", *swept, "trail", "room12"]
 
 
 def summarize(rows: list[dict], key: str) -> list[str]:
     """Per family x light: decisions, room in truth %, false room, false no room, false no
-    room against the whole plan (counts)."""
+    room against the whole plan (counts); of the plans at ``detour_angle``."""
     g = defaultdict(list)
-    for r in rows:
+    for r in (r for r in rows if r.get("angle", ANGLES[0]) == ANGLES[0]):
         g[(r["world"].split(":")[0], r["light"])].append(r)
     out = [f"{'family':14s} {'light':8s} {'n':>4s} {'room%':>6s} {'FR(side)':>9s} "
            f"{'FNR(side)':>9s} {'FNR(all)':>9s}"]  # fmt: skip
@@ -243,7 +279,7 @@ def summarize(rows: list[dict], key: str) -> list[str]:
 def policy(rows: list[dict]) -> dict:
     """{(policy, truth): counts} of the side choices over the samples with both sides."""
     pairs: dict = defaultdict(dict)
-    for r in rows:
+    for r in (r for r in rows if r.get("angle", ANGLES[0]) == ANGLES[0]):
         pairs[(r["world"], tuple(r["pose"]), r["light"])][r["pref"]] = r
     tot: dict = defaultdict(lambda: defaultdict(int))
     keys = keys_of(rows)
@@ -276,6 +312,37 @@ def policy(rows: list[dict]) -> dict:
                 t["lost"] += ok and not okk
                 t["noroom_saved"] += (not ok) and b < 3
     return tot
+
+
+def ladder(rows: list[dict], keys: list[str]) -> list[str]:
+    """The side choice with smaller angles after ``detour_angle``: the plans in the order
+    (preferred, angle) for each angle of :data:`ANGLES`, the first two an estimate says have
+    room tried (none: re-plan at once); per estimate and truth: the samples, detours that
+    succeed, bumps, samples with 3 bumps; for the angles up to 45 and up to 30 deg."""
+    plans: dict = defaultdict(dict)
+    for r in rows:
+        plans[(r["world"], tuple(r["pose"]), r["light"])][r["pref"], r.get("angle", 70)] = r
+    out = [f"{'truth':10s} {'policy':8s} {'angles':>8s} {'n':>4s} {'detour ok':>9s} "
+           f"{'bumps':>5s} {'3-bump':>6s}"]  # fmt: skip
+    for truth in ("truth_all", "truth_side"):
+        for k in keys:
+            for upto in range(1, len(ANGLES) + 1):
+                n = ok = nb = b3 = 0
+                for d in plans.values():
+                    order = [d.get((p, a)) for a in ANGLES[:upto] for p in (True, False)]
+                    if any(x is None for x in order):
+                        continue
+                    tried = [x for x in order if x[k]][:2]
+                    b, good = 1, False
+                    for x in tried:
+                        if x[truth]:
+                            good = True
+                            break
+                        b += 1
+                    n, ok, nb, b3 = n + 1, ok + good, nb + b, b3 + (b == 3)
+                angles = ",".join(str(a) for a in ANGLES[:upto])
+                out.append(f"{truth:10s} {k:8s} {angles:>8s} {n:4d} {ok:9d} {nb:5d} {b3:6d}")
+    return out
 
 
 def policy_lines(tot: dict) -> list[str]:
@@ -321,6 +388,8 @@ def main() -> None:
         print("\n".join(summarize(rows, key)))
     print("\n== side choice (blind: away from the bump first, then the other)")
     print("\n".join(policy_lines(policy(rows))))
+    print("\n== smaller angles after detour_angle (the ladder)")
+    print("\n".join(ladder(rows, ["room", "trail"])))
     print(f"\nwritten: {path}")
 
 
