@@ -82,7 +82,8 @@ TRIES = 60
 TRAIL_FIRST = 0.15
 #: ... and one every this much before it (``TRAIL_PERIOD`` at cruise speed) [m], ...
 TRAIL_SPACING = 0.25
-#: ... out to ``trail.TRAIL_DISTANCE`` from the backed-off pose.
+#: ... out to this far before the backed-off pose [m] (``trail.TRAIL_DISTANCE``, counted
+#: from the pause's pose rather than the last view: 0.15 m more).
 TRAIL_DISTANCE = 3.0
 #: The detour angles tried [deg]: ``detour_angle`` first.
 ANGLES = (70, 45, 30)
@@ -252,7 +253,7 @@ def measure(worlds: list[str], n: int, lights: tuple[str, ...]) -> list[dict]:
 def keys_of(rows: list[dict]) -> list[str]:
     if not rows:
         return []
-    swept = [k for k in rows[0] if k[0] == "b" and k[1] == "0"]
+    swept = [k for k in rows[0] if k.startswith("b0")]
     return ["room", *swept, "trail", "room12"]
 
 
@@ -318,10 +319,13 @@ def ladder(rows: list[dict], keys: list[str]) -> list[str]:
     """The side choice with smaller angles after ``detour_angle``: the plans in the order
     (preferred, angle) for each angle of :data:`ANGLES`, the first two an estimate says have
     room tried (none: re-plan at once); per estimate and truth: the samples, detours that
-    succeed, bumps, samples with 3 bumps; for the angles up to 45 and up to 30 deg."""
+    succeed, bumps, samples with 3 bumps; for the angles up to 45 and up to 30 deg. The
+    second try stands for the navigator's (``bumps.other_side`` at ``detour_angle`` from
+    where the first bumped, asked of the floor there): the next plan in the order, from the
+    backed-off pose, as in :func:`policy`."""
     plans: dict = defaultdict(dict)
     for r in rows:
-        plans[(r["world"], tuple(r["pose"]), r["light"])][r["pref"], r.get("angle", 70)] = r
+        plans[(r["world"], tuple(r["pose"]), r["light"])][r["pref"], r.get("angle", ANGLES[0])] = r
     out = [f"{'truth':10s} {'policy':8s} {'angles':>8s} {'n':>4s} {'detour ok':>9s} "
            f"{'bumps':>5s} {'3-bump':>6s}"]  # fmt: skip
     for truth in ("truth_all", "truth_side"):

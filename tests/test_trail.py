@@ -78,7 +78,7 @@ def test_a_wall_the_view_saw_takes_the_room_beside_the_robot():
     # the view 1.5 m behind saw the floor end 1.6 m ahead of it within 30 deg of ahead: 0.1 m
     # ahead of the robot now. A point 0.3 m ahead: its disc (0.25 m) spans 1.55-2.05 m along
     # the 0 deg ray of the view, the floor's end (1.6 m) is in it. 0.5 m to the left: 1.58 m
-    # out at 18.4 deg; the rays of 5-30 deg crossing its disc end at 1.6 m, within it
+    # out at 18.4 deg; the rays of 12.5-27.5 deg crossing its disc end at 1.6 m, within it
     way = (Seen((-1.5, 0.0, 0.0), _wall_ahead(1.6)),)
     occupied, free = trail.seen(way, (0.0, 0.0, 0.0), np.array([[0.3, 0.0], [0.0, 0.5]]), 0.25)
     assert list(occupied) == [True, True] and list(free) == [False, False]
@@ -181,9 +181,10 @@ def test_a_wall_beside_the_robot_seen_on_the_way_sends_the_detour_round_the_othe
     # pause's own view says both sides have room, tests/test_steps_detour_room.py)
     now = _floor((-35.0, 35.0))
     assert _paused_with((), now).detour_plan.side == -1.0
-    # seen 1.5 m back: the floor ended 0.55 m right of the robot's line (a jamb), from -60
-    # to -10 deg of that view (1.5 m behind). The right leg (turn 70 deg, 0.54 m, every
-    # 0.1 m) comes within 0.25 m of it; the left leg does not
+    # seen 1.5 m back: the floor ended 0.55 m right of the robot's line (a jamb), in the
+    # sectors from -57.5 to -12.5 deg of that view (1.5 m behind; 2.54 m out at -12.5 deg).
+    # The right leg (turn 70 deg, 0.54 m, every 0.1 m) comes within
+    # 0.25 m of it; the left leg does not
     d = np.full(len(BEARINGS), 3.0)
     b = np.degrees(BEARINGS)
     band = (b >= -60.0) & (b <= -10.0)
@@ -212,3 +213,51 @@ def test_with_no_room_at_the_detour_angle_a_narrower_one_is_tried():
     # walls from 50 deg on leave no room at 45 deg either: re-planned at once
     s = _paused_with((), _floor((50.0, 130.0), (-130.0, -50.0)))
     assert s.phase is Phase.RELOCALIZE and (1, 2) in s.held
+
+
+def test_the_second_detour_after_a_narrow_first_drives_on_to_where_that_one_ended():
+    ctx = _ctx()
+    narrow = bumps.first_side(-1.0, 0.543, ctx, bumps.NARROW_ANGLE)
+    # the narrow first: turn 5 cycles x 0.16 rad = 0.8 rad, 24 cycles x 0.03 m = 0.72 m aside
+    # (0.543 sin 70 / sin 45), turn back, pass 33 x 0.03 = 0.99 m: its pass ends
+    # 0.72 cos 0.8 + 0.99 = 1.49 m ahead. The other side from the start pose goes 0.6 m at 70
+    # deg (0.205 m ahead), then on to 1.49 m: 1.29 m, 43 cycles; after a first at 70 deg it
+    # drives on to 0.6 cos 70 + 1.0 = 1.205 m: 1.0 m, 33 cycles, as before
+    assert [leg[2] for leg in narrow.legs[:4]] == [5, 24, 5, 33]
+    assert bumps.other_side((0.0, 0.0, 0.0), 1.0, ctx, narrow).legs[3][2] == 43
+    wide = bumps.first_side(-1.0, 0.543, ctx)
+    assert bumps.other_side((0.0, 0.0, 0.0), 1.0, ctx, wide).legs[3][2] == 33
+    assert bumps.other_side((0.0, 0.0, 0.0), 1.0, ctx).legs[3][2] == 33
+    # and at detour_angle the first plan is the one of before (the leg aside as given)
+    assert wide.legs[1][2] == round(0.543 / 0.03)
+
+
+def test_a_disc_beyond_what_the_view_looked_at_is_not_free():
+    # free out to far (3.0 m) all round: a disc whose far side lies beyond 3 m is not seen
+    # free (2.8 + 0.25 > 3.0), one within it is
+    occ, fr = seen_discs(_floor(), np.array([[2.8, 0.0], [2.7, 0.0]]), 0.25)
+    assert not occ.any() and list(fr) == [False, True]
+
+
+def test_a_floor_look_without_odometry_still_counts_for_the_period():
+    ctx = _ctx()
+    s, _ = step(_following(), Observation({2: _view(), 3: _view()}, floor=_floor()), ctx)
+    assert s.trail == () and s.trail_t == 0.0 and needs(s, ctx) == Look((2, 3))
+
+
+def test_a_kidnapping_noticed_by_odometry_empties_the_trail(monkeypatch):
+    ctx = _ctx()
+    s = _following()
+    for x in (0.0, 0.3, 0.6):
+        s = _look(s, ctx, (x, 0.0, 0.0))
+    assert len(s.trail) == 2
+    # a step that passes node 2, and the odometry doubts that pass (anchor.pass_doubt): the
+    # robot was carried off. The failure goes to global localization, and the trail with it
+    from topo_nav.nav import anchor, steps
+
+    monkeypatch.setitem(steps._STEPS, Phase.FOLLOW,
+                        lambda st, obs, c: (replace(st, visited=(*st.visited, 2), k=2), None))
+    monkeypatch.setattr(anchor, "pass_doubt",
+                        lambda after, node, obs, c: replace(after, reason="carried off"))
+    after, _ = step(s, _obs((2, _view()), (3, _view())), ctx)
+    assert after.phase is Phase.LOCALIZE and after.trail == () and after.trail_mark is None

@@ -80,7 +80,7 @@ def pause(s: NavState, obs: Observation, ctx: NavContext) -> Step:
             # the detour round this obstacle bumped (a wall on that side): once, the other side
             if pose is None or edge in s.detoured_twice:
                 return replan(s, ctx), None
-            legs = other_side(pose, -s.detour_plan.side, ctx)
+            legs = other_side(pose, -s.detour_plan.side, ctx, s.detour_plan)
             if not side_room(seen, legs, ctx, *way):
                 return replan(s, ctx), None
             return replace(s, phase=Phase.DETOUR, leg=0, detour_plan=legs, bump_edge=edge,
@@ -236,7 +236,7 @@ def first_side(side: float, length: float, ctx: NavContext,
     to the line it started on (:func:`_rejoin`)."""
     r, dt = ctx.params.recovery, ctx.params.dt
     a = r.detour_angle if angle is None else angle
-    aside = length * math.sin(r.detour_angle) / math.sin(a)
+    aside = length if angle is None else length * math.sin(r.detour_angle) / math.sin(a)
     turn = _turn(side * a, dt)
     back = _turn(-side * a, dt)
     return DetourPlan(side, (turn, _drive(aside, r.detour_speed, dt), back,
@@ -319,13 +319,15 @@ def _rejoin(side: float, length: float, ctx: NavContext,
             _turn(side * a, dt))  # fmt: skip
 
 
-def other_side(pose: tuple[float, float, float], side: float, ctx: NavContext) -> DetourPlan:
+def other_side(pose: tuple[float, float, float], side: float, ctx: NavContext,
+               first: DetourPlan | None = None) -> DetourPlan:  # fmt: skip
     """The second detour, to ``side``, from ``pose`` (where the first one's bump and the
     back-off left the robot, by the commands since the first began, in the frame the robot
     had there: x ahead, y left): turn to ``detour_angle`` on ``side``, drive until as far
     beside the start line as the first would have gone (``detour_side``) on this side, turn
-    back to the start heading, drive on to where the first would have ended, and come back
-    to the start line (:func:`_rejoin`).
+    back to the start heading, drive on to where a full first detour would have ended (or
+    ``first``, the one driven, if that goes farther: one at :data:`NARROW_ANGLE`), and come
+    back to the start line (:func:`_rejoin`).
 
     plain:4's obstacle, met head-on in a corridor 1.2 m wide, was detoured to the north, where
     0.3 m was left to the wall; 0.75 m were free to the south. The run ended "blocked"."""
@@ -335,6 +337,12 @@ def other_side(pose: tuple[float, float, float], side: float, ctx: NavContext) -
     aside = side * r.detour_side * math.sin(a) - y  # still to go sideways (sign: side)
     length = max(0.0, aside * side) / math.sin(a)
     end = r.detour_side * math.cos(a) + r.detour_pass  # the first plan's end, ahead
+    if first is not None:  # the pass's end of the plan driven, by its commands
+        pose_end = (0.0, 0.0, 0.0)
+        for v, omega, n in first.legs[: ROOM_LEGS + 1]:
+            for _ in range(n):
+                pose_end = _moved(pose_end, v, omega, dt)
+        end = max(end, pose_end[0])
     ahead = x + length * math.cos(a)
     turn = _turn(float(wrap_angle(side * a - h)), dt)
     back = _turn(-side * a, dt)

@@ -308,8 +308,9 @@ def seen_discs(free: FreeFloor, points: ArrayLike,
     side (or to ``far``); ``occupied`` when the floor seen along one of them ends within the
     disc, or :data:`END_SLACK` short of it (something stands in it). A ray whose floor ends
     before that (something in front hides the disc) and a sector that sees no floor at its
-    bottom row say neither. Points
-    whose disc reaches nearer than ``near`` are neither: the camera sees no floor there."""
+    bottom row say neither. Points whose disc reaches nearer than ``near`` are neither (the
+    camera sees no floor there), and those whose disc reaches beyond ``far`` not free (it
+    looked no farther)."""
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
         raise InputError(f"expected finite points of shape (m, 2) [m], got {pts.shape}")
@@ -326,7 +327,8 @@ def seen_discs(free: FreeFloor, points: ArrayLike,
     ok = reach >= exit_ - 1e-9
     inside = (reach > 0) & (reach >= entry - END_SLACK) & ~ok
     seen = d[:, 0] >= free.near + clearance
-    return seen & np.any(cross & inside, axis=1), seen & np.all(~cross | ok, axis=1)
+    within = d[:, 0] + clearance <= free.far  # free only where the view looked that far
+    return seen & np.any(cross & inside, axis=1), seen & within & np.all(~cross | ok, axis=1)
 
 
 def room(free: FreeFloor, points: ArrayLike, clearance: float, *, blind: float = BLIND) -> bool:
@@ -344,4 +346,3 @@ def room(free: FreeFloor, points: ArrayLike, clearance: float, *, blind: float =
         InputError: points not finite (m, 2), clearance not finite >= 0.
     """
     return bool(np.all(free_points(free, points, clearance, blind=blind)))
-

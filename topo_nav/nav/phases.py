@@ -41,7 +41,8 @@ Phases (:class:`Phase`) and their transitions:
   what stands in the camera's blind zone: a side without room for the detour's legs is not
   tried (``bumps.side_room``), then both at 45 deg (``bumps.first_sides``), and with no room
   on any the robot re-plans at once.
-- ``DETOUR``: turn ``detour_angle`` away from the bump, drive ``detour_side``, turn back, drive
+- ``DETOUR``: turn ``detour_angle`` (or 45 deg) away from the bump, drive ``detour_side`` (as far
+  aside), turn back, drive
   ``detour_pass``, then home on the same node again; a bump on the way ends the detour, and
   after its back-off and pause the robot tries the other side once, from where the commands
   put it (``bumps.other_side``); a bump there too ends it (and, with the edge held and no

@@ -356,13 +356,12 @@ def step(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """
     after, cmd = _STEPS[s.phase](s, obs, ctx)
     after = retrace.keep_good(s, anchor.follow_up(s, after, obs, ctx), obs)
-    after = trail.remember(s, after, obs)
     if s.phase is Phase.FOLLOW and len(after.visited) > len(s.visited):
         doubted = anchor.pass_doubt(after, after.visited[-1], obs, ctx)
         if doubted is not None:  # carried off unnoticed: the wheels never went there
-            return fail(doubted, obs, ctx, doubted.reason, near=False)
-    if after.phase is Phase.DONE and s.phase is Phase.CHECK:
+            after, cmd = fail(doubted, obs, ctx, doubted.reason, near=False)
+    elif after.phase is Phase.DONE and s.phase is Phase.CHECK:
         why = anchor.arrival_doubt(after, obs, ctx)
         if why is not None:  # a look-alike of the goal where the wheels never went
-            return not_arrived(after, obs, ctx, why, near=False)
-    return after, cmd
+            after, cmd = not_arrived(after, obs, ctx, why, near=False)
+    return trail.remember(s, after, obs), cmd

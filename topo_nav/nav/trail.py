@@ -1,22 +1,24 @@
-"""The floor seen on the way: where the floor ended in the panoramas of the last few metres,
-kept by wheel odometry, so that a detour after a bump knows what stands in the camera's blind
-zone.
+"""The floor seen on the way: the free floor of the panoramas of the last few metres, kept by
+wheel odometry, so that a detour after a bump knows what stands in the camera's blind zone.
 
 The camera sees the floor from ``near`` out (0.87 m with the default one: its bottom row looks
 30 deg down from 0.5 m). In the pause after a bump, :func:`~topo_nav.nav.floor.free_floor`
 tells which detour side has room beyond that, and a sector that sees no floor at its bottom row
 is taken free out to :data:`~topo_nav.nav.floor.BLIND` (0.7 m): what stands nearer is unseen.
 In random:18 the robot met an obstacle just past a door and backed off into the door; the
-detour's first leg turned 70 deg and its side met the door's jamb 0.3 m away, and the run
-ended "blocked" after 2 bumps. The jamb had been in view, 0.9-2.5 m ahead, for the 8 s before.
+detour's first leg turned 70 deg and its side met the door's jamb 0.24 m from the leg, and the
+run ended "blocked" after 2 bumps. The jamb had been in view, 0.9-2.5 m ahead, for the 8 s
+before.
 
 So while following, once every :data:`TRAIL_PERIOD` of robot time, the navigator also looks
-at the floor, and the points where it ends (:func:`~topo_nav.nav.floor.floor_ends`) are kept in
-the odometry frame, from the views taken within :data:`TRAIL_DISTANCE` of the robot. In the
-pause, those that fall within ``near`` of the robot (:func:`blind_ends`, in its frame) are
-what the detour's points must keep ``detour_clearance`` from too (``bumps.side_room``).
+at the floor (:func:`wants`). The view joins the trail with the odometry pose it was taken
+at once the robot drove forward since the last look (:func:`drove`), and views farther than
+:data:`TRAIL_DISTANCE` go (:func:`remember`). In the pause, :func:`seen` says for the
+detour's points what the trail's views saw of the disc round each (``floor.seen_discs``): a
+point within ``near`` that one view saw something stand in and none saw free takes the side's
+room (``bumps.side_room``).
 
-A robot without odometry keeps no trail. A new localization starts a new one: a kidnapping
+A robot without odometry keeps no trail. A global localization starts a new one: a kidnapping
 moves the robot without the wheels, and the trail then lies where the robot is not.
 """
 
@@ -42,12 +44,14 @@ TRAIL_PERIOD = 1.0
 TRAIL_MOVE = 0.1
 #: ... turning at most this much [rad].
 TRAIL_TURN = math.radians(30.0)
-#: Views taken farther than this from the robot (odometry, straight line) are dropped [m]:
-#: the back-off and a detour (0.3 + 0.6 + 1.0 m) stay within it.
+#: Views taken farther than this (odometry, straight line) from where a new one is taken are
+#: dropped [m]: the back-off and a detour (0.3 + 0.6 + 1.0 m) stay within it.
 TRAIL_DISTANCE = 3.0
 
 
 def to_frame(pts: NDArray, pose: tuple[float, float, float], inverse: bool) -> NDArray:
+    """(m, 2) points of the robot frame at ``pose`` in the odometry frame, or with
+    ``inverse`` the odometry frame's in the robot frame at ``pose`` (x ahead, y left [m])."""
     x, y, h = (float(v) for v in pose)
     c, s = math.cos(h), math.sin(h)
     if inverse:  # odometry frame -> robot frame at pose
@@ -70,8 +74,10 @@ def remember(before: NavState, after: NavState, obs: Observation) -> NavState:
     localization (the robot may be elsewhere: a kidnapping) starts an empty trail."""
     if after.phase is Phase.LOCALIZE and before.phase is not Phase.LOCALIZE:
         return replace(after, trail=(), trail_mark=None)
-    if before.phase is not Phase.FOLLOW or obs.floor is None or obs.odometry is None:
+    if before.phase is not Phase.FOLLOW or obs.floor is None:
         return after
+    if obs.odometry is None:  # a floor look, but nowhere to keep it
+        return replace(after, trail_t=before.t)
     pose = (float(obs.odometry[0]), float(obs.odometry[1]), float(obs.odometry[2]))
     after = replace(after, trail_t=before.t, trail_mark=pose)
     if not drove(before.trail_mark, pose):
