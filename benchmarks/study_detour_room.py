@@ -128,12 +128,6 @@ def room_points(legs, dt: float) -> np.ndarray:
     return np.array(bumps.room_points(bumps.DetourPlan(0.0, tuple(legs)), dt))
 
 
-def to_world(pts: np.ndarray, pose) -> np.ndarray:
-    x, y, h = pose
-    c, s = math.cos(h), math.sin(h)
-    return np.c_[x + c * pts[:, 0] - s * pts[:, 1], y + s * pts[:, 0] + c * pts[:, 1]]
-
-
 def sample_obstacles(world, name: str, n: int, rng: np.random.Generator, back_off: float):
     """Up to ``n`` obstacles on random routes of ``world`` and the poses backed off from them."""
     samples = []
@@ -211,7 +205,8 @@ def measure(worlds: list[str], n: int, lights: tuple[str, ...]) -> list[dict]:
                         for side in (1.0, -1.0):
                             for deg in ANGLES:
                                 plan = bumps.first_side(side, length, ctx, math.radians(deg))
-                                wp = to_world(plan_points(plan.legs, params.dt), smp["pose"])
+                                wp = trail.to_frame(plan_points(plan.legs, params.dt), smp["pose"],
+                                                   inverse=False)
                                 n3 = sum(leg[2] for leg in plan.legs[:3])
                                 truth[side, deg] = (all(w1.is_free(x, y) for x, y in wp),
                                                     all(w1.is_free(x, y) for x, y in wp[:n3]),

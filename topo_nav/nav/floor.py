@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -143,6 +144,7 @@ class _Band:
     # an obstacle of OBSTACLE_HEIGHT standing there fills
 
 
+@lru_cache(maxsize=8)  # per camera: free_floor runs once a second while following
 def _band(camera: FloorCamera, max_distance: float) -> _Band:
     fd = camera.floor_distance()
     e = np.asarray(camera.elevations)
@@ -275,9 +277,11 @@ def free_floor(panorama: NDArray[np.uint8], camera: FloorCamera, *, reference: f
 BLIND = 0.7
 
 
-def free_points(free: FreeFloor, points: ArrayLike, clearance: float, *,
-                blind: float = BLIND) -> NDArray[np.bool_]:  # fmt: skip
-    """(m,) whether each point has free floor (see :func:`room`)."""
+def _discs(free: FreeFloor, points: ArrayLike, clearance: float) -> tuple[NDArray, ...]:
+    """The rays of ``free`` through the disc of radius ``clearance`` round each point (m, 2):
+    ``(d, cross, entry, exit)``: the points' distances (m,); (m, n) whether sector j's ray
+    crosses point i's disc (or is the sector nearest its bearing), and where along the ray it
+    enters and leaves the disc (its nearest point when it misses), the exit at most ``far``."""
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
         raise InputError(f"expected finite points of shape (m, 2) [m], got {pts.shape}")
@@ -288,11 +292,17 @@ def free_points(free: FreeFloor, points: ArrayLike, clearance: float, *,
     along, perp = d * np.cos(off), d * np.abs(np.sin(off))  # (m, n) of each sector's ray
     cross = (perp < clearance) & (along > 0)  # rays through the disc round the point
     cross[np.arange(len(d)), np.argmin(np.abs(off), axis=1)] = True  # and the nearest one
-    # how far each ray must be free: to the disc's far side (its nearest point if it misses)
-    need = np.minimum(along + np.sqrt(np.clip(clearance**2 - perp**2, 0.0, None)), free.far)
+    half = np.sqrt(np.clip(clearance**2 - perp**2, 0.0, None))
+    return d[:, 0], cross, along - half, np.minimum(along + half, free.far)
+
+
+def free_points(free: FreeFloor, points: ArrayLike, clearance: float, *,
+                blind: float = BLIND) -> NDArray[np.bool_]:  # fmt: skip
+    """(m,) whether each point has free floor (see :func:`room`)."""
+    d, cross, _, need = _discs(free, points, clearance)  # each ray free to the disc's far side
     reach = np.where(free.distance > 0, free.distance, blind)[None, :]
     ok = np.all(~cross | (reach >= need - 1e-9), axis=1)
-    return ok | (d[:, 0] <= clearance)
+    return ok | (d <= clearance)
 
 
 #: A floor's end this much short of a disc [m] counts as in it: the end is the row below what
@@ -311,23 +321,12 @@ def seen_discs(free: FreeFloor, points: ArrayLike,
     bottom row say neither. Points whose disc reaches nearer than ``near`` are neither (the
     camera sees no floor there), and those whose disc reaches beyond ``far`` not free (it
     looked no farther)."""
-    pts = np.asarray(points, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
-        raise InputError(f"expected finite points of shape (m, 2) [m], got {pts.shape}")
-    if not (_finite(clearance) and clearance >= 0):
-        raise InputError(f"expected a finite clearance >= 0 [m], got {clearance!r}")
-    d = np.hypot(pts[:, 0], pts[:, 1])[:, None]
-    off = np.asarray(wrap_angle(free.bearings[None, :] - np.arctan2(pts[:, 1], pts[:, 0])[:, None]))
-    along, perp = d * np.cos(off), d * np.abs(np.sin(off))
-    cross = (perp < clearance) & (along > 0)
-    cross[np.arange(len(d)), np.argmin(np.abs(off), axis=1)] = True
-    half = np.sqrt(np.clip(clearance**2 - perp**2, 0.0, None))
-    entry, exit_ = along - half, np.minimum(along + half, free.far)
+    d, cross, entry, exit_ = _discs(free, points, clearance)
     reach = np.asarray(free.distance, dtype=np.float64)[None, :]
     ok = reach >= exit_ - 1e-9
     inside = (reach > 0) & (reach >= entry - END_SLACK) & ~ok
-    seen = d[:, 0] >= free.near + clearance
-    within = d[:, 0] + clearance <= free.far  # free only where the view looked that far
+    seen = d >= free.near + clearance
+    within = d + clearance <= free.far  # free only where the view looked that far
     return seen & np.any(cross & inside, axis=1), seen & within & np.all(~cross | ok, axis=1)
 
 
