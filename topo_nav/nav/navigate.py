@@ -76,7 +76,7 @@ class Cycle:
     Attributes:
         t: robot time since the start [s].
         phase: 'localize' | 'follow' | 'converge' | 'dock' | 'align' | 'lost' | 'back_off' |
-            'yield' | 'detour' | 'retrace' | 'recheck'.
+            'yield' | 'detour' | 'retrace' | 'recheck' | 'carry'.
         target: node homed on.
         matches, inliers: of the current view against the target's keyframe.
         error: scale-error measure against the target.

@@ -345,6 +345,10 @@ class NavState:
             (None: none yet, or no odometry) ...
         good_view: ... that node and its inliers there ...
         retraced: ... and the times the robot went back to it (``retrace.MAX_RETRACES``).
+        fix: where the node homed on was seen nearest in this plan, by odometry: ``(node, x,
+            y, heading, error)``, the heading that node's keyframe's in the odometry frame and
+            the error the view's scale error (None: none yet, or no odometry): the goal's
+            place by odometry through lost views (:mod:`topo_nav.nav.carry`).
         just_held: the edge held last, as driven (from, to), until the next plan: that plan
             starts on its near side (``stepkit.behind_hold``).
         detoured: edges a detour was tried on; detoured_twice: ... on both sides.
@@ -405,6 +409,7 @@ class NavState:
     good: tuple[float, float] | None = None
     good_view: tuple[int, int] = (-1, 0)
     retraced: int = 0
+    fix: tuple[int, float, float, float, float] | None = None
     just_held: tuple[int, int] | None = None
     goal_level: float = 0.0
     turn_left: float | None = None

@@ -78,7 +78,8 @@ def replan(s: NavState, ctx: NavContext) -> NavState:
         return replace(s, phase=Phase.FAILED, replans=replans,
                        reason=f"gave up after {replans - 1} re-plans: {s.reason}")  # fmt: skip
     phase = Phase.RELOCALIZE if s.last_target is not None else Phase.LOCALIZE
-    return replace(s, phase=phase, replans=replans, attempt=0, retries=0, sequence=Belief())
+    return replace(s, phase=phase, replans=replans, attempt=0, retries=0, sequence=Belief(),
+                   fix=None)
 
 
 #: A static obstacle holds its edge while the robot localizes within this [m] of it along the

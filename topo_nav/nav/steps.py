@@ -23,7 +23,7 @@ import numpy as np
 
 from topo_nav.homing.drive import turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
-from topo_nav.nav import anchor, arrival, bumps, retrace, sequence, steering, trail
+from topo_nav.nav import anchor, arrival, bumps, carry, retrace, sequence, steering, trail
 from topo_nav.nav import phases as ph
 from topo_nav.nav.arrival import (
     align_cycles,
@@ -215,6 +215,9 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     s = replace(s, k=k, track=track, last_target=target)
     if not cmp.usable:
         lost = s.lost + 1
+        carried = carry.toward_goal(replace(s, lost=lost), obs, ctx, cmp)
+        if carried is not None:  # the goal a few decimetres on: by the wheels
+            return carried
         if lost >= r.lost_cycles:
             return fail(replace(s, lost=lost), obs, ctx, f"{cmp.inliers} inliers to node {target}")
         # keep the last heading briefly, slowly: a person or a blur passes
@@ -356,6 +359,7 @@ def step(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """
     after, cmd = _STEPS[s.phase](s, obs, ctx)
     after = retrace.keep_good(s, anchor.follow_up(s, after, obs, ctx), obs)
+    after = carry.keep_fix(s, after, obs)
     if s.phase is Phase.FOLLOW and len(after.visited) > len(s.visited):
         doubted = anchor.pass_doubt(after, after.visited[-1], obs, ctx)
         if doubted is not None:  # carried off unnoticed: the wheels never went there

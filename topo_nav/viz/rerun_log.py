@@ -42,7 +42,7 @@ APP_ID = "topo-nav"
 #: ``nav/phase_id`` value of each cycle's phase name (:class:`topo_nav.nav.navigate.Cycle`);
 #: a name not listed logs -1.
 PHASES = ("localize", "follow", "converge", "dock", "align", "lost", "back_off", "yield",
-          "detour", "retrace", "recheck")
+          "detour", "retrace", "recheck", "carry")
 #: Cycles of scalars sent at once (a live viewer sees them up to this many cycles late).
 SCALAR_BATCH = 10
 _GREY, _BLUE, _RED, _GREEN, _ORANGE = ((150, 150, 150), (60, 120, 255), (230, 40, 40),

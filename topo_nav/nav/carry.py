@@ -1,0 +1,124 @@
+"""The goal's last decimetres by odometry, through views too weak to steer by.
+
+Under low sun the views of a plain room's last keyframes fall to 5-8 inliers while the robot
+is still 0.3 m from the goal: too few to steer by (``compare.min_inliers`` 12), and the run
+went into re-localization next to its goal, where look-alikes 7 m away matched as well
+(plain:3 in low sun, "not localized" 0.73 m off). Yet a few decimetres earlier the robot
+saw the node before the goal clearly, and the map's odometry says where the goal lies from
+that node.
+
+So while following, the navigator keeps a *fix* (``NavState.fix``, by :func:`keep_fix`): the
+odometry pose where the node it homes on was seen nearest (the smallest scale error of a usable
+view; the scale error vanishes at the keyframe, the paper's premise), and that keyframe's
+heading in the odometry frame (the odometry heading less the view's compass). When the view of
+the node followed is lost and the goal lies within :data:`CARRY` of the fix's node by the
+map's odometry (one route, one odometry frame), the robot drives on by its wheels to where the
+map puts the goal (:func:`toward_goal`), at the approach speed; a usable view on the way takes
+over again. There it aligns: by the odometry heading through lost views, and only a view of
+the goal that agrees (at least half ``min_inliers``, its compass within the tolerance:
+``arrival._weakly_aligned``) confirms the arrival, then the arrival check and the odometry
+anchor judge it as any other. No view of the goal there: the alignment fails, as before.
+
+What it leaves alone: a robot without odometry, a fix from an earlier plan (a re-plan drops it),
+an anchor made suspect by a vanished or jumped view (carried away: the odometry no longer
+says where the robot is), and the rest of the route (a lost view there coasts and fails as
+before: only at the goal is there a place the odometry can end at).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from topo_nav.homing.drive import turn_and_drive
+from topo_nav.homing.panorama import wrap_angle
+from topo_nav.nav import phases as ph
+from topo_nav.nav.keyframe import ViewComparison
+from topo_nav.nav.phases import NavContext, NavState, Observation, Phase
+from topo_nav.nav.stepkit import Step, act, at_goal, fail
+
+__all__ = ["ARRIVED", "CARRY", "goal_place", "keep_fix", "toward_goal"]
+
+#: The goal at most this far [m] from the fix's node (the map's odometry): about two keyframe
+#: spacings where the view changes fast, so the odometry's heading error (a degree or two from
+#: the compass) moves the end by a few centimetres.
+CARRY = 0.6
+#: The drive ends this near [m] the place.
+ARRIVED = 0.03
+
+
+def keep_fix(before: NavState, after: NavState, obs: Observation) -> NavState:
+    """``after`` with ``fix`` at the odometry pose when ``before`` followed a node whose view
+    is usable and nearer (by the scale error) than any of that node so far; unchanged without
+    odometry, outside ``FOLLOW``, or across a re-plan."""
+    if obs.odometry is None or before.phase is not Phase.FOLLOW or not before.path:
+        return after
+    if after.path != before.path or after.replans != before.replans:
+        return after
+    node = before.path[before.k]
+    view = obs.views.get(node)
+    if view is None or not view.usable:
+        return after
+    if after.fix is not None and after.fix[0] == node and view.error >= after.fix[4]:
+        return after
+    x, y, theta = (float(v) for v in obs.odometry)
+    heading = float(wrap_angle(theta - view.rotation))  # the keyframe's, in the odometry frame
+    return replace(after, fix=(node, x, y, heading, float(view.error)))
+
+
+def goal_place(s: NavState, obs: Observation, ctx: NavContext) -> tuple[float, float, float] | None:
+    """The goal's pose (x, y, theta) in the robot's odometry frame by the fix, or None: no
+    odometry or fix, the fix's node neither the one homed on nor the one before, the goal on
+    another route, without an odometry pose, or farther than :data:`CARRY` from the fix's
+    node."""
+    if obs.odometry is None or s.fix is None or not s.path:
+        return None
+    node, x, y, heading, _ = s.fix
+    if node not in s.path[max(0, s.k - 1) : s.k + 1]:
+        return None
+    g, n = ctx.graph.nodes[ctx.goal], ctx.graph.nodes[node]
+    if g.get("route") is None or g.get("route") != n.get("route"):
+        return None
+    if any(k not in d for d in (g, n) for k in ("x", "y", "theta")):
+        return None
+    dx, dy = float(g["x"]) - float(n["x"]), float(g["y"]) - float(n["y"])
+    if math.hypot(dx, dy) > CARRY:
+        return None
+    phi = heading - float(n["theta"])  # the map's odometry frame to the robot's
+    c, sn = math.cos(phi), math.sin(phi)
+    return (x + c * dx - sn * dy, y + sn * dx + c * dy, float(wrap_angle(float(g["theta"]) + phi)))
+
+
+def _cycles(ctx: NavContext) -> int:
+    """Lost views in a row the drive may take: :data:`CARRY` at the approach speed, twice,
+    and a half turn on the spot."""
+    p = ctx.params
+    return round((2.0 * CARRY / ph.APPROACH_SPEED + math.pi / p.drive.omega_max) / p.dt)
+
+
+def toward_goal(
+    s: NavState, obs: Observation, ctx: NavContext, view: ViewComparison
+) -> Step | None:
+    """One cycle of a lost view while following (``s.lost`` counts it): drive by odometry to
+    the goal's place (:func:`goal_place`), and there align; None where the rule does not
+    apply (then the view coasts and fails as before). A bump on the way fails the edge."""
+    place = goal_place(s, obs, ctx)
+    if place is None or s.lost > _cycles(ctx):
+        return None
+    odo = obs.odometry
+    assert odo is not None and s.fix is not None  # goal_place checked both
+    if math.hypot(odo[0] - s.fix[1], odo[1] - s.fix[2]) > 2.0 * CARRY:
+        return None  # the wheels went elsewhere since the fix
+    if obs.collided:
+        return fail(s, obs, ctx, f"bumped on the way to node {ctx.goal} by odometry")
+    dx, dy = place[0] - float(odo[0]), place[1] - float(odo[1])
+    if math.hypot(dx, dy) < ARRIVED:
+        # there: turn to the goal's heading by the odometry, which a view of the goal confirms
+        left = float(wrap_angle(float(odo[2]) - place[2]))
+        return replace(at_goal(s, ctx), phase=Phase.ALIGN, turn_left=left, omega=0.0), None
+    f = ctx.params.follow
+    angle = float(wrap_angle(math.atan2(dy, dx) - float(odo[2])))
+    v, omega = turn_and_drive(angle, ph.APPROACH_SPEED, f.k_heading, f.turn_in_place,
+                              ctx.params.drive.omega_max)  # fmt: skip
+    track = replace(s.track, driven=s.track.driven + max(v, 0.0) * ctx.params.dt)
+    return act(s, ctx, "carry", ctx.goal, view, v, omega, track=track)
