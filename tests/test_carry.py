@@ -1,0 +1,165 @@
+"""The goal's last decimetres by odometry (topo_nav/nav/carry.py), with made-up views.
+
+The map, by its odometry: route 0 is nodes 1 (0, 0, 0), 2 (1, 0, 0), 3 (1.5, 0, 0) and the goal
+4 (1.5, 0.4, pi/2), 0.4 m left of node 3 and turned a quarter left; node 10 (1.5, 0.3, 0) is
+on route 1. The robot's odometry frame differs from the map's by an unknown rigid motion; the
+tests put node 3's keyframe heading at pi/2 in it, so the map turns by phi = pi/2 into the
+robot's frame: the goal's offset (0, 0.4) becomes (-0.4, 0), its heading pi/2 + pi/2 = pi.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from topo_nav.nav import carry
+from topo_nav.nav import phases as ph
+from topo_nav.nav.keyframe import ViewComparison
+from topo_nav.nav.params import NavParams
+from topo_nav.nav.phases import NavContext, NavState, Observation, Phase
+from topo_nav.nav.stepkit import replan
+from topo_nav.nav.steps import step
+
+P = NavParams()
+#: where the robot saw node 3 nearest: odometry (10, 5), node 3's keyframe heading pi/2
+FIX = (3, 10.0, 5.0, math.pi / 2, 0.05)
+#: so the goal lies at (10 - 0.4, 5), heading pi, in the robot's odometry frame
+GOAL = (9.6, 5.0, math.pi)
+
+
+def _ctx() -> NavContext:
+    g = nx.Graph()
+    poses = {1: (0.0, 0.0, 0.0), 2: (1.0, 0.0, 0.0), 3: (1.5, 0.0, 0.0),
+             4: (1.5, 0.4, math.pi / 2), 10: (1.5, 0.3, 0.0)}  # fmt: skip
+    for n, (x, y, th) in poses.items():
+        g.add_node(n, x=x, y=y, theta=th, route=1 if n == 10 else 0)
+    for a, b in ((1, 2), (2, 3), (3, 4)):
+        g.add_edge(a, b, cost=math.dist(poses[a][:2], poses[b][:2]), kind="route")
+    g.add_edge(3, 10, cost=0.0, kind="loop_closure")
+    return NavContext(g, 4, P)
+
+
+def _view(inliers: int = 40, usable: bool = True, error: float = 0.3,
+          rotation: float = 0.0) -> ViewComparison:  # fmt: skip
+    return ViewComparison(inliers, inliers, 0.5, rotation, np.zeros(2), error, usable,
+                          offset=np.zeros(2), route_direction=np.array([1.0, 0.0]))  # fmt: skip
+
+
+def _lost(inliers: int = 5) -> ViewComparison:
+    return _view(inliers, usable=False, error=0.0)
+
+
+def _obs(views: dict, odometry=(10.1, 5.0, math.pi), collided: bool = False) -> Observation:
+    return Observation(views, collided=collided, odometry=odometry)
+
+
+def _following(k: int = 2, fix=FIX, **changes) -> NavState:
+    """Homing on path[k] of 1-2-3-4 with the fix given."""
+    s = NavState(phase=Phase.FOLLOW, path=(1, 2, 3, 4), k=k, edge_start=0.0,
+                 edge_budget=40.0, last_target=(1, 2, 3, 4)[k], fix=fix)  # fmt: skip
+    return replace(s, **changes)
+
+
+def _same_pose(a, b) -> None:
+    assert a is not None and a[:2] == pytest.approx(b[:2])
+    assert math.cos(a[2] - b[2]) == pytest.approx(1.0)
+
+
+# --------------------------------------------------------------------------- the fix
+
+
+def test_the_fix_is_where_the_node_was_seen_nearest():
+    before = _following(fix=None)
+    s = carry.keep_fix(before, before, _obs({3: _view(error=0.2, rotation=0.1), 4: _lost()},
+                                            odometry=(10.0, 5.2, math.pi / 2)))  # fmt: skip
+    # the keyframe's heading in the odometry frame: the odometry's less the compass
+    assert s.fix == pytest.approx((3, 10.0, 5.2, math.pi / 2 - 0.1, 0.2))
+    farther = carry.keep_fix(s, s, _obs({3: _view(error=0.3), 4: _lost()}, (10.0, 5.1, 0.0)))
+    assert farther.fix == s.fix
+    nearer = carry.keep_fix(s, s, _obs({3: _view(error=0.1), 4: _lost()}, (10.0, 5.1, 0.0)))
+    assert nearer.fix == pytest.approx((3, 10.0, 5.1, 0.0, 0.1))
+    # a lost view, no odometry, or another phase keep none
+    assert carry.keep_fix(before, before, _obs({3: _lost(), 4: _lost()})).fix is None
+    assert carry.keep_fix(before, before, _obs({3: _view(), 4: _lost()}, None)).fix is None
+    docking = replace(before, phase=Phase.DOCK)
+    assert carry.keep_fix(docking, docking, _obs({3: _view(), 4: _lost()})).fix is None
+
+
+def test_a_replan_drops_the_fix():
+    assert replan(_following(), _ctx()).fix is None
+
+
+def test_the_goal_by_the_fix_and_the_maps_odometry():
+    ctx, obs = _ctx(), _obs({})
+    _same_pose(carry.goal_place(_following(), obs, ctx), GOAL)
+    # homing on the goal, node 3 just passed: the same place
+    _same_pose(carry.goal_place(_following(k=3), obs, ctx), GOAL)
+    # node 2 is 0.64 m from the goal (0.5 along, 0.4 across): beyond CARRY
+    assert pytest.approx(0.6) == carry.CARRY
+    assert carry.goal_place(_following(k=1, fix=(2, 10.0, 5.0, 0.0, 0.05)), obs, ctx) is None
+    # a fix of a node neither homed on nor just passed, on another route, or no odometry
+    assert carry.goal_place(_following(k=1), obs, ctx) is None
+    assert carry.goal_place(_following(fix=(10, 10.0, 5.0, 0.0, 0.05)), obs, ctx) is None
+    assert carry.goal_place(_following(), _obs({}, None), ctx) is None
+    assert carry.goal_place(_following(fix=None), obs, ctx) is None
+
+
+# --------------------------------------------------------------------------- the drive
+
+
+def test_a_lost_view_near_the_goal_drives_on_by_the_wheels():
+    ctx = _ctx()
+    # 0.5 m east of the goal's place, facing west (pi): straight at it
+    obs = _obs({3: _lost(), 4: _lost()}, odometry=(10.1, 5.0, math.pi))
+    s = _following()
+    for _ in range(P.recovery.lost_cycles + 4):  # on past the lost views that fail a run
+        s, cmd = step(s, obs, ctx)
+        assert s.phase is Phase.FOLLOW and cmd.label == "carry" and cmd.target == 4
+        assert cmd.v == pytest.approx(ph.APPROACH_SPEED) and cmd.omega == pytest.approx(0.0)
+    # the place to the robot's left (north): it turns left on the spot (beyond 60 deg)
+    s, cmd = step(_following(), _obs({3: _lost(), 4: _lost()}, (9.6, 4.5, 0.0)), ctx)
+    assert cmd.v == 0.0 and cmd.omega == pytest.approx(P.drive.omega_max)
+
+
+def test_at_the_place_it_aligns_by_the_odometry_and_a_weak_view_confirms():
+    ctx = _ctx()
+    # 2 cm from the place, heading 0.2 rad left of the goal's
+    s, cmd = step(_following(), _obs({3: _lost(), 4: _lost()}, (9.61, 5.01, math.pi + 0.2)), ctx)
+    assert cmd is None and s.phase is Phase.ALIGN and s.visited[-1] == 4
+    assert s.turn_left == pytest.approx(0.2)
+    # the turn goes on by the odometry through a view too weak to count
+    s, cmd = step(s, _obs({4: _lost(3)}), ctx)
+    assert s.phase is Phase.ALIGN and cmd.omega == pytest.approx(-P.goal.align_gain * 0.2)
+    # turned (the commands say) within the tolerance; a weak view (6 inliers, half of 12)
+    # with its compass 1 deg off confirms it: the arrival check next
+    s = replace(s, turn_left=0.0, omega=0.0)
+    weak = _view(6, usable=False, error=0.0, rotation=math.radians(1.0))
+    s, _ = step(s, _obs({4: weak}), ctx)
+    assert s.phase is Phase.CHECK
+
+
+def test_where_the_rule_does_not_apply_a_lost_view_coasts_as_before():
+    ctx = _ctx()
+    lost = {3: _lost(), 4: _lost()}
+    # no fix, no odometry, the wheels gone 1.5 m from the fix (more than twice CARRY)
+    for s, obs in ((_following(fix=None), _obs(lost)),
+                   (_following(), _obs(lost, None)),
+                   (_following(), _obs(lost, (11.5, 5.0, math.pi)))):  # fmt: skip
+        s, cmd = step(s, obs, ctx)
+        assert cmd.label == "lost"
+    # and the drive has a budget: CARRY twice at the approach speed and a half turn, in
+    # cycles; past it the lost views fail as they would have (re-localize near node 3)
+    budget = round((2 * 0.6 / ph.APPROACH_SPEED + math.pi / P.drive.omega_max) / P.dt)
+    s, cmd = step(_following(lost=budget - 1), _obs(lost), ctx)
+    assert cmd.label == "carry"
+    s, cmd = step(_following(lost=budget), _obs(lost), ctx)
+    assert s.phase is Phase.RELOCALIZE and s.last_target == 3
+
+
+def test_a_bump_on_the_way_fails_the_edge():
+    s, _ = step(_following(), _obs({3: _lost(), 4: _lost()}, collided=True), _ctx())
+    assert s.phase is Phase.BACK_OFF and "by odometry" in s.reason
