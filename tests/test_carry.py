@@ -25,8 +25,9 @@ from topo_nav.nav.stepkit import replan
 from topo_nav.nav.steps import step
 
 P = NavParams()
-#: where the robot saw node 3 nearest: odometry (10, 5), node 3's keyframe heading pi/2
-FIX = (3, 10.0, 5.0, math.pi / 2, 0.05)
+#: where the robot saw node 3 nearest: odometry (10, 5), node 3's keyframe heading pi/2, its
+#: scale error 0.02 (below settle_error, 0.03: near the node)
+FIX = (3, 10.0, 5.0, math.pi / 2, 0.02)
 #: so the goal lies at (10 - 0.4, 5), heading pi, in the robot's odometry frame
 GOAL = (9.6, 5.0, math.pi)
 
@@ -73,20 +74,25 @@ def _same_pose(a, b) -> None:
 
 
 def test_the_fix_is_where_the_node_was_seen_nearest():
-    before = _following(fix=None)
-    s = carry.keep_fix(before, before, _obs({3: _view(error=0.2, rotation=0.1), 4: _lost()},
-                                            odometry=(10.0, 5.2, math.pi / 2)))  # fmt: skip
+    ctx, before = _ctx(), _following(fix=None)
+
+    def kept(s, obs):
+        return carry.keep_fix(s, s, obs, ctx).fix
+
+    s = replace(before, fix=kept(before, _obs({3: _view(error=0.2, rotation=0.1), 4: _lost()},
+                                              odometry=(10.0, 5.2, math.pi / 2))))  # fmt: skip
     # the keyframe's heading in the odometry frame: the odometry's less the compass
     assert s.fix == pytest.approx((3, 10.0, 5.2, math.pi / 2 - 0.1, 0.2))
-    farther = carry.keep_fix(s, s, _obs({3: _view(error=0.3), 4: _lost()}, (10.0, 5.1, 0.0)))
-    assert farther.fix == s.fix
-    nearer = carry.keep_fix(s, s, _obs({3: _view(error=0.1), 4: _lost()}, (10.0, 5.1, 0.0)))
-    assert nearer.fix == pytest.approx((3, 10.0, 5.1, 0.0, 0.1))
+    assert kept(s, _obs({3: _view(error=0.3), 4: _lost()}, (10.0, 5.1, 0.0))) == s.fix
+    nearer = kept(s, _obs({3: _view(error=0.1), 4: _lost()}, (10.0, 5.1, 0.0)))
+    assert nearer == pytest.approx((3, 10.0, 5.1, 0.0, 0.1))
     # a lost view, no odometry, or another phase keep none
-    assert carry.keep_fix(before, before, _obs({3: _lost(), 4: _lost()})).fix is None
-    assert carry.keep_fix(before, before, _obs({3: _view(), 4: _lost()}, None)).fix is None
-    docking = replace(before, phase=Phase.DOCK)
-    assert carry.keep_fix(docking, docking, _obs({3: _view(), 4: _lost()})).fix is None
+    assert kept(before, _obs({3: _lost(), 4: _lost()})) is None
+    assert kept(before, _obs({3: _view(), 4: _lost()}, None)) is None
+    assert kept(replace(before, phase=Phase.DOCK), _obs({3: _view(), 4: _lost()})) is None
+    # nor the goal's own view, however small its error: homing on node 4 the fix stays 3's
+    on_goal = _following(k=3)
+    assert kept(on_goal, _obs({4: _view(error=0.001)})) == FIX
 
 
 def test_a_replan_drops_the_fix():
@@ -106,6 +112,8 @@ def test_the_goal_by_the_fix_and_the_maps_odometry():
     assert carry.goal_place(_following(fix=(10, 10.0, 5.0, 0.0, 0.05)), obs, ctx) is None
     assert carry.goal_place(_following(), _obs({}, None), ctx) is None
     assert carry.goal_place(_following(fix=None), obs, ctx) is None
+    # a fix never near its node (scale error 0.05, settle_error 0.03) says too little
+    assert carry.goal_place(_following(fix=(*FIX[:4], 0.05)), obs, ctx) is None
 
 
 # --------------------------------------------------------------------------- the drive
@@ -163,3 +171,17 @@ def test_where_the_rule_does_not_apply_a_lost_view_coasts_as_before():
 def test_a_bump_on_the_way_fails_the_edge():
     s, _ = step(_following(), _obs({3: _lost(), 4: _lost()}, collided=True), _ctx())
     assert s.phase is Phase.BACK_OFF and "by odometry" in s.reason
+
+
+def test_an_alignment_before_any_usable_view_turns_by_the_odometry():
+    ctx = _ctx()
+    # docked at the goal (the goal stop, not the drive), its views lost since: the odometry
+    # says the heading is 0.3 rad right of the goal's (pi - 0.3 against pi): turn left
+    s = replace(_following(k=3), phase=Phase.ALIGN, count=0, turn_left=None)
+    obs = _obs({4: _lost(3)}, odometry=(9.6, 5.0, math.pi - 0.3))
+    s2, cmd = step(s, obs, ctx)
+    assert s2.phase is Phase.ALIGN
+    assert cmd.omega == pytest.approx(min(P.goal.align_gain * 0.3, P.drive.omega_max))
+    # without the fix (no odometry, or none near a node) a lost view only counts as lost
+    s3, cmd = step(replace(s, fix=None), obs, ctx)
+    assert cmd.omega == 0.0 and s3.lost == 1

@@ -19,8 +19,8 @@ import networkx as nx
 import numpy as np
 
 from topo_nav.homing.panorama import wrap_angle
+from topo_nav.nav import carry, sequence, steering
 from topo_nav.nav import phases as ph
-from topo_nav.nav import sequence, steering
 from topo_nav.nav.keyframe import ViewComparison, toward_keyframe
 from topo_nav.nav.phases import NavContext, NavState, Observation, Phase
 from topo_nav.nav.stepkit import Step, act, fail
@@ -178,7 +178,10 @@ def align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     commanded since the last usable view (``turn_left``): the camera sees all round, so a
     view that fails mid-turn (plain3 in low sun: 12 inliers, then 3 after 0.1 rad) says
     nothing of the place, and stopping there left the robot 0.08 m from the goal, 156 deg
-    off. Once that turn is done a weak view that agrees confirms it (:func:`_weakly_aligned`);
+    off. Before any usable view the turn is the odometry's, where it knows the goal's heading
+    (:func:`topo_nav.nav.carry.heading_off`: docking under low sun at plain:3's goal, 0.06 m
+    from it, had lost its views). Once that turn is done a weak view that agrees confirms it
+    (:func:`_weakly_aligned`);
     else ``lost_cycles`` unusable views in a row (a person in front of the camera), or no
     alignment in :func:`align_cycles`, fail (not at the goal after all)."""
     g = ctx.params.goal
@@ -190,6 +193,8 @@ def align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     omax = ctx.params.drive.omega_max
     if not cmp.usable:
         left = None if s.turn_left is None else s.turn_left + s.omega * ctx.params.dt
+        if left is None:  # no usable view yet: the goal's heading by odometry, if it is known
+            left = carry.heading_off(s, obs, ctx)
         if left is not None and _weakly_aligned(cmp, left, ctx):
             s, cmd = act(s, ctx, "align", goal, cmp, 0.0, 0.0, count=s.count + 1, turn_left=left)
             return replace(s, phase=Phase.CHECK), cmd

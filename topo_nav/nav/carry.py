@@ -10,7 +10,9 @@ that node.
 So while following, the navigator keeps a *fix* (``NavState.fix``, by :func:`keep_fix`): the
 odometry pose where the node it homes on was seen nearest (the smallest scale error of a usable
 view; the scale error vanishes at the keyframe, the paper's premise), and that keyframe's
-heading in the odometry frame (the odometry heading less the view's compass). When the view of
+heading in the odometry frame (the odometry heading less the view's compass). Only a fix whose
+error fell below ``settle_error`` (what the goal stop takes as settled there) counts, and
+never one of the goal itself. When the view of
 the node followed is lost and the goal lies within :data:`CARRY` of the fix's node by the
 map's odometry (one route, one odometry frame), the robot drives on by its wheels to where the
 map puts the goal (:func:`toward_goal`), at the approach speed; a usable view on the way takes
@@ -37,7 +39,7 @@ from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.phases import NavContext, NavState, Observation, Phase
 from topo_nav.nav.stepkit import Step, act, at_goal, fail
 
-__all__ = ["ARRIVED", "CARRY", "goal_place", "keep_fix", "toward_goal"]
+__all__ = ["ARRIVED", "CARRY", "goal_place", "heading_off", "keep_fix", "toward_goal"]
 
 #: The goal at most this far [m] from the fix's node (the map's odometry): about two keyframe
 #: spacings where the view changes fast, so the odometry's heading error (a degree or two from
@@ -47,17 +49,20 @@ CARRY = 0.6
 ARRIVED = 0.03
 
 
-def keep_fix(before: NavState, after: NavState, obs: Observation) -> NavState:
-    """``after`` with ``fix`` at the odometry pose when ``before`` followed a node whose view
-    is usable and nearer (by the scale error) than any of that node so far; unchanged without
-    odometry, outside ``FOLLOW``, or across a re-plan."""
+def keep_fix(before: NavState, after: NavState, obs: Observation, ctx: NavContext) -> NavState:
+    """``after`` with ``fix`` at the odometry pose when ``before`` followed a node other than
+    the goal whose view is usable and nearer (by the scale error) than any of that node so far;
+    unchanged without odometry, outside ``FOLLOW``, or across a re-plan. The goal's own views
+    make no fix: whether the robot is at the goal is what the goal stop, docking and the
+    arrival check decide (under low sun plain:3's goal view had a scale error of 0.022 0.3 m
+    short of it)."""
     if obs.odometry is None or before.phase is not Phase.FOLLOW or not before.path:
         return after
     if after.path != before.path or after.replans != before.replans:
         return after
     node = before.path[before.k]
     view = obs.views.get(node)
-    if view is None or not view.usable:
+    if node == ctx.goal or view is None or not view.usable:
         return after
     if after.fix is not None and after.fix[0] == node and view.error >= after.fix[4]:
         return after
@@ -68,12 +73,15 @@ def keep_fix(before: NavState, after: NavState, obs: Observation) -> NavState:
 
 def goal_place(s: NavState, obs: Observation, ctx: NavContext) -> tuple[float, float, float] | None:
     """The goal's pose (x, y, theta) in the robot's odometry frame by the fix, or None: no
-    odometry or fix, the fix's node neither the one homed on nor the one before, the goal on
-    another route, without an odometry pose, or farther than :data:`CARRY` from the fix's
-    node."""
+    odometry or fix, the fix not near its node (its scale error not below ``settle_error``,
+    times the scene's error factor), its node neither the one homed on nor the one before,
+    the goal on another route, without an odometry pose, or farther than :data:`CARRY` from
+    the fix's node."""
     if obs.odometry is None or s.fix is None or not s.path:
         return None
-    node, x, y, heading, _ = s.fix
+    node, x, y, heading, error = s.fix
+    if error >= ctx.params.goal.settle_error * ctx.scale.error_factor:
+        return None  # never near the node: where the robot saw it says little of where it is
     if node not in s.path[max(0, s.k - 1) : s.k + 1]:
         return None
     g, n = ctx.graph.nodes[ctx.goal], ctx.graph.nodes[node]
@@ -87,6 +95,14 @@ def goal_place(s: NavState, obs: Observation, ctx: NavContext) -> tuple[float, f
     phi = heading - float(n["theta"])  # the map's odometry frame to the robot's
     c, sn = math.cos(phi), math.sin(phi)
     return (x + c * dx - sn * dy, y + sn * dx + c * dy, float(wrap_angle(float(g["theta"]) + phi)))
+
+
+def heading_off(s: NavState, obs: Observation, ctx: NavContext) -> float | None:
+    """The robot's heading less the goal's [rad] by odometry (:func:`goal_place`), or None."""
+    place = goal_place(s, obs, ctx)
+    if place is None or obs.odometry is None:
+        return None
+    return float(wrap_angle(float(obs.odometry[2]) - place[2]))
 
 
 def _cycles(ctx: NavContext) -> int:
@@ -114,7 +130,7 @@ def toward_goal(
     dx, dy = place[0] - float(odo[0]), place[1] - float(odo[1])
     if math.hypot(dx, dy) < ARRIVED:
         # there: turn to the goal's heading by the odometry, which a view of the goal confirms
-        left = float(wrap_angle(float(odo[2]) - place[2]))
+        left = heading_off(s, obs, ctx)
         return replace(at_goal(s, ctx), phase=Phase.ALIGN, turn_left=left, omega=0.0), None
     f = ctx.params.follow
     angle = float(wrap_angle(math.atan2(dy, dx) - float(odo[2])))

@@ -359,7 +359,7 @@ def step(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """
     after, cmd = _STEPS[s.phase](s, obs, ctx)
     after = retrace.keep_good(s, anchor.follow_up(s, after, obs, ctx), obs)
-    after = carry.keep_fix(s, after, obs)
+    after = carry.keep_fix(s, after, obs, ctx)
     if s.phase is Phase.FOLLOW and len(after.visited) > len(s.visited):
         doubted = anchor.pass_doubt(after, after.visited[-1], obs, ctx)
         if doubted is not None:  # carried off unnoticed: the wheels never went there
