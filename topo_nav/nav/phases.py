@@ -20,7 +20,8 @@ Phases (:class:`Phase`) and their transitions:
 - ``FOLLOW``: home along the planned path node by node (recorded as 'follow', and 'converge' on
   the goal); a node is passed by :func:`~topo_nav.nav.steering.node_passed` or at once across a
   loop closure; a view with too few inliers coasts at half speed for ``coast_cycles`` (recorded
-  as 'lost'), ``lost_cycles`` of them fail. The goal stop -> ``DOCK`` (bearing steering) or
+  as 'lost'), ``lost_cycles`` of them fail; a few decimetres from the goal it drives on to the
+  goal's place by odometry instead (recorded as 'carry', :mod:`topo_nav.nav.carry`). The goal stop -> ``DOCK`` (bearing steering) or
   ``ALIGN``; a bump from the side -> ``YIELD``; a bump ahead or the edge over its budget blocks
   the edge and fails; out of time fails. A view that jumps (the compass moves far beyond the
   turn commanded while the inliers fall, or on a strong view and the next view agrees, or the
@@ -52,7 +53,8 @@ Phases (:class:`Phase`) and their transitions:
   person who stood still through the pause, taken for a static obstacle) -> the held edges are
   let go, once a run, and the robot re-plans; nothing moved -> "blocked".
 - ``DOCK``: close the last centimetres by the bearing-parallax offset -> ``ALIGN``.
-- ``ALIGN``: turn on the spot by the compass -> ``CHECK``; lost -> fails.
+- ``ALIGN``: turn on the spot by the compass (before a usable view, by the goal's heading by
+  odometry where :mod:`topo_nav.nav.carry` knows it) -> ``CHECK``; lost -> fails.
 - ``CHECK``: the arrival check: a rival node matching clearly better than the goal (in this
   view, and on average while aligning) fails ("not at the goal"),
   and re-localization starts near it; else ``DONE``.
