@@ -21,12 +21,12 @@ Phases (:class:`Phase`) and their transitions:
   the goal); a node is passed by :func:`~topo_nav.nav.steering.node_passed` or at once across a
   loop closure; a view with too few inliers coasts at half speed for ``coast_cycles`` (recorded
   as 'lost'), ``lost_cycles`` of them fail; a few decimetres from the goal it drives on to the
-  goal's place by odometry instead (recorded as 'carry', :mod:`topo_nav.nav.carry`). The goal stop -> ``DOCK`` (bearing steering) or
-  ``ALIGN``; a bump from the side -> ``YIELD``; a bump ahead or the edge over its budget blocks
-  the edge and fails; out of time fails. A view that jumps (the compass moves far beyond the
-  turn commanded while the inliers fall, or on a strong view and the next view agrees, or the
-  inliers collapse: the robot was carried away) fails too, and localization starts again
-  globally (a stale frame, the same image again, is not judged).
+  goal's place by odometry instead (recorded as 'carry', :mod:`topo_nav.nav.carry`). The goal
+  stop -> ``DOCK`` (bearing steering) or ``ALIGN``; a bump from the side -> ``YIELD``; a bump
+  ahead or the edge over its budget blocks the edge and fails; out of time fails. A view that
+  jumps (the compass moves far beyond the turn commanded while the inliers fall, or on a strong
+  view and the next view agrees, or the inliers collapse: the robot was carried away) fails too,
+  and localization starts again globally (a stale frame, the same image again, is not judged).
 - ``YIELD``: stand still ``yield_wait`` -> ``FOLLOW``.
 - ``BACK_OFF``: (after any failure whose last step bumped) reverse ``back_off`` away from the
   bump, the other way once if still touching -> ``PAUSE``.
