@@ -32,14 +32,16 @@ FIX = (3, 10.0, 5.0, math.pi / 2, 0.02)
 GOAL = (9.6, 5.0, math.pi)
 
 
-def _ctx() -> NavContext:
+def _ctx(poses: dict | None = None, cost34: float | None = None) -> NavContext:
     g = nx.Graph()
-    poses = {1: (0.0, 0.0, 0.0), 2: (1.0, 0.0, 0.0), 3: (1.5, 0.0, 0.0),
-             4: (1.5, 0.4, math.pi / 2), 10: (1.5, 0.3, 0.0)}  # fmt: skip
+    poses = poses or {1: (0.0, 0.0, 0.0), 2: (1.0, 0.0, 0.0), 3: (1.5, 0.0, 0.0),
+                      4: (1.5, 0.4, math.pi / 2), 10: (1.5, 0.3, 0.0)}  # fmt: skip
     for n, (x, y, th) in poses.items():
         g.add_node(n, x=x, y=y, theta=th, route=1 if n == 10 else 0)
     for a, b in ((1, 2), (2, 3), (3, 4)):
         g.add_edge(a, b, cost=math.dist(poses[a][:2], poses[b][:2]), kind="route")
+    if cost34 is not None:
+        g.edges[3, 4]["cost"] = cost34
     g.add_edge(3, 10, cost=0.0, kind="loop_closure")
     return NavContext(g, 4, P)
 
@@ -161,14 +163,15 @@ def test_where_the_rule_does_not_apply_a_lost_view_coasts_as_before():
         assert cmd.label == "lost"
     # and the drive has a budget: CARRY twice at the approach speed and a half turn, in
     # cycles; past it the lost views fail as they would have (re-localize near node 3)
-    budget = round((2 * 0.6 / ph.APPROACH_SPEED + math.pi / P.drive.omega_max) / P.dt)
+    # 2 x 0.6 m at 0.15 m/s is 8 s, half a turn at 1.5 rad/s 2.09 s: 10.09 s, 50 cycles of 0.2 s
+    budget = 50
     s, cmd = step(_following(lost=budget - 1), _obs(lost), ctx)
     assert cmd.label == "carry"
     s, cmd = step(_following(lost=budget), _obs(lost), ctx)
     assert s.phase is Phase.RELOCALIZE and s.last_target == 3
 
 
-def test_a_bump_on_the_way_fails_the_edge():
+def test_a_bump_on_the_way_backs_off_and_replans():
     s, _ = step(_following(), _obs({3: _lost(), 4: _lost()}, collided=True), _ctx())
     assert s.phase is Phase.BACK_OFF and "by odometry" in s.reason
 
@@ -185,3 +188,56 @@ def test_an_alignment_before_any_usable_view_turns_by_the_odometry():
     # without the fix (no odometry, or none near a node) a lost view only counts as lost
     s3, cmd = step(replace(s, fix=None), obs, ctx)
     assert cmd.omega == 0.0 and s3.lost == 1
+
+
+def test_a_node_turned_in_the_map_turns_the_goal_with_it():
+    # node 3 faces 0.5 rad in the map and the goal lies 0.4 m straight ahead of it, facing
+    # the same way; in the robot's frame node 3's keyframe faces pi/2 (+y): so the goal lies
+    # 0.4 m along +y from the fix, (10, 5.4), facing pi/2
+    c, s = math.cos(0.5), math.sin(0.5)
+    poses = {1: (0.0, 0.0, 0.5), 2: (0.5, 0.0, 0.5), 3: (1.0, 0.0, 0.5),
+             4: (1.0 + 0.4 * c, 0.4 * s, 0.5), 10: (5.0, 5.0, 0.0)}  # fmt: skip
+    _same_pose(carry.goal_place(_following(), _obs({}), _ctx(poses)), (10.0, 5.4, math.pi / 2))
+
+
+def test_the_fix_is_kept_by_step_and_carries_the_robot():
+    ctx = _ctx()
+    # homing on node 3, a clear view of it (scale error 0.01), its compass 0.05 rad: the
+    # keyframe faces pi/2 in the odometry frame where the robot faces pi/2 + 0.05
+    s = _following(fix=None)
+    s, _ = step(s, _obs({3: _view(error=0.01, rotation=0.05), 4: _lost()},
+                        odometry=(10.0, 5.0, math.pi / 2 + 0.05)), ctx)  # fmt: skip
+    assert s.fix == pytest.approx((3, 10.0, 5.0, math.pi / 2, 0.01))
+    # then its views are lost 0.1 m on: the goal's place is FIX's, (9.6, 5), 0.5 m west
+    s, cmd = step(s, _obs({3: _lost(), 4: _lost()}, odometry=(10.1, 5.0, math.pi)), ctx)
+    assert cmd.label == "carry" and cmd.v == pytest.approx(ph.APPROACH_SPEED)
+
+
+def test_a_path_longer_than_carry_or_a_usable_goal_view_leaves_it_to_the_views():
+    # the edge 3-4 costs 0.8 m (the route went round something) though the goal lies 0.4 m
+    # from node 3 in a straight line: too far along the path
+    assert carry.goal_place(_following(), _obs({}), _ctx(cost34=0.8)) is None
+    # the goal's own view usable: it steers, no carry
+    _, cmd = step(_following(), _obs({3: _lost(), 4: _view(error=0.2)}), _ctx())
+    assert cmd.label != "carry"
+
+
+def test_after_a_view_vanished_only_weak_views_carry_on():
+    ctx = _ctx()
+    suspect = _following(anchor=ph.Anchor(node=1, suspect=True))
+    # 3 and 5 inliers: less than half of min_inliers (12): gone, not dimmed
+    _, cmd = step(suspect, _obs({3: _lost(3), 4: _lost(5)}), ctx)
+    assert cmd.label == "lost"
+    # 6 inliers to the goal: dimmed, the drive goes on
+    _, cmd = step(suspect, _obs({3: _lost(3), 4: _lost(6)}), ctx)
+    assert cmd.label == "carry"
+
+
+def test_a_carried_arrival_no_view_confirms_fails_the_alignment():
+    ctx = _ctx()
+    s, _ = step(_following(), _obs({3: _lost(), 4: _lost()}, (9.6, 5.0, math.pi)), ctx)
+    assert s.phase is Phase.ALIGN and s.turn_left == pytest.approx(0.0)
+    # aligned by the odometry, but the goal's view has 3 inliers (less than half of 12)
+    for _ in range(P.recovery.lost_cycles):
+        s, _ = step(s, _obs({4: _lost(3)}), ctx)
+    assert s.phase is Phase.RELOCALIZE and "heading alignment" in s.reason

@@ -21,23 +21,31 @@ the goal that agrees (at least half ``min_inliers``, its compass within the tole
 ``arrival._weakly_aligned``) confirms the arrival, then the arrival check and the odometry
 anchor judge it as any other. No view of the goal there: the alignment fails, as before.
 
-What it leaves alone: a robot without odometry, a fix from an earlier plan (a re-plan drops it),
-an anchor made suspect by a vanished or jumped view (carried away: the odometry no longer
-says where the robot is), and the rest of the route (a lost view there coasts and fails as
-before: only at the goal is there a place the odometry can end at).
+What it leaves alone: a robot without odometry, a fix from an earlier plan (a re-plan drops it,
+and a jumped view fails into one), a goal farther than :data:`CARRY` along the path or over a
+loop closure, a cycle whose goal view is usable (it steers), and the rest of the route (a lost
+view there coasts and fails as before: only at the goal is there a place the odometry can
+end at). After a view that vanished (``anchor.VANISH``: perhaps carried away, and then the
+odometry no longer says where the robot is) the drive goes on only through views that still
+match weakly, at least half ``min_inliers``: plain:3's last views under low sun fell from 13
+inliers to 5, then 6-11; a kidnapped robot's fall to a few random matches. A kidnapping there
+that left such views would drive the robot to where the goal would have been, where no view of
+the goal agrees with the odometry's heading: the alignment fails, as before.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import replace
 
 from topo_nav.homing.drive import turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav import phases as ph
+from topo_nav.nav import steering
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.phases import NavContext, NavState, Observation, Phase
-from topo_nav.nav.stepkit import Step, act, at_goal, fail
+from topo_nav.nav.stepkit import Step, act, at_goal, fail, path_cost
 
 __all__ = ["ARRIVED", "CARRY", "goal_place", "heading_off", "keep_fix", "toward_goal"]
 
@@ -67,7 +75,8 @@ def keep_fix(before: NavState, after: NavState, obs: Observation, ctx: NavContex
     if after.fix is not None and after.fix[0] == node and view.error >= after.fix[4]:
         return after
     x, y, theta = (float(v) for v in obs.odometry)
-    heading = float(wrap_angle(theta - view.rotation))  # the keyframe's, in the odometry frame
+    compass = steering.heading_now(view.rotation, before.omega, obs.latency)  # carried to now
+    heading = float(wrap_angle(theta - compass))  # the keyframe's, in the odometry frame
     return replace(after, fix=(node, x, y, heading, float(view.error)))
 
 
@@ -75,8 +84,8 @@ def goal_place(s: NavState, obs: Observation, ctx: NavContext) -> tuple[float, f
     """The goal's pose (x, y, theta) in the robot's odometry frame by the fix, or None: no
     odometry or fix, the fix not near its node (its scale error not below ``settle_error``,
     times the scene's error factor), its node neither the one homed on nor the one before,
-    the goal on another route, without an odometry pose, or farther than :data:`CARRY` from
-    the fix's node."""
+    the path from it to the goal longer than :data:`CARRY` or over anything but route edges,
+    the goal on another route or without an odometry pose."""
     if obs.odometry is None or s.fix is None or not s.path:
         return None
     node, x, y, heading, error = s.fix
@@ -84,6 +93,11 @@ def goal_place(s: NavState, obs: Observation, ctx: NavContext) -> tuple[float, f
         return None  # never near the node: where the robot saw it says little of where it is
     if node not in s.path[max(0, s.k - 1) : s.k + 1]:
         return None
+    rest = s.path[s.path.index(node) :]
+    if rest[-1] != ctx.goal or path_cost(ctx, rest) > CARRY or any(
+        ctx.edge(a, b).get("kind") != "route" for a, b in itertools.pairwise(rest)
+    ):
+        return None  # farther along the path than straight (a hairpin), or over a closure
     g, n = ctx.graph.nodes[ctx.goal], ctx.graph.nodes[node]
     if g.get("route") is None or g.get("route") != n.get("route"):
         return None
@@ -112,15 +126,27 @@ def _cycles(ctx: NavContext) -> int:
     return round((2.0 * CARRY / ph.APPROACH_SPEED + math.pi / p.drive.omega_max) / p.dt)
 
 
+def _faded(obs: Observation, ctx: NavContext) -> bool:
+    """A view of the nodes looked at still matches weakly: at least half ``min_inliers``."""
+    weak = 0.5 * ctx.params.compare.min_inliers
+    return any(v.inliers >= weak for v in obs.views.values())
+
+
 def toward_goal(
     s: NavState, obs: Observation, ctx: NavContext, view: ViewComparison
 ) -> Step | None:
     """One cycle of a lost view while following (``s.lost`` counts it): drive by odometry to
     the goal's place (:func:`goal_place`), and there align; None where the rule does not
-    apply (then the view coasts and fails as before). A bump on the way fails the edge."""
+    apply (then the view coasts and fails as before). A bump on the way backs off and
+    re-plans, near the node homed on (:func:`~topo_nav.nav.stepkit.fail`)."""
     place = goal_place(s, obs, ctx)
     if place is None or s.lost > _cycles(ctx):
         return None
+    goal_view = obs.views.get(ctx.goal)
+    if goal_view is not None and goal_view.usable:
+        return None  # the goal's own view steers (the node before is passed on its lost view)
+    if s.anchor.suspect and not _faded(obs, ctx):
+        return None  # the view vanished and stays gone: perhaps carried away, not dimmed
     odo = obs.odometry
     assert odo is not None and s.fix is not None  # goal_place checked both
     if math.hypot(odo[0] - s.fix[1], odo[1] - s.fix[2]) > 2.0 * CARRY:

@@ -338,8 +338,9 @@ class NavState:
             and their number (the arrival check's reference).
         anchor: the odometry anchor of the arrival check (:mod:`topo_nav.nav.anchor`).
         turn_left: while aligning, the heading off the goal's [rad] by the last usable view
-            and the turns commanded since (None before the first): a lost view does not
-            stop the turn.
+            and the turns commanded since (None before the first; before it, or after the
+            drive by odometry of :mod:`topo_nav.nav.carry`, the odometry's): a lost view does
+            not stop the turn.
         held: edges blocked by a static obstacle (the snapshots of a pause saw no change):
             not unblocked when every way is blocked, but let go past a detour round them or
             when the robot localizes farther than ``stepkit.HELD_NEAR`` from them.
