@@ -11,15 +11,15 @@ So while following, the navigator keeps a *fix* (``NavState.fix``, by :func:`kee
 odometry pose where the node it homes on was seen nearest (the smallest scale error of a usable
 view; the scale error vanishes at the keyframe, the paper's premise), and that keyframe's
 heading in the odometry frame (the odometry heading less the view's compass). Only a fix whose
-error fell below ``settle_error`` (what the goal stop takes as settled there) counts, and
-never one of the goal itself. When the view of
-the node followed is lost and the goal lies within :data:`CARRY` of the fix's node by the
-map's odometry (one route, one odometry frame), the robot drives on by its wheels to where the
-map puts the goal (:func:`toward_goal`), at the approach speed; a usable view on the way takes
-over again. There it aligns: by the odometry heading through lost views, and only a view of
-the goal that agrees (at least half ``min_inliers``, its compass within the tolerance:
-``arrival._weakly_aligned``) confirms the arrival, then the arrival check and the odometry
-anchor judge it as any other. No view of the goal there: the alignment fails, as before.
+error fell below ``settle_error`` (what the goal stop takes as settled there) counts, and never
+one of the goal itself. When the view of the node followed is lost and the goal lies within
+:data:`CARRY` of the fix's node along the path, by the map's odometry (one route, one odometry
+frame), the robot drives on by its wheels to where the map puts the goal (:func:`toward_goal`),
+at the approach speed; a usable view on the way takes over again. There it aligns: by the
+odometry heading through lost views, and only a view of the goal that agrees (at least half
+``min_inliers``, its compass within the tolerance: ``arrival._weakly_aligned``) confirms the
+arrival, then the arrival check and the odometry anchor judge it as any other. No view of the
+goal there: the alignment fails, as before.
 
 What it leaves alone: a robot without odometry, a fix from an earlier plan (a re-plan drops it,
 and a jumped view fails into one), a goal farther than :data:`CARRY` along the path or over a
