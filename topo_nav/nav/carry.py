@@ -39,13 +39,11 @@ import itertools
 import math
 from dataclasses import replace
 
-from topo_nav.homing.drive import turn_and_drive
 from topo_nav.homing.panorama import wrap_angle
-from topo_nav.nav import phases as ph
 from topo_nav.nav import steering
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.phases import NavContext, NavState, Observation, Phase
-from topo_nav.nav.stepkit import Step, act, at_goal, fail, path_cost
+from topo_nav.nav.stepkit import Step, act, at_goal, drive_cycles, drive_to, fail, path_cost
 
 __all__ = ["ARRIVED", "CARRY", "goal_place", "heading_off", "keep_fix", "toward_goal"]
 
@@ -104,8 +102,6 @@ def goal_place(s: NavState, obs: Observation, ctx: NavContext) -> tuple[float, f
     if any(k not in d for d in (g, n) for k in ("x", "y", "theta")):
         return None
     dx, dy = float(g["x"]) - float(n["x"]), float(g["y"]) - float(n["y"])
-    if math.hypot(dx, dy) > CARRY:
-        return None
     phi = heading - float(n["theta"])  # the map's odometry frame to the robot's
     c, sn = math.cos(phi), math.sin(phi)
     return (x + c * dx - sn * dy, y + sn * dx + c * dy, float(wrap_angle(float(g["theta"]) + phi)))
@@ -113,17 +109,10 @@ def goal_place(s: NavState, obs: Observation, ctx: NavContext) -> tuple[float, f
 
 def heading_off(s: NavState, obs: Observation, ctx: NavContext) -> float | None:
     """The robot's heading less the goal's [rad] by odometry (:func:`goal_place`), or None."""
-    place = goal_place(s, obs, ctx)
-    if place is None or obs.odometry is None:
+    place, odo = goal_place(s, obs, ctx), obs.odometry
+    if place is None or odo is None:
         return None
-    return float(wrap_angle(float(obs.odometry[2]) - place[2]))
-
-
-def _cycles(ctx: NavContext) -> int:
-    """Lost views in a row the drive may take: :data:`CARRY` at the approach speed, twice,
-    and a half turn on the spot."""
-    p = ctx.params
-    return round((2.0 * CARRY / ph.APPROACH_SPEED + math.pi / p.drive.omega_max) / p.dt)
+    return float(wrap_angle(float(odo[2]) - place[2]))
 
 
 def _faded(obs: Observation, ctx: NavContext) -> bool:
@@ -140,7 +129,7 @@ def toward_goal(
     apply (then the view coasts and fails as before). A bump on the way backs off and
     re-plans, near the node homed on (:func:`~topo_nav.nav.stepkit.fail`)."""
     place = goal_place(s, obs, ctx)
-    if place is None or s.lost > _cycles(ctx):
+    if place is None or s.lost > drive_cycles(ctx, CARRY):
         return None
     goal_view = obs.views.get(ctx.goal)
     if goal_view is not None and goal_view.usable:
@@ -153,14 +142,10 @@ def toward_goal(
         return None  # the wheels went elsewhere since the fix
     if obs.collided:
         return fail(s, obs, ctx, f"bumped on the way to node {ctx.goal} by odometry")
-    dx, dy = place[0] - float(odo[0]), place[1] - float(odo[1])
-    if math.hypot(dx, dy) < ARRIVED:
+    if math.hypot(place[0] - float(odo[0]), place[1] - float(odo[1])) < ARRIVED:
         # there: turn to the goal's heading by the odometry, which a view of the goal confirms
-        left = heading_off(s, obs, ctx)
+        left = float(wrap_angle(float(odo[2]) - place[2]))
         return replace(at_goal(s, ctx), phase=Phase.ALIGN, turn_left=left, omega=0.0), None
-    f = ctx.params.follow
-    angle = float(wrap_angle(math.atan2(dy, dx) - float(odo[2])))
-    v, omega = turn_and_drive(angle, ph.APPROACH_SPEED, f.k_heading, f.turn_in_place,
-                              ctx.params.drive.omega_max)  # fmt: skip
+    v, omega = drive_to(ctx, odo, place[0], place[1])
     track = replace(s.track, driven=s.track.driven + max(v, 0.0) * ctx.params.dt)
     return act(s, ctx, "carry", ctx.goal, view, v, omega, track=track)

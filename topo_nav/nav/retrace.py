@@ -26,12 +26,10 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from topo_nav.homing.drive import turn_and_drive
-from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav import phases as ph
 from topo_nav.nav.phases import NavContext, NavState, Observation, Phase
 from topo_nav.nav.sequence import Belief
-from topo_nav.nav.stepkit import Step, act, fail
+from topo_nav.nav.stepkit import Step, act, drive_cycles, drive_to, fail
 
 __all__ = ["ARRIVED", "FARTHEST", "MAX_RETRACES", "NEAREST", "begin", "keep_good", "retrace"]
 
@@ -73,30 +71,18 @@ def begin(s: NavState, obs: Observation) -> NavState | None:
     return replace(s, phase=Phase.RETRACE, retraced=s.retraced + 1, count=0)
 
 
-def _cycles(ctx: NavContext) -> int:
-    """Cycles a retrace may take: :data:`FARTHEST` at the approach speed, twice, and a half
-    turn on the spot."""
-    p = ctx.params
-    drive = 2.0 * FARTHEST / ph.APPROACH_SPEED
-    turn = math.pi / p.drive.omega_max
-    return round((drive + turn) / p.dt)
-
-
 def retrace(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """One cycle driving back to ``s.good`` by odometry; there (or out of cycles, or without
     odometry): localize again, afresh (near the last target first)."""
     if obs.collided:
         return fail(s, obs, ctx, "bumped while going back", near=False)
     odo = obs.odometry
-    done = odo is None or s.good is None or s.count >= _cycles(ctx)
+    done = odo is None or s.good is None or s.count >= drive_cycles(ctx, FARTHEST)
     if not done:
         dx, dy = s.good[0] - odo[0], s.good[1] - odo[1]
         done = math.hypot(dx, dy) < ARRIVED
     if done:  # near the node seen there first, as after any failure
         phase = Phase.RELOCALIZE if s.last_target is not None else Phase.LOCALIZE
         return replace(s, phase=phase, attempt=0, count=0, sequence=Belief()), ph.STOP
-    f = ctx.params.follow
-    angle = float(wrap_angle(math.atan2(dy, dx) - float(odo[2])))
-    v, omega = turn_and_drive(angle, ph.APPROACH_SPEED, f.k_heading, f.turn_in_place,
-                              ctx.params.drive.omega_max)  # fmt: skip
+    v, omega = drive_to(ctx, odo, *s.good)
     return act(s, ctx, "retrace", None, None, v, omega, count=s.count + 1)

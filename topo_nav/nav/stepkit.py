@@ -14,6 +14,8 @@ from typing import Any
 import networkx as nx
 
 from topo_nav.errors import DegenerateInputError
+from topo_nav.homing.drive import turn_and_drive
+from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav import phases as ph
 from topo_nav.nav.keyframe import BEARINGS, ViewComparison
 from topo_nav.nav.phases import Command, NavContext, NavState, Observation, Phase
@@ -30,6 +32,8 @@ __all__ = [
     "carried_lag",
     "chord",
     "compass_agrees",
+    "drive_cycles",
+    "drive_to",
     "fail",
     "lag_wait",
     "left",
@@ -47,6 +51,23 @@ Step = tuple[NavState, Command | None]
 
 def out_of_time(s: NavState, ctx: NavContext) -> bool:
     return s.t >= ctx.params.max_time
+
+
+def drive_to(ctx: NavContext, odometry: tuple[float, float, float],
+             x: float, y: float) -> tuple[float, float]:  # fmt: skip
+    """``(v, omega)`` toward the odometry position ``(x, y)`` at the approach speed, turning on
+    the spot first when it lies far off the heading (``turn_and_drive``)."""
+    f = ctx.params.follow
+    angle = float(wrap_angle(math.atan2(y - odometry[1], x - odometry[0]) - float(odometry[2])))
+    return turn_and_drive(angle, ph.APPROACH_SPEED, f.k_heading, f.turn_in_place,
+                          ctx.params.drive.omega_max)  # fmt: skip
+
+
+def drive_cycles(ctx: NavContext, distance: float) -> int:
+    """Cycles a drive by odometry of ``distance`` may take: twice that at the approach speed,
+    and a half turn on the spot."""
+    p = ctx.params
+    return round((2.0 * distance / ph.APPROACH_SPEED + math.pi / p.drive.omega_max) / p.dt)
 
 
 def act(
