@@ -272,3 +272,18 @@ def test_false_successes_and_kidnaps_recovered_by_family_and_condition(tmp_path)
     case = {c.get("name"): c for c in ET.parse(tmp_path / "junit.xml").getroot().iter("testcase")}
     assert case["a/d"].find("failure").get("type") == "false success"
     assert case["a/o"].find("failure").get("type") == "not reached"
+
+
+def test_a_success_the_navigator_did_not_claim_is_counted_and_listed(tmp_path):
+    recs = [
+        record("a", "claimed", reached=True),
+        record("a", "unclaimed", reason="not at the goal: docking ended", reached=False),
+        record("a", "lost", success=False, reached=False),  # a failure, not "unclaimed"
+        record("a", "old"),  # a record without "reached" (older engines): not counted
+    ]
+    assert overall(recs)["unclaimed"] == 1 and summarize(recs)[0]["unclaimed"] == 1
+    write_report(recs, tmp_path, suite="smoke", plots=False)
+    md = (tmp_path / "report.md").read_text()
+    section = md.split("## Passed, not claimed (1)")[1]
+    assert "`a/unclaimed` passed: not at the goal" in section and "a/claimed" not in section
+    assert "| false successes | unclaimed |" in md

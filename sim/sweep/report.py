@@ -104,16 +104,24 @@ def _counts(entries: Sequence[Record]) -> dict[str, Any]:
 
 
 def _condition_counts(counted: Sequence[Record]) -> dict[str, Any]:
-    """``false_successes`` (the navigator said reached, ground truth disagrees), ``kidnapped``
-    (runs in which a kidnapping happened), ``kidnaps_recovered`` (of those, the successes) and
-    ``bumps`` (their sum), over the runs that count."""
+    """``false_successes`` (the navigator said reached, ground truth disagrees),
+    ``unclaimed`` (successes the navigator did not claim: within the tolerances, but it ended
+    saying not reached), ``kidnapped`` (runs in which a kidnapping happened),
+    ``kidnaps_recovered`` (of those, the successes) and ``bumps`` (their sum), over the runs
+    that count."""
     kidnapped = [e for e in counted if e.get("kidnaps")]
     return {
         "false_successes": sum(1 for e in counted if e.get("false_success")),
+        "unclaimed": sum(1 for e in counted if _unclaimed(e)),
         "kidnapped": len(kidnapped),
         "kidnaps_recovered": sum(1 for e in kidnapped if e.get("success")),
         "bumps": sum(e.get("bumps") or 0 for e in counted),
     }
+
+
+def _unclaimed(e: Record) -> bool:
+    """A success on ground truth whose navigator ended saying it had not reached the goal."""
+    return bool(e.get("success")) and e.get("reached") is False
 
 
 def summarize(records: Sequence[Record]) -> list[Record]:
@@ -232,7 +240,8 @@ COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("median lateral RMSE [m]", "median_lateral_rmse", ".3f"), ("errors", "errors", "d"),
     ("expected failures", "expected_failures", "d"),
     ("unexpectedly passed", "unexpectedly_passed", "d"),
-    ("false successes", "false_successes", "d"), ("kidnapped", "kidnapped", "d"),
+    ("false successes", "false_successes", "d"), ("unclaimed", "unclaimed", "d"),
+    ("kidnapped", "kidnapped", "d"),
     ("kidnaps recovered", "kidnaps_recovered", "d"), ("bumps", "bumps", "d"),
 )
 
@@ -308,6 +317,10 @@ def report_markdown(report: Record) -> str:
         if runs or verdicts[0] == FAILED:
             items = [_run_line(e) for e in runs] or ["none"]
             lines += [f"## {title} ({len(runs)})", "", *items, ""]
+    unclaimed = [e for e in report["runs"] if e["verdict"] == PASSED and _unclaimed(e)]
+    if unclaimed:  # passed on ground truth, but a robot that says so has not arrived for its user
+        lines += [f"## Passed, not claimed ({len(unclaimed)})", "",
+                  *(_run_line(e) for e in unclaimed), ""]
     return "\n".join(lines).rstrip() + "\n"
 
 
