@@ -58,13 +58,15 @@ def _sweep_progress(console: Console) -> Iterator[Any]:
 
 
 def _row(g: dict[str, Any]) -> list[str]:
-    """A terminal table row: passed ``k/n rate``, SPL, medians [m], errors, expected fail/pass."""
+    """A terminal table row: passed ``k/n rate``, false successes and unclaimed ones, SPL,
+    medians [m], errors, expected fail/pass."""
     from sim.sweep.report import cell
 
     rate = "" if g["success_rate"] is None else f" {g['success_rate']:.0%}"
-    return [f"{g['successes']}/{g['runs']}{rate}", cell(g["mean_spl"], ".2f"),
-            cell(g["median_position_error"], ".3f"), cell(g["median_lateral_rmse"], ".3f"),
-            str(g["errors"]), f"{g['expected_failures']}/{g['unexpectedly_passed']}"]
+    return [f"{g['successes']}/{g['runs']}{rate}", f"{g['false_successes']}/{g['unclaimed']}",
+            cell(g["mean_spl"], ".2f"), cell(g["median_position_error"], ".3f"),
+            cell(g["median_lateral_rmse"], ".3f"), str(g["errors"]),
+            f"{g['expected_failures']}/{g['unexpectedly_passed']}"]
 
 
 def _print_summary(summary: dict[str, Any], files: dict[str, Path]) -> None:
@@ -74,8 +76,8 @@ def _print_summary(summary: dict[str, Any], files: dict[str, Path]) -> None:
                   box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)
     for heading in ("family", "condition"):
         table.add_column(heading, overflow="fold")
-    for heading in ("passed", "mean\nSPL", "final\nerror [m]", "lateral\nRMSE [m]", "errors",
-                    "expected\nfail/pass"):
+    for heading in ("passed", "false/\nunclaimed", "mean\nSPL", "final\nerror [m]",
+                    "lateral\nRMSE [m]", "errors", "expected\nfail/pass"):
         table.add_column(escape(heading), justify="right", no_wrap=True)
     for g in summary["summary"]:
         table.add_row(escape(g["family"]), escape(g["condition"]), *_row(g))

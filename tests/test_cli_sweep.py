@@ -226,3 +226,14 @@ def test_only_matching_nothing_exits_two_naming_the_pattern(engine, tmp_path):
     assert result.exit_code == ExitCode.BAD_INPUT
     assert "'nope/*'" in result.output and "CASE/RUN" in result.output
     assert not engine.calls
+
+
+def test_the_table_shows_false_and_unclaimed_successes(engine, cases_file, tmp_path):
+    engine.records = [record("a", reached=True), record("b", reached=False),
+                      record("c", success=False, reached=True, false_success=True)]
+    result = sweep(cases_file, "--out", tmp_path)
+    assert result.exit_code == 1, result.output
+    rows = {line.split()[0]: line.split() for line in result.stdout.splitlines() if line.strip()}
+    # family office, condition static: 2 of 3 passed; 1 false success, 1 unclaimed success
+    assert rows["office"][2:5] == ["2/3", "67%", "1/1"], rows["office"]
+    assert rows["all"][1:4] == ["2/3", "67%", "1/1"], rows["all"]
