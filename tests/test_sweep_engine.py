@@ -49,12 +49,11 @@ RECORD_KEYS = {
 
 
 def _local_cluster(n: int) -> tuple[contextlib.ExitStack, distributed.LocalCluster]:
-    """``n`` single-threaded worker processes, Dask's own retries off (as run_sweep's), and
-    the stack that closes them and the configuration."""
-    config = {"distributed.scheduler.allowed-failures": 0,
-              "distributed.scheduler.worker-saturation": 1.0}  # fmt: skip
+    """``n`` single-threaded worker processes configured as run_sweep's local cluster
+    (``LOCAL_CONFIG``: Dask's own retries off, no nanny closed by the cluster), and the stack
+    that closes them and the configuration."""
     stack = contextlib.ExitStack()
-    stack.enter_context(dask.config.set(config))
+    stack.enter_context(dask.config.set(clusterlib.LOCAL_CONFIG))
     return stack, stack.enter_context(distributed.LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
         dashboard_address="127.0.0.1:0"))  # fmt: skip
@@ -288,8 +287,7 @@ def test_worker_lost_twice_is_an_error(cluster, tmp_path):
     # queued behind 'end' on the dying worker or not, it never ran there: its retry is unused
     assert recs["mid_offset"]["status"] == "done" and recs["mid_offset"]["success"]
     assert recs["mid_offset"]["attempts"] == 1
-    # the nannies bring the killed workers back; under load one may close instead (Dask's
-    # doing, not the engine's): the next tests need one worker, not two
+    # the nannies bring the killed workers back (the next tests need them)
     cluster[1].wait_for_workers(1, timeout=120)
 
 
@@ -485,46 +483,66 @@ def test_tasks_queued_on_two_workers_count_no_queue_as_overhead(cluster):
         assert 0.0 <= t["overhead"] < 0.25 * t["compute_time"], timings
 
 
-def _lose_the_map(folder: Path, maps: Path, phase: str, case_id: str,
-                  run_name: str | None) -> None:  # fmt: skip
+def _lose_the_map(folder: Path, maps: Path, phase: str, case_id: str, run_name: str | None,
+                  lag: float = 0.0) -> None:  # fmt: skip
     """Hook: the first run, once the client has written the map into DIR/maps, kills its worker
     (and the map on it, taught there); the teach that Dask then recomputes kills its worker
-    too."""
+    too, ``lag`` seconds after the run's kill at the earliest."""
     if phase == "run" and not (folder / "run-killed").exists():
         deadline = time.monotonic() + 60
         while not list(maps.glob("*.db")) and time.monotonic() < deadline:
             time.sleep(0.1)
-        (folder / "run-killed").write_text("")
+        (folder / "run-killed").write_text(repr(time.time()))
         os.kill(os.getpid(), signal.SIGKILL)
     if phase == "teach" and (folder / "run-killed").exists() \
             and not (folder / "teach-killed").exists():  # fmt: skip
+        killed = float((folder / "run-killed").read_text())
+        time.sleep(max(0.0, killed + lag - time.time()))
         (folder / "teach-killed").write_text("")
         os.kill(os.getpid(), signal.SIGKILL)
 
 
-def _sweep_losing_the_map(address: str, folder: Path):
+def _sweep_losing_the_map(address: str | None, folder: Path, lag: float = 0.0,
+                          workers: int | None = None):  # fmt: skip
     (base,) = smoke()
     case = replace(base, runs=(Run("end"),))
     marks = folder / "marks"
     marks.mkdir(parents=True)
-    out = run_sweep([case], folder / "out", scheduler=address,
-                    hook=functools.partial(_lose_the_map, marks, folder / "out" / "maps"))
+    hook = functools.partial(_lose_the_map, marks, folder / "out" / "maps", lag=lag)
+    out = run_sweep([case], folder / "out", scheduler=address, workers=workers, hook=hook)
     assert (marks / "teach-killed").exists()  # the recomputed teach was killed
     return out
 
 
 @pytest.mark.slow
 def test_a_map_lost_after_its_teach_is_sent_again_from_dir(one_worker, tmp_path):
-    out = _sweep_losing_the_map(one_worker.scheduler_address, tmp_path / "a")
+    out = _sweep_losing_the_map(one_worker.scheduler_address, tmp_path)
     (rec,) = out.records
-    if rec["reason"].startswith("worker lost twice"):
-        # a race of the engine, seen once (session 24, `.ci/run` on a fresh clone; it had
-        # passed in the CI runs before): the teach's kill was also charged to the run's second
-        # attempt. The scenario once more; an engine that never sends the map again fails both
-        out = _sweep_losing_the_map(one_worker.scheduler_address, tmp_path / "b")
-        (rec,) = out.records
     assert rec["status"] == "done" and rec["success"], rec["reason"]
     assert rec["attempts"] == 2  # its own worker lost once; the map's loss used no attempt
+    assert out.taught == 1
+
+
+@pytest.mark.slow
+def test_a_restart_when_an_old_loss_times_out_keeps_the_nanny(tmp_path, monkeypatch):
+    # The losses above, on run_sweep's own local cluster, the teach's kill just before the
+    # cluster's lost-worker timer of the run's kill fires (Dask's default, 15 s): the nanny is
+    # restarting its worker then, no worker of its name is registered. With that timer the
+    # cluster closed the nanny: the new worker closed too, the run on it if it had one yet
+    # (its second attempt: "worker lost twice", as once in CI, the timer there most likely
+    # armed by an earlier test's loss on the same cluster), else the sweep had no worker left.
+    from dask.utils import parse_timedelta
+
+    from sim.sweep import engine
+
+    monkeypatch.setattr(engine, "NO_WORKER_LIMIT", 30.0)  # that sweep fails in 30 s, not 300
+    dask_default = dask.config.merge(*dask.config.defaults)
+    timer = parse_timedelta(dask.config.get("distributed.deploy.lost-worker-timeout",
+                                            config=dask_default))  # fmt: skip
+    out = _sweep_losing_the_map(None, tmp_path, lag=timer - 0.1, workers=1)
+    (rec,) = out.records
+    assert rec["status"] == "done" and rec["success"], rec["reason"]
+    assert rec["attempts"] == 2
     assert out.taught == 1
 
 

@@ -23,6 +23,18 @@ from topo_nav.errors import InputError
 #: Environment of every worker: one thread for OpenMP, OpenBLAS and MKL.
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
+#: Dask configuration of the local cluster. Dask's own retries off (the engine retries a lost
+#: task once itself). ``lost-worker-timeout``: a ``LocalCluster`` arms a timer for each worker
+#: it loses (Dask's default 15 s) and, when it fires, closes that worker's nanny for good if no
+#: worker of that name is registered at that instant. It does not check that the loss was
+#: recent: a timer from an earlier loss that fires while the nanny is restarting its worker
+#: after a later one closes the nanny, and the new worker with it, running task and all
+#: (a sweep's run charged a loss it did not cause, "worker lost twice", or no worker left at
+#: all). The nannies restart their workers themselves: the cluster never closes one.
+LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": 0,
+                "distributed.scheduler.worker-saturation": 1.0,
+                "distributed.deploy.lost-worker-timeout": "36500 days"}  # fmt: skip
+
 
 class SingleThreaded(WorkerPlugin):
     """A Dask ``WorkerPlugin``: OpenCV and the BLAS on one thread in every worker (set again
@@ -77,9 +89,7 @@ def connect(scheduler: str | None, workers: int | None, version: str):
             yield client
         return
     n = workers or default_workers()
-    config = {"distributed.scheduler.allowed-failures": 0,
-              "distributed.scheduler.worker-saturation": 1.0}  # fmt: skip
-    with dask.config.set(config), LocalCluster(
+    with dask.config.set(LOCAL_CONFIG), LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
         dashboard_address="127.0.0.1:0", env=dict(THREAD_ENV),
     ) as cluster, Client(cluster, set_as_default=False) as client:  # fmt: skip

@@ -282,8 +282,9 @@ class _Sweep:
     def _workers_gone(self, now: float, seen: float) -> bool:
         """True while the cluster has no worker. After :data:`NO_WORKER_LIMIT` seconds without
         one, every pending task is cancelled (its record says why) and the sweep ends rather
-        than waiting for ever (the nannies of a loaded local cluster may close instead of
-        starting new workers)."""
+        than waiting for ever (a nanny may close instead of starting a new worker: one whose
+        new worker failed to start, or a remote cluster's, which has not our
+        :data:`~sim.sweep.cluster.LOCAL_CONFIG`)."""
         try:
             if self.client.scheduler_info()["workers"]:
                 return False
