@@ -49,20 +49,13 @@ def _jobs(spec: str, names: set[str], out: Path) -> list[tuple]:
 
 
 def _drive(job: tuple) -> str:
-    from sim.runs import GotoOptions, goto, offset_start
-    from sim.sweep.tasks import resolve_target
-    from topo_nav.nav.map import TopoMap
+    from sim.runs import GotoOptions, goto
+    from sim.sweep.tasks import goal_and_start
 
     path, case, run, db = job
     if path.exists():
         return str(path)
-    with TopoMap.open(db, readonly=True) as m:
-        goal = m.resolve(resolve_target(m, case, run))
-    start = None
-    if run.start.kind == "pose":
-        start = tuple(run.start.values)
-    elif run.start.kind == "offset":
-        start = offset_start(db, case.world, *run.start.values)
+    goal, start = goal_and_start(db, case, run)
     goto(db, goal, case.world, GotoOptions(start=start, people=run.people, seed=run.seed,
                                            conditions=run.conditions(), trajectory=path))
     return str(path)

@@ -221,24 +221,32 @@ def base_record(case: Case, run: Run, key: str, version: str) -> dict:
     }  # fmt: skip
 
 
+def goal_and_start(path: Path, case: Case, run: Run) -> tuple[int, tuple | None]:
+    """The run's goal node on the map at ``path`` and its start pose (None: the pose of the
+    map's first node, ``goto``'s default), as the sweep repeats it."""
+    from sim.runs import offset_start
+    from topo_nav.nav.map import TopoMap
+
+    with TopoMap.open(path, readonly=True) as m:
+        goal = m.resolve(resolve_target(m, case, run))
+    if run.start.kind == "pose":
+        return goal, tuple(run.start.values)
+    if run.start.kind == "offset":
+        return goal, offset_start(path, case.world, *run.start.values)
+    return goal, None
+
+
 def _repeat(case: Case, run: Run, taught: TaughtMap, rerun_dir: str | None = None) -> dict:
     from sim.recorded import goto  # sim.runs.goto, recorded with a rerun_dir
-    from sim.runs import GotoOptions, offset_start
+    from sim.runs import GotoOptions
     from topo_nav.nav.map import TopoMap
 
     with tempfile.TemporaryDirectory(prefix="topo-nav-run-") as tmp:
         path = Path(tmp) / "map.db"
         path.write_bytes(taught.map_bytes)
+        goal, start = goal_and_start(path, case, run)
         with TopoMap.open(path, readonly=True) as m:
-            goal = resolve_target(m, case, run)
-            goal = m.resolve(goal)
             first = m.nodes()[0].gt_pose
-        if run.start.kind == "pose":
-            start = tuple(run.start.values)
-        elif run.start.kind == "offset":
-            start = offset_start(path, case.world, *run.start.values)
-        else:
-            start = None
         rrd = None if rerun_dir is None else Path(rerun_dir) / case.id / f"{run.name}.rrd"
         res = goto(path, goal, case.world,
                    GotoOptions(start=start, people=run.people, seed=run.seed,
