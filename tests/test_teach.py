@@ -293,6 +293,41 @@ def test_a_closure_within_a_route_joins_one_place_not_two_legs_of_a_u(tmp_path):
     assert near.closures == (1 + first,)
 
 
+def _half_of(k: int) -> np.ndarray:
+    """View k with its right half replaced by an unrelated view: fewer inliers against k's
+    keyframe (55 of 129 for k = 1), still a closure's 40."""
+    view, other = _unrelated(k), _unrelated(99)
+    view[:, 180:] = other[:, 180:]
+    return view
+
+
+def test_a_place_joined_nearer_is_not_joined_again_from_farther_on(tmp_path):
+    # one route out east along y = 0 (places 0-3, 1 m apart) and back along it: place 1 seen
+    # again at x = 1.2 (0.2 m off) and at x = 0.55 (0.45 m off, inside the 0.5 m place gap
+    # plus drift), the two 0.65 m apart by odometry, one with all of place 1's view, the other
+    # with half of it
+    def back(first: np.ndarray | None, second: np.ndarray):
+        with TopoMap.create(tmp_path / f"p{len(list(tmp_path.iterdir()))}.db") as m:
+            t = Teacher(m)
+            for k in range(4):
+                t.observe(_unrelated(k), (1.0 * k, 0.0, 0.0), force=k == 0)
+            t.observe(_unrelated(80), (3.0, 0.0, 3.14))
+            t.observe(_unrelated(81), (2.0, 0.0, 3.14))
+            one = None if first is None else t.observe(first, (1.2, 0.0, 3.14))
+            t.observe(_unrelated(82), (0.9, 0.0, 3.14))
+            return one, t.observe(second, (0.55, 0.0, 3.14)), min(m.node_ids())
+
+    # alone, the half view is joined: the place gap lets it in
+    _, alone, first = back(None, _half_of(1))
+    assert alone.closures == (1 + first,)
+    # after the full view (129 inliers) 0.65 m back, the half view (fewer) is not at the place
+    full, half, first = back(_unrelated(1), _half_of(1))
+    assert full.closures == (1 + first,) and half.node is not None and half.closures == ()
+    # the other way round the nearer view comes second, and both are joined
+    half, full, first = back(_half_of(1), _unrelated(1))
+    assert half.closures == (1 + first,) and full.closures == (1 + first,)
+
+
 def _faint(pano: np.ndarray, gain: float) -> np.ndarray:
     """The panorama with its contrast scaled by ``gain`` round mid-grey (a plain wall)."""
     return np.clip((pano.astype(np.float64) - 128.0) * gain + 128.0, 0, 255).astype(np.uint8)

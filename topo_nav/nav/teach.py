@@ -92,7 +92,9 @@ class TeachParams:
             random11's U-shaped route closed its two legs 1.36 m apart (2.5 m of route
             between them), and the repeat crossed the U's open side into a wall; random12's
             start and end, 1.0-1.4 m apart. The closures of generalize's maps that join one
-            place are at most 0.45 m apart.
+            place are at most 0.45 m apart. On any route, a node more than this (by
+            odometry) from a node of its route already joined to the same place with more
+            inliers is not joined to that place again.
         keyframe_inlier_fraction: ... or fewer than this fraction of the most inliers a view
             had against the last keyframe (the lower of the two thresholds applies, never below
             twice ``compare.min_inliers``).
@@ -198,6 +200,7 @@ class Teacher:
         self.route: int | None = None
         self._route_nodes: list[tuple[int, float]] = []  # (node, distance along the route [m])
         self._route_odom: dict[int, Pose] = {}  # this route's nodes' odometry poses
+        self._closure_inliers: dict[tuple[int, int], int] = {}  # (node, other): its inliers
         self._along = 0.0
         self._last: tuple[int, Features] | None = None
         self._odom_since = 0.0
@@ -394,8 +397,33 @@ class Teacher:
         # shared start) ties them: two identical corridor junctions 9.3 m apart were joined
         if self._gap_through_closures(node, loc.node) > self.params.closure_max_odometry_gap:
             return ()
+        if self._joined_nearer(node, loc.node, loc.inliers):
+            return ()
         self.map.add_edge(node, loc.node, self.params.closure_cost, kind="loop_closure")
+        self._closure_inliers[node, loc.node] = loc.inliers
         return (loc.node,)
+
+    def _joined_nearer(self, node: int, other: int, inliers: int) -> bool:
+        """Whether ``other`` is already joined by a loop closure to a node of this route that
+        lies more than ``closure_place_gap`` from ``node`` by odometry and matched ``other``
+        with at least ``inliers`` inliers (inliers fall off with the distance to a keyframe:
+        that node is nearer the place, and ``node`` is not at it: a closure is one place).
+
+        random:21's node 28 was joined to node 5 (73 inliers, 0.24 m off); node 29, 0.99 m
+        further on by odometry, to node 5 as well (36 inliers, 1.24 m off, let in by the drift
+        allowance of the loop between), and the repeat took that closure for the goal's place
+        and cut the corner (lateral RMSE 0.14 m). random:1's node 15 joined node 9 with 47
+        inliers (0.45 m off) and node 16, 0.6 m on, with 82 (0.21 m): both are kept."""
+        here = self._route_odom.get(node)
+        if here is None:
+            return False
+        g = self.map.graph()
+        return any(
+            g.edges[other, m].get("kind") == "loop_closure"
+            and math.dist(here[:2], self._route_odom[m][:2]) > self.params.closure_place_gap
+            and self._closure_inliers.get((m, other), 0) >= inliers
+            for m in g.neighbors(other) if m in self._route_odom and m != node
+        )  # fmt: skip
 
     def _route_gap(self, other: int) -> float:
         """The farthest [m] the new node's odometry may be from ``other``'s (this route) for a
