@@ -293,19 +293,24 @@ def test_a_closure_within_a_route_joins_one_place_not_two_legs_of_a_u(tmp_path):
     assert near.closures == (1 + first,)
 
 
-def _half_of(k: int) -> np.ndarray:
-    """View k with its right half replaced by an unrelated view: fewer inliers against k's
-    keyframe (55 of 129 for k = 1), still a closure's 40."""
-    view, other = _unrelated(k), _unrelated(99)
-    view[:, 180:] = other[:, 180:]
-    return view
+def _stretched(k: int, factor: float = 1.2) -> np.ndarray:
+    """View k stretched ``factor`` times in height round its middle row: its features larger,
+    as seen from nearer the things they are on (scale error 0.017, 56 of 129 inliers against
+    k's keyframe for k = 1, still a closure's 40)."""
+    import cv2
+
+    view = _unrelated(k)
+    h, w = view.shape[:2]
+    tall = cv2.resize(view, (w, round(h * factor)), interpolation=cv2.INTER_LINEAR)
+    top = (tall.shape[0] - h) // 2
+    return np.ascontiguousarray(tall[top : top + h])
 
 
 def test_a_place_joined_nearer_is_not_joined_again_from_farther_on(tmp_path):
     # one route out east along y = 0 (places 0-3, 1 m apart) and back along it: place 1 seen
     # again at x = 1.2 (0.2 m off) and at x = 0.55 (0.45 m off, inside the 0.5 m place gap
-    # plus drift), the two 0.65 m apart by odometry, one with all of place 1's view, the other
-    # with half of it
+    # plus drift), the two 0.65 m apart by odometry, one with place 1's view as taught (scale
+    # error 0), the other stretched (0.017)
     def back(first: np.ndarray | None, second: np.ndarray):
         with TopoMap.create(tmp_path / f"p{len(list(tmp_path.iterdir()))}.db") as m:
             t = Teacher(m)
@@ -317,15 +322,15 @@ def test_a_place_joined_nearer_is_not_joined_again_from_farther_on(tmp_path):
             t.observe(_unrelated(82), (0.9, 0.0, 3.14))
             return one, t.observe(second, (0.55, 0.0, 3.14)), min(m.node_ids())
 
-    # alone, the half view is joined: the place gap lets it in
-    _, alone, first = back(None, _half_of(1))
+    # alone, the stretched view is joined: the place gap lets it in
+    _, alone, first = back(None, _stretched(1))
     assert alone.closures == (1 + first,)
-    # after the full view (129 inliers) 0.65 m back, the half view (fewer) is not at the place
-    full, half, first = back(_unrelated(1), _half_of(1))
-    assert full.closures == (1 + first,) and half.node is not None and half.closures == ()
+    # after the view as taught 0.65 m back, the stretched one (a larger error) is not there
+    same, other, first = back(_unrelated(1), _stretched(1))
+    assert same.closures == (1 + first,) and other.node is not None and other.closures == ()
     # the other way round the nearer view comes second, and both are joined
-    half, full, first = back(_half_of(1), _unrelated(1))
-    assert half.closures == (1 + first,) and full.closures == (1 + first,)
+    other, same, first = back(_stretched(1), _unrelated(1))
+    assert other.closures == (1 + first,) and same.closures == (1 + first,)
 
 
 def _faint(pano: np.ndarray, gain: float) -> np.ndarray:

@@ -93,8 +93,8 @@ class TeachParams:
             between them), and the repeat crossed the U's open side into a wall; random12's
             start and end, 1.0-1.4 m apart. The closures of generalize's maps that join one
             place are at most 0.45 m apart. On any route, a node more than this (by
-            odometry) from a node of its route already joined to the same place with more
-            inliers is not joined to that place again.
+            odometry) from a node of its route already joined to the same place with a
+            smaller scale error is not joined to that place again.
         keyframe_inlier_fraction: ... or fewer than this fraction of the most inliers a view
             had against the last keyframe (the lower of the two thresholds applies, never below
             twice ``compare.min_inliers``).
@@ -200,7 +200,7 @@ class Teacher:
         self.route: int | None = None
         self._route_nodes: list[tuple[int, float]] = []  # (node, distance along the route [m])
         self._route_odom: dict[int, Pose] = {}  # this route's nodes' odometry poses
-        self._closure_inliers: dict[tuple[int, int], int] = {}  # (node, other): its inliers
+        self._closure_errors: dict[tuple[int, int], float] = {}  # (node, other): scale error
         self._along = 0.0
         self._last: tuple[int, Features] | None = None
         self._odom_since = 0.0
@@ -397,23 +397,26 @@ class Teacher:
         # shared start) ties them: two identical corridor junctions 9.3 m apart were joined
         if self._gap_through_closures(node, loc.node) > self.params.closure_max_odometry_gap:
             return ()
-        if self._joined_nearer(node, loc.node, loc.inliers):
+        error = compare_views(feats, self._keyframe(loc.node), self.params.compare).error
+        if self._joined_nearer(node, loc.node, error):
             return ()
         self.map.add_edge(node, loc.node, self.params.closure_cost, kind="loop_closure")
-        self._closure_inliers[node, loc.node] = loc.inliers
+        self._closure_errors[node, loc.node] = error
         return (loc.node,)
 
-    def _joined_nearer(self, node: int, other: int, inliers: int) -> bool:
+    def _joined_nearer(self, node: int, other: int, error: float) -> bool:
         """Whether ``other`` is already joined by a loop closure to a node of this route that
-        lies more than ``closure_place_gap`` from ``node`` by odometry and matched ``other``
-        with at least ``inliers`` inliers (inliers fall off with the distance to a keyframe:
-        that node is nearer the place, and ``node`` is not at it: a closure is one place).
+        lies more than ``closure_place_gap`` from ``node`` by odometry and whose view against
+        ``other``'s keyframe had a scale error of at most ``error``: that node is nearer the
+        place (the error grows with the distance from a keyframe), and ``node`` is not at it
+        (a closure is one place).
 
-        random:21's node 28 was joined to node 5 (73 inliers, 0.24 m off); node 29, 0.99 m
-        further on by odometry, to node 5 as well (36 inliers, 1.24 m off, let in by the drift
-        allowance of the loop between), and the repeat took that closure for the goal's place
-        and cut the corner (lateral RMSE 0.14 m). random:1's node 15 joined node 9 with 47
-        inliers (0.45 m off) and node 16, 0.6 m on, with 82 (0.21 m): both are kept."""
+        random:21's node 28 was joined to node 5 (error 0.010, 0.24 m off); node 29, 0.99 m
+        further on by odometry, to node 5 as well (error 0.092, 1.24 m off, let in by the
+        drift allowance of the loop between), and the repeat took that closure for the goal's
+        place and cut the corner (lateral RMSE 0.14 m). The inliers do not tell: random:7's
+        node 26 matched node 17 with more of them 0.51 m off (error 0.136) than node 27 at
+        0.26 m (error 0.052)."""
         here = self._route_odom.get(node)
         if here is None:
             return False
@@ -421,7 +424,7 @@ class Teacher:
         return any(
             g.edges[other, m].get("kind") == "loop_closure"
             and math.dist(here[:2], self._route_odom[m][:2]) > self.params.closure_place_gap
-            and self._closure_inliers.get((m, other), 0) >= inliers
+            and self._closure_errors.get((m, other), math.inf) <= error
             for m in g.neighbors(other) if m in self._route_odom and m != node
         )  # fmt: skip
 
