@@ -576,3 +576,52 @@ def test_a_cluster_left_without_workers_ends_the_sweep(tmp_path, monkeypatch):
     assert [r["status"] for r in out.records] == ["error", "error"]
     # ended by the missing workers (a teach that finished, or was lost, would say otherwise)
     assert all(r["reason"] == "teach failed: no worker for 5 s" for r in out.records)
+
+
+def _die_teaching(marker: Path, phase: str, case_id: str, run_name: str | None) -> None:
+    """Hook: the teach says which worker runs it, then kills that worker's process."""
+    if phase == "teach":
+        from distributed import get_worker
+
+        marker.write_text(get_worker().address)
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)  # the old engine waited for ever: fail with the stacks instead
+def test_a_task_sent_again_after_the_sweep_gave_up_is_cancelled_at_once(tmp_path, monkeypatch):
+    # The teach's worker dies and the cluster has no worker left; the client is still handling
+    # the teach's loss (held here until the watchdog gives up, as a handler waiting on Dask
+    # can be) when every pending task is cancelled. The loss sends the group again: a teach
+    # and runs submitted after the cancel, that no worker would ever run.
+    from sim.sweep import engine
+
+    monkeypatch.setattr(engine, "NO_WORKER_LIMIT", 3.0)
+    handle_teach = engine._Sweep.handle_teach
+
+    def after_the_sweep_gave_up(self, fut, task, late):
+        deadline = time.monotonic() + 60
+        while self.abandoned is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        handle_teach(self, fut, task, late)
+
+    monkeypatch.setattr(engine._Sweep, "handle_teach", after_the_sweep_gave_up)
+    marker = tmp_path / "teaching"
+    stack, c = _local_cluster(1)
+    with stack:
+        def close_every_worker() -> None:  # once the killed worker is gone (its teach lost)
+            deadline = time.monotonic() + 120
+            while not marker.exists() and time.monotonic() < deadline:
+                time.sleep(0.1)
+            while marker.read_text() in c.scheduler.workers and time.monotonic() < deadline:
+                time.sleep(0.1)
+            c.scale(0)  # its nanny closes rather than restart it
+
+        thread = threading.Thread(target=close_every_worker, daemon=True)
+        thread.start()
+        out = run_sweep(smoke(), tmp_path / "out", scheduler=c.scheduler_address,
+                        hook=functools.partial(_die_teaching, marker))  # fmt: skip
+        thread.join(5)
+    assert [r["status"] for r in out.records] == ["error", "error"]
+    assert all(r["reason"] == "teach failed: no worker for 3 s" for r in out.records)
+    assert all(r["attempts"] == 2 for r in out.records)  # the teach sent again, then cancelled

@@ -32,8 +32,8 @@ Faults, each one a record with status ``"error"``, the reason and the traceback:
   a map often wait on the worker that holds it) is submitted again without using its retry.
   A run that finished on a worker that died before its record reached the client is not
   a fault: Dask computes it again and the client waits for that (at most ``REFETCHES`` times).
-- no worker at all for :data:`NO_WORKER_LIMIT` seconds: every pending task, "no worker for
-  N s".
+- no worker at all for :data:`NO_WORKER_LIMIT` seconds: every pending task, and any sent or
+  awaited again after that, "no worker for N s".
 
 Resume: records in ``DIR/runs`` whose key matches a run of this sweep are loaded and skipped
 (``rerun_failed``: only those that succeeded), and a map already in ``DIR/maps`` is not taught
@@ -237,9 +237,18 @@ class _Sweep:
                                case_key(case, self.version), free))  # fmt: skip
 
     def _track(self, fut, task: _Task) -> None:
+        """Wait for ``fut`` (``handle`` gets it when done). Once the sweep is abandoned
+        (:meth:`_workers_gone`) it is cancelled at once, its record "no worker for N s" like
+        the others': a handler under way when the watchdog gave up may still send a task
+        again or wait on one Dask will compute again, which no worker will ever run."""
         with self.lock:
             self.tasks[fut.key] = task
         self.ac.add(fut)
+        # after the insert: the watchdog sets abandoned before it reads tasks, so a future
+        # added before its read is cancelled there, one added after it here
+        if self.abandoned is not None:
+            with contextlib.suppress(Exception):
+                self.client.cancel(fut)
 
     # ----------------------------------------------------------------- events
 
