@@ -184,6 +184,39 @@ def test_a_run_whose_record_was_lost_with_its_worker_is_awaited_again():
     assert len(tracked) == REFETCHES and len(errors) == 2
 
 
+def test_a_result_lost_before_it_was_handled_is_awaited_again_a_bounded_number_of_times():
+    # done when as_completed handed it over, 'lost' (not done) by the time the client handles
+    # it: tracked again, REFETCHES times, then handled, its reason without fut.exception()
+    # (which waits for Dask's recomputation)
+    from types import SimpleNamespace
+
+    from sim.sweep.engine import REFETCHES, _Sweep, _Task
+
+    class Lost:
+        key, status = "run-x", "lost"
+
+        def done(self):
+            return False
+
+        def exception(self, timeout=None):
+            raise AssertionError("waits for a worker")
+
+    tracked: list = []
+    handled: list = []
+    sweep = SimpleNamespace(lock=threading.Lock(), tasks={}, timed_out={}, refetches={},
+                            abandoned=None, _track=lambda f, t: tracked.append(f),
+                            handle_run=lambda f, t, late: handled.append(
+                                _Sweep._failure(sweep, f, late)))  # fmt: skip
+    (case,) = smoke()
+    task = _Task("run", case, case.runs[0], 1, None, 60.0, "ckey")
+    fut = Lost()
+    for n in range(REFETCHES + 1):
+        sweep.tasks[fut.key] = task
+        _Sweep.handle(sweep, fut)
+        assert len(tracked) == min(n + 1, REFETCHES)
+    assert handled == [(f"result lost with its worker {REFETCHES + 1} times", None)]
+
+
 # -------------------------------------------------------------------- on a real cluster
 
 
@@ -625,3 +658,59 @@ def test_a_task_sent_again_after_the_sweep_gave_up_is_cancelled_at_once(tmp_path
     assert [r["status"] for r in out.records] == ["error", "error"]
     assert all(r["reason"] == "teach failed: no worker for 3 s" for r in out.records)
     assert all(r["attempts"] == 2 for r in out.records)  # the teach sent again, then cancelled
+
+
+def _runs_raise(phase: str, case_id: str, run_name: str | None) -> None:
+    """Hook: every run fails at once (a record all the same, and no real repeat)."""
+    if phase == "run":
+        raise ValueError("quick")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)  # the old engine waited for ever: fail with the stacks instead
+def test_a_result_lost_before_the_client_handled_it_is_awaited_again(tmp_path, monkeypatch):
+    # A run finishes (its future done, handed over by as_completed), then the last worker, with
+    # its record, is gone before the client handles it (busy with the other run's record here,
+    # in the progress callback). Dask turns the future 'lost' and would compute it again: the
+    # old handler took that for a failure and waited in fut.exception() for a worker that never
+    # came, the task no longer tracked, so the watchdog could not cancel it.
+    from sim.sweep import engine
+    from sim.sweep.cases import case_key
+    from sim.sweep.tasks import TaughtMap
+
+    monkeypatch.setattr(engine, "NO_WORKER_LIMIT", 3.0)
+    (case,) = smoke()
+    ckey = case_key(case, code_version())
+    maps = tmp_path / "maps"
+    maps.mkdir()  # a map on file: no teach (the runs raise before they would read it)
+    taught = TaughtMap(case.id, b"not a map", (((0.0, 0.0), (1.0, 0.0)),), 2, 0, 1.0, 0.1, "x")
+    store.atomic_write(maps / f"{ckey}.db", taught.map_bytes)
+    store.write_json(maps / f"{ckey}.json", taught.sidecar())
+    seen: dict[str, float] = {}
+    stack, c = _local_cluster(1)
+    with stack:
+        def close_every_worker(p: SweepProgress) -> None:  # after the first record
+            if p.done != 1:
+                return
+            other = next(r.name for r in case.runs if p.last != f"{case.id}/{r.name}")
+            seen["other"], t0 = other, time.monotonic()
+            while time.monotonic() - t0 < 30 and not any(
+                    k.startswith(f"run-{case.id}-{other}-") and ts.state == "memory"
+                    for k, ts in list(c.scheduler.tasks.items())):  # fmt: skip
+                time.sleep(0.05)
+            seen["finished"] = time.monotonic() - t0 < 30  # the other run is done, on the worker
+            c.scale(0)  # its nanny closes rather than restart it
+            while c.scheduler.workers and time.monotonic() - t0 < 60:
+                time.sleep(0.05)
+            time.sleep(0.5)  # the client learns its result is lost
+
+        out = run_sweep([case], tmp_path, scheduler=c.scheduler_address, hook=_runs_raise,
+                        progress=close_every_worker)  # fmt: skip
+    assert seen["finished"]
+    recs = {r["run"]: r for r in out.records}
+    assert set(recs) == {r.name for r in case.runs}  # every run has its record
+    assert all(r["status"] == "error" and r["attempts"] == 1 for r in recs.values())
+    other = seen["other"]
+    assert recs[other]["reason"] == "no worker for 3 s"  # awaited again, then given up
+    (first,) = set(recs) - {other}
+    assert recs[first]["reason"] == "ValueError: quick"

@@ -30,8 +30,10 @@ Faults, each one a record with status ``"error"``, the reason and the traceback:
   setting applies first); lost a second time: "worker lost twice: <Dask's KilledWorker>".
   A task lost with a worker it had not started on (Dask had only queued it there: the runs of
   a map often wait on the worker that holds it) is submitted again without using its retry.
-  A run that finished on a worker that died before its record reached the client is not
-  a fault: Dask computes it again and the client waits for that (at most ``REFETCHES`` times).
+  A run that finished on a worker that died before its record reached the client, or any
+  task whose result was lost so before the client handled it, is not a fault: Dask computes it
+  again and the client waits for that (at most ``REFETCHES`` times, then "result lost with its
+  worker N times").
 - no worker at all for :data:`NO_WORKER_LIMIT` seconds: every pending task, and any sent or
   awaited again after that, "no worker for N s".
 
@@ -137,7 +139,7 @@ FREE_RESUBMITS = 3
 RELOADS = 2
 #: Seconds the cluster may be without any worker before the sweep gives up its pending tasks.
 NO_WORKER_LIMIT = 300.0
-#: Times a finished run whose record was lost with its worker is awaited again (Dask
+#: Times a finished task whose result was lost with its worker is awaited again (Dask
 #: computes it anew).
 REFETCHES = 2
 
@@ -175,7 +177,7 @@ class _Sweep:
         self.teach_futures: dict[str, Any] = {}  # case key -> its current teach (or map) future
         self.reloads: dict[str, int] = {}
         self.abandoned: str | None = None  # why every pending task was cancelled
-        self.refetches: dict[str, int] = {}  # dask key -> times its lost record was awaited
+        self.refetches: dict[str, int] = {}  # dask key -> times its lost result was awaited
         self.attempts: dict[str, int] = {}  # run key -> its latest attempt
         self.stop = threading.Event()
         self.serial = itertools.count()  # Dask keys are unique per submission
@@ -352,6 +354,13 @@ class _Sweep:
             late = self.timed_out.get(fut.key)
         if task is None:  # superseded (a resubmitted group's old runs)
             return
+        if not fut.done() and self.refetches.get(fut.key, 0) < REFETCHES:
+            # handed over done, lost with its worker since (the result still on it): Dask
+            # computes it again. Wait for that tracked, as handle_run's refetch: _failure's
+            # fut.exception() would wait untracked, for ever once no worker is left
+            self.refetches[fut.key] = self.refetches.get(fut.key, 0) + 1
+            self._track(fut, task)
+            return
         if task.kind in ("teach", "map"):
             self.handle_teach(fut, task, late)
         else:
@@ -472,6 +481,8 @@ class _Sweep:
             return f"timed out after {late[0]:g} s", None
         if fut.status == "cancelled":
             return self.abandoned or "cancelled", None
+        if not fut.done():  # lost again after REFETCHES waits: exception() would wait too
+            return f"result lost with its worker {REFETCHES + 1} times", None
         exc = fut.exception()
         tb = fut.traceback()
         import traceback as tbm
