@@ -25,15 +25,12 @@ Faults, each one a record with status ``"error"``, the reason and the traceback:
   (:func:`~sim.sweep.cluster.end_process`: Dask cannot stop a running task's thread; the
   worker's nanny starts a new one) and then the future cancelled; a task lost with a worker
   so ended is submitted again without using its retry;
-- a lost worker: the task is submitted again once (``attempts`` 2; on the local cluster Dask's
-  own ``allowed-failures`` is 0 so Dask does not retry behind it; a remote scheduler's own
-  setting applies first); lost a second time: "worker lost twice: <Dask's KilledWorker>".
-  A task lost with a worker it had not started on (Dask had only queued it there: the runs of
-  a map often wait on the worker that holds it) is submitted again without using its retry.
-  A run that finished on a worker that died before its record reached the client, or any
-  task whose result was lost so before the client handled it, is not a fault: Dask computes it
-  again and the client waits for that (at most ``REFETCHES`` times, then "result lost with its
-  worker N times").
+- a lost worker: the task is submitted again once (``attempts`` 2; Dask's ``allowed-failures``
+  is 0 on the local cluster; a remote scheduler's own setting applies first); lost a second
+  time: "worker lost twice: <Dask's KilledWorker>". Lost with a worker it had not started on
+  (only queued there), it is submitted again without using its retry. A result lost with its
+  worker before the client handled it is not a fault: Dask computes it again and the client
+  waits (at most ``REFETCHES`` times, then "result lost with its worker N times").
 - no worker at all for :data:`NO_WORKER_LIMIT` seconds: every pending task, and any sent or
   awaited again after that, "no worker for N s".
 
@@ -139,8 +136,7 @@ FREE_RESUBMITS = 3
 RELOADS = 2
 #: Seconds the cluster may be without any worker before the sweep gives up its pending tasks.
 NO_WORKER_LIMIT = 300.0
-#: Times a finished task whose result was lost with its worker is awaited again (Dask
-#: computes it anew).
+#: Times a task whose result was lost with its worker is awaited again (Dask computes it anew).
 REFETCHES = 2
 
 
@@ -239,10 +235,9 @@ class _Sweep:
                                case_key(case, self.version), free))  # fmt: skip
 
     def _track(self, fut, task: _Task) -> None:
-        """Wait for ``fut`` (``handle`` gets it when done). Once the sweep is abandoned
-        (:meth:`_workers_gone`) it is cancelled at once, its record "no worker for N s" like
-        the others': a handler under way when the watchdog gave up may still send a task
-        again or wait on one Dask will compute again, which no worker will ever run."""
+        """Wait for ``fut`` (``handle`` gets it when done); cancelled at once once the sweep is
+        abandoned (:meth:`_workers_gone`): a handler under way then may still send a task
+        again, or wait on one Dask computes again, that no worker will ever run."""
         with self.lock:
             self.tasks[fut.key] = task
         self.ac.add(fut)
@@ -355,9 +350,8 @@ class _Sweep:
         if task is None:  # superseded (a resubmitted group's old runs)
             return
         if not fut.done() and self.refetches.get(fut.key, 0) < REFETCHES:
-            # handed over done, lost with its worker since (the result still on it): Dask
-            # computes it again. Wait for that tracked, as handle_run's refetch: _failure's
-            # fut.exception() would wait untracked, for ever once no worker is left
+            # lost with its worker since as_completed handed it over: Dask computes it again;
+            # wait tracked (_failure's fut.exception() would wait for ever with no worker)
             self.refetches[fut.key] = self.refetches.get(fut.key, 0) + 1
             self._track(fut, task)
             return
