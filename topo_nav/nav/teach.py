@@ -200,7 +200,8 @@ class Teacher:
         self.route: int | None = None
         self._route_nodes: list[tuple[int, float]] = []  # (node, distance along the route [m])
         self._route_odom: dict[int, Pose] = {}  # this route's nodes' odometry poses
-        self._closure_errors: dict[tuple[int, int], float] = {}  # (node, other): scale error
+        # the loop closures this teach made, (new node, older node): the new one's scale error
+        self._closure_errors: dict[tuple[int, int], float] = {}
         self._along = 0.0
         self._last: tuple[int, Features] | None = None
         self._odom_since = 0.0
@@ -420,12 +421,13 @@ class Teacher:
         here = self._route_odom.get(node)
         if here is None:
             return False
-        g = self.map.graph()
+        # the closures this teach made ending at ``other``, by the node at their other end
+        joined = ((a if b == other else b, e) for (a, b), e in self._closure_errors.items()
+                  if other in (a, b))  # fmt: skip
         return any(
-            g.edges[other, m].get("kind") == "loop_closure"
+            m in self._route_odom and m != node and e <= error
             and math.dist(here[:2], self._route_odom[m][:2]) > self.params.closure_place_gap
-            and self._closure_errors.get((m, other), math.inf) <= error
-            for m in g.neighbors(other) if m in self._route_odom and m != node
+            for m, e in joined
         )  # fmt: skip
 
     def _route_gap(self, other: int) -> float:
