@@ -311,7 +311,7 @@ def test_a_place_joined_nearer_is_not_joined_again_from_farther_on(tmp_path):
     # again at x = 1.2 (0.2 m off) and at x = 0.55 (0.45 m off, inside the 0.5 m place gap
     # plus drift), the two 0.65 m apart by odometry, one with place 1's view as taught (scale
     # error 0), the other stretched (0.017)
-    def back(first: np.ndarray | None, second: np.ndarray):
+    def back(first: np.ndarray | None, second: np.ndarray, at: float = 0.55):
         with TopoMap.create(tmp_path / f"p{len(list(tmp_path.iterdir()))}.db") as m:
             t = Teacher(m)
             for k in range(4):
@@ -319,8 +319,8 @@ def test_a_place_joined_nearer_is_not_joined_again_from_farther_on(tmp_path):
             t.observe(_unrelated(80), (3.0, 0.0, 3.14))
             t.observe(_unrelated(81), (2.0, 0.0, 3.14))
             one = None if first is None else t.observe(first, (1.2, 0.0, 3.14))
-            t.observe(_unrelated(82), (0.9, 0.0, 3.14))
-            return one, t.observe(second, (0.55, 0.0, 3.14)), min(m.node_ids())
+            t.observe(_unrelated(82), ((1.2 + at) / 2, 0.0, 3.14))
+            return one, t.observe(second, (at, 0.0, 3.14)), min(m.node_ids())
 
     # alone, the stretched view is joined: the place gap lets it in
     _, alone, first = back(None, _stretched(1))
@@ -328,6 +328,9 @@ def test_a_place_joined_nearer_is_not_joined_again_from_farther_on(tmp_path):
     # after the view as taught 0.65 m back, the stretched one (a larger error) is not there
     same, other, first = back(_unrelated(1), _stretched(1))
     assert same.closures == (1 + first,) and other.node is not None and other.closures == ()
+    # the same 0.35 m after it (within the place gap of it): both may be at the place, joined
+    same, other, first = back(_unrelated(1), _stretched(1), at=0.85)
+    assert same.closures == (1 + first,) and other.closures == (1 + first,)
     # the other way round the nearer view comes second, and both are joined
     other, same, first = back(_stretched(1), _unrelated(1))
     assert other.closures == (1 + first,) and same.closures == (1 + first,)
