@@ -190,6 +190,27 @@ def test_keyframe_spacing_is_bounded_by_odometry(tmp_path):
         TeachParams(keyframe_min_distance=1.0, keyframe_max_distance=0.5)
 
 
+def test_a_bend_between_keyframes_writes_one_where_the_path_leaves_their_line(tmp_path):
+    # one view all along (nothing changes in it), driven 1 m east and then north in steps of
+    # 0.05 m: the path strays from the straight line back to the keyframe at (0, 0) by
+    # y / sqrt(1 + y^2) at (1, y), past 0.1 m first at y = 0.15 (0.148; 0.0995 at y = 0.10),
+    # and a keyframe is written there; then none until the upper bound, 2 m on
+    pano = synthetic_panorama(360, 64, seed=5)
+    path = [(0.05 * k, 0.0) for k in range(21)] + [(1.0, 0.05 * k) for k in range(1, 21)]
+    with TopoMap.create(tmp_path / "l.db") as m:
+        t = Teacher(m, TeachParams(keyframe_chord_error=0.1))
+        for k, (x, y) in enumerate(path):
+            t.observe(pano, (x, y, 0.0), force=k == 0)
+        assert [n.odom_pose[:2] for n in m.nodes()] == [
+            pytest.approx((0.0, 0.0)), pytest.approx((1.0, 0.15))]
+    # a straight route of the same length: only the start
+    with TopoMap.create(tmp_path / "s.db") as m:
+        t = Teacher(m, TeachParams(keyframe_chord_error=0.1))
+        for k in range(40):
+            t.observe(pano, (0.05 * k, 0.0, 0.0), force=k == 0)
+        assert len(m) == 1
+
+
 def test_the_inlier_threshold_follows_what_the_keyframe_can_match(tmp_path):
     with TopoMap.create(tmp_path / "c.db") as m:
         t = Teacher(m, TeachParams(keyframe_inliers=45, keyframe_inlier_fraction=0.35))

@@ -102,6 +102,12 @@ class TeachParams:
             unless fewer than twice ``compare.min_inliers`` inliers remain [m].
         keyframe_max_distance: with odometry, a keyframe at the latest this far from the last
             one [m].
+        keyframe_chord_error: with odometry, a keyframe (past ``keyframe_min_distance``) as
+            soon as the path driven since the last one strays farther than this from the
+            straight line between them [m]: the repeat homes straight from node to node, and
+            a bend between two keyframes is a corner it cuts (random:22's route bent round a
+            box's corner between two nodes 0.98 m apart, 0.13 m off their straight line, and
+            every repeat met the box there).
         scene_min_features: a new map's first view with fewer SIFT features than this
             lowers the contrast threshold for the whole map (:func:`scene_contrast`).
         compare: how views are compared.
@@ -112,6 +118,7 @@ class TeachParams:
     keyframe_inlier_fraction: Annotated[float, POSITIVE_FRACTION] = 0.35
     keyframe_min_distance: Annotated[float, NON_NEGATIVE, "m"] = 0.15
     keyframe_max_distance: Annotated[float, POSITIVE, "m"] = 2.0
+    keyframe_chord_error: Annotated[float, POSITIVE, "m"] = 0.1
     scene_min_features: Annotated[int, COUNT] = 100
     compare: CompareParams = field(default_factory=CompareParams)
     closure_min_inliers: Annotated[int, POSITIVE_COUNT] = 40
@@ -132,6 +139,17 @@ class TeachParams:
                 f"expected keyframe_max_distance > keyframe_min_distance "
                 f"({self.keyframe_min_distance} m), got {self.keyframe_max_distance} m"
             )
+
+
+def _chord_error(points: list[tuple[float, float]]) -> float:
+    """The largest distance [m] of ``points`` from the segment joining the first to the last
+    (0 for fewer than three)."""
+    if len(points) < 3:
+        return 0.0
+    p = np.asarray(points)
+    a, ab = p[0], p[-1] - p[0]
+    t = np.clip((p - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+    return float(np.hypot(*(p - a - t[:, None] * ab).T).max())
 
 
 #: How far :func:`scene_contrast` lowers the contrast threshold: halved at most this often.
@@ -206,6 +224,7 @@ class Teacher:
         self._last: tuple[int, Features] | None = None
         self._odom_since = 0.0
         self._last_odom: Pose | None = None
+        self._since: list[tuple[float, float]] = []  # odometry positions since the last keyframe
         self._best_inliers = 0  # the most inliers a view had against the last keyframe
         self._last_labelled = False
 
@@ -221,6 +240,7 @@ class Teacher:
         self._last = None
         self._odom_since = 0.0
         self._last_odom = None
+        self._since = []
         self._best_inliers = 0
         self._last_labelled = False
         return self.route
@@ -288,6 +308,7 @@ class Teacher:
         self._last = (node, feats)
         self._last_labelled = label is not None
         self._odom_since = 0.0
+        self._since = self._since[-1:]
         self._best_inliers = 0
         return TeachEvent(node, comparison, closures)
 
@@ -319,6 +340,7 @@ class Teacher:
         self._route_nodes[-1] = (node, along)
         self._last = (node, feats)
         self._odom_since = 0.0
+        self._since = self._since[-1:]
         self._best_inliers = 0
         return TeachEvent(node, comparison, moved=True)
 
@@ -350,6 +372,8 @@ class Teacher:
                 return True
             if self._odom_since < p.keyframe_min_distance:
                 return comparison.inliers < 2 * p.compare.min_inliers
+            if _chord_error(self._since) > p.keyframe_chord_error:
+                return True
         return comparison.inliers < self.inlier_threshold() or comparison.error > p.keyframe_error
 
     def _accumulate(self, odom_pose: Pose | None) -> None:
@@ -359,6 +383,7 @@ class Teacher:
             )
         if odom_pose is not None:
             self._last_odom = odom_pose
+            self._since.append((float(odom_pose[0]), float(odom_pose[1])))
 
     def _keyframe(self, node: int) -> Features:
         if node not in self._features:
