@@ -353,6 +353,11 @@ def test_edges_undirected_blocked_and_traversals(chain):
     with pytest.raises(InputError, match="existing node"):
         m.add_edge(ids[0], 999, 1.0)
     m.add_edge(ids[3], ids[0], 5.0, kind="loop_closure")
+    assert m.remove_edge(ids[3], ids[0]).cost == 5.0
+    assert not m.graph().has_edge(ids[0], ids[3]) and m.graph().has_edge(a, b)
+    with pytest.raises(InputError, match="existing edge"):
+        m.remove_edge(ids[0], ids[3])
+    m.add_edge(ids[3], ids[0], 5.0, kind="loop_closure")
     assert m.set_blocked(a, b).blocked
     assert m.graph().edges[a, b]["blocked"] is True
     assert not m.set_blocked(b, a, False).blocked

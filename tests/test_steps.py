@@ -115,7 +115,7 @@ def test_relocalize_takes_the_best_near_node_with_enough_inliers():
     ctx = _ctx()
     s = NavState(phase=Phase.RELOCALIZE, last_target=2)
     # within 3 hops of node 2: 2, then 1 and 3, then 4 and 10, then 11 (nearest first)
-    assert needs(s, ctx) == Look((2, 1, 3, 4, 10, 11))
+    assert needs(s, ctx) == Look((2, 1, 3, 4, 10, 11), localize=True)
     # localize.min_inliers = 20: 19 is not enough; 25 twice -> the first of them (node 3)
     obs = _obs((2, _view(19)), (1, _view(5)), (3, _view(25)), (4, _view(25)), (10, _view(0)),
                (11, _view(0)))  # fmt: skip
@@ -124,6 +124,34 @@ def test_relocalize_takes_the_best_near_node_with_enough_inliers():
     none = _obs((2, _view(19)), (1, _view(19)))
     s, cmd = step(NavState(phase=Phase.RELOCALIZE, last_target=2), none, ctx)
     assert cmd.target is None and s.phase is Phase.LOCALIZE
+
+
+def test_relocalize_takes_a_far_node_global_localization_finds_clearly_better():
+    # a chain on from node 4 to node 8, 6 hops from node 2: beyond the near nodes
+    g = _graph()
+    for a in range(4, 8):
+        g.add_edge(a, a + 1, cost=0.5, kind="route")
+    ctx = NavContext(g, 4, P)
+    s = NavState(phase=Phase.RELOCALIZE, last_target=2)
+    assert needs(s, ctx).localize and 8 not in needs(s, ctx).nodes
+    near = ((2, _view(10)), (1, _view(5)), (3, _view(22)))
+
+    def seen(inliers_at_8: int, localized=8):
+        obs = Observation(dict(near), localized, candidates=((8, inliers_at_8), (3, 22)))
+        return step(NavState(phase=Phase.RELOCALIZE, last_target=2), obs, ctx)
+
+    # 86 against 22: the robot is at node 8 (confidence 0.74 >= 0.3); 30 against 22 (0.27)
+    # is not clear, and the near node stands
+    s, cmd = seen(86)
+    assert cmd.target == 8 and s.phase is Phase.FOLLOW and s.path[0] == 8
+    assert seen(30)[1].target == 3
+    assert seen(86, localized=None)[1].target == 3  # no global fix: the near node
+    # a failed global look's candidate (its view among the near ones) is not a near node
+    obs = Observation({**dict(near), 8: _view(40)}, None, candidate=8, candidates=((8, 40),))
+    assert step(NavState(phase=Phase.RELOCALIZE, last_target=2), obs, ctx)[1].target == 3
+    # no near node with enough inliers: the global fix, whatever its count
+    obs = Observation({2: _view(10)}, 8, candidates=((8, 25),))
+    assert step(NavState(phase=Phase.RELOCALIZE, last_target=2), obs, ctx)[1].target == 8
 
 
 # --------------------------------------------------------------------------- passing nodes

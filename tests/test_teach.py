@@ -327,7 +327,7 @@ def _stretched(k: int, factor: float = 1.2) -> np.ndarray:
     return np.ascontiguousarray(tall[top : top + h])
 
 
-def test_a_place_joined_nearer_is_not_joined_again_from_farther_on(tmp_path):
+def test_a_place_is_joined_once_from_its_nearest_node(tmp_path):
     # one route out east along y = 0 (places 0-3, 1 m apart) and back along it: place 1 seen
     # again at x = 1.2 (0.2 m off) and at x = 0.55 (0.45 m off, inside the 0.5 m place gap
     # plus drift), the two 0.65 m apart by odometry, one with place 1's view as taught (scale
@@ -341,20 +341,29 @@ def test_a_place_joined_nearer_is_not_joined_again_from_farther_on(tmp_path):
             t.observe(_unrelated(81), (2.0, 0.0, 3.14))
             one = None if first is None else t.observe(first, (1.2, 0.0, 3.14))
             t.observe(_unrelated(82), ((1.2 + at) / 2, 0.0, 3.14))
-            return one, t.observe(second, (at, 0.0, 3.14)), min(m.node_ids())
+            two = t.observe(second, (at, 0.0, 3.14))
+            closures = {(e.a, e.b) for e in m.edges() if e.kind == "loop_closure"}
+            return one, two, min(m.node_ids()), closures
 
     # alone, the stretched view is joined: the place gap lets it in
-    _, alone, first = back(None, _stretched(1))
-    assert alone.closures == (1 + first,)
+    _, alone, first, closures = back(None, _stretched(1))
+    assert alone.closures == (1 + first,) and closures == {(1 + first, alone.node)}
     # after the view as taught 0.65 m back, the stretched one (a larger error) is not there
-    same, other, first = back(_unrelated(1), _stretched(1))
+    same, other, first, closures = back(_unrelated(1), _stretched(1))
     assert same.closures == (1 + first,) and other.node is not None and other.closures == ()
+    assert closures == {(1 + first, same.node)}
     # the same 0.35 m after it (within the place gap of it): both may be at the place, joined
-    same, other, first = back(_unrelated(1), _stretched(1), at=0.85)
+    same, other, first, closures = back(_unrelated(1), _stretched(1), at=0.85)
     assert same.closures == (1 + first,) and other.closures == (1 + first,)
-    # the other way round the nearer view comes second, and both are joined
-    other, same, first = back(_stretched(1), _unrelated(1))
+    assert closures == {(1 + first, same.node), (1 + first, other.node)}
+    # the other way round the nearer view comes second: joined, and the farther closure
+    # made before it is taken out of the map
+    other, same, first, closures = back(_stretched(1), _unrelated(1))
     assert other.closures == (1 + first,) and same.closures == (1 + first,)
+    assert closures == {(1 + first, same.node)}
+    # within the place gap of the farther one, the nearer leaves it in
+    other, same, first, closures = back(_stretched(1), _unrelated(1), at=0.85)
+    assert closures == {(1 + first, same.node), (1 + first, other.node)}
 
 
 def _faint(pano: np.ndarray, gain: float) -> np.ndarray:

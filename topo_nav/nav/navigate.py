@@ -328,8 +328,7 @@ class Navigator:
         if look.localize:
             loc = self.localizer.localize(features=feats, descriptor=global_descriptor(pano))
             localized = loc.node if loc.localized else None
-            if not stale:
-                candidates = tuple((c.node, c.inliers) for c in loc.shortlist)
+            candidates = tuple((c.node, c.inliers) for c in loc.shortlist)
             if not loc.localized and loc.node is not None:
                 candidate = loc.node
                 views[candidate] = compare_views(feats, self.keyframe(candidate),

@@ -489,7 +489,8 @@ class Observation:
         candidate: a global localization that failed: its best node (its view is in
             ``views``), or None.
         candidates: a global localization's shortlist, ``(node, inliers)`` pairs (the
-            evidence of :mod:`topo_nav.nav.sequence`); empty when none was asked.
+            evidence of :mod:`topo_nav.nav.sequence`, unless ``stale``); empty when none
+            was asked.
         odometry: the robot's odometry pose (x [m], y [m], theta [rad]), None without.
         floor: with a floor look, the free floor along each bearing
             (:func:`topo_nav.nav.floor.free_floor`, learned from behind the robot); None

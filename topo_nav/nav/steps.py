@@ -67,7 +67,7 @@ def needs(s: NavState, ctx: NavContext) -> Look | None:
     if s.phase is Phase.LOCALIZE:
         return None if _localize_over(s, ctx) else Look(localize=True)
     if s.phase is Phase.RELOCALIZE:
-        return Look(relocalize_nodes(s, ctx))
+        return Look(relocalize_nodes(s, ctx), localize=True)
     if s.phase is Phase.FOLLOW:
         if out_of_time(s, ctx):
             return None
@@ -124,8 +124,9 @@ def _localize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         return planned(s, obs.localized, ctx), cmd
     # the looks so far, along the graph: weak or ambiguous looks that agree as the robot
     # moves localize together (topo_nav/nav/sequence.py)
-    belief = sequence.update(s.sequence, obs.candidates, ctx.graph, s.t) if obs.candidates \
-        else s.sequence
+    # (a stale frame's shortlist is no new evidence)
+    belief = sequence.update(s.sequence, obs.candidates, ctx.graph, s.t) \
+        if obs.candidates and not obs.stale else s.sequence
     node = sequence.decide(belief, ctx.graph)
     if node is not None:
         s, cmd = act(s, ctx, "localize", node, None, 0.0, 0.0)
@@ -158,11 +159,22 @@ def _wait(s: NavState, obs: Observation, ctx: NavContext) -> Step:
 def _relocalize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     """After a failure the robot is still near the node it homed on: the node within a few
     hops whose keyframe matches best (at least ``localize.min_inliers``). In a repetitive
-    place (a corridor) this succeeds where global localization cannot tell look-alikes apart."""
-    best, best_inliers = None, ctx.params.localize.min_inliers - 1
-    for node, cmp in obs.views.items():
-        if cmp.inliers > best_inliers:
-            best, best_inliers = node, cmp.inliers
+    place (a corridor) this succeeds where global localization cannot tell look-alikes apart.
+
+    Unless the robot is not near it: a global localization at a node beyond those hops that
+    beats the best of them as clearly as the localizer asks of a rival (``min_confidence``)
+    wins. random:5, kidnapped 8 m away, to beside node 29 (86 inliers): the view faded, the
+    failure was a lost one, and node 14 (22 inliers, a look-alike within 3 hops of the node
+    followed) was taken; the robot bumped its way to "blocked"."""
+    loc, near = ctx.params.localize, relocalize_nodes(s, ctx)
+    best, best_inliers = None, loc.min_inliers - 1
+    for node in near:  # not the failed global look's candidate, which views has too
+        if node in obs.views and obs.views[node].inliers > best_inliers:
+            best, best_inliers = node, obs.views[node].inliers
+    if obs.localized is not None and obs.localized not in near:
+        far = dict(obs.candidates).get(obs.localized, 0)
+        if best is None or far - best_inliers >= loc.min_confidence * far:
+            best = obs.localized
     s, cmd = act(s, ctx, "localize", best, None, 0.0, 0.0)
     if best is None:
         return replace(s, phase=Phase.LOCALIZE, attempt=0), cmd

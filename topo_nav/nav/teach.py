@@ -428,7 +428,37 @@ class Teacher:
             return ()
         self.map.add_edge(node, loc.node, self.params.closure_cost, kind="loop_closure")
         self._closure_errors[node, loc.node] = error
+        self._drop_farther(node, loc.node, error)
         return (loc.node,)
+
+    def _farther_closures(self, node: int, other: int, error: float, worse: bool) -> list:
+        """The closures this teach made onto ``other`` from another node of this route more than
+        ``closure_place_gap`` from ``node`` by odometry, whose scale error is above ``error``
+        (``worse``) or at most it: ``(their node, their error)``."""
+        here = self._route_odom.get(node)
+        if here is None:
+            return []
+        joined = ((a if b == other else b, e) for (a, b), e in self._closure_errors.items()
+                  if other in (a, b))  # fmt: skip
+        return [
+            (m, e) for m, e in joined
+            if m in self._route_odom and m != node and (e > error) == worse
+            and math.dist(here[:2], self._route_odom[m][:2]) > self.params.closure_place_gap
+        ]  # fmt: skip
+
+    def _drop_farther(self, node: int, other: int, error: float) -> None:
+        """Remove the closures onto ``other`` that ``node`` has just joined nearer (a smaller
+        scale error, from more than ``closure_place_gap`` away): the place is one, and the
+        farther closure is a shortcut the repeat would take for it.
+
+        random:5's route turns back on itself; with a keyframe at its bend, node 12 on the
+        way back joined node 5 0.60 m off (error 0.128), then node 14 joined node 5 at 0.24 m
+        (error 0.091). Both were kept, and the kidnapped repeat gave up after 31 re-plans
+        within 0.02 m of the goal."""
+        for m, _ in self._farther_closures(node, other, error, worse=True):
+            self.map.remove_edge(m, other)
+            del self._closure_errors[(m, other) if (m, other) in self._closure_errors
+                                     else (other, m)]  # fmt: skip
 
     def _joined_nearer(self, node: int, other: int, error: float) -> bool:
         """Whether ``other`` is already joined by a loop closure to a node of this route that
@@ -443,17 +473,7 @@ class Teacher:
         place and cut the corner (lateral RMSE 0.14 m). The inliers do not tell: random:7's
         node 26 matched node 17 with more of them 0.51 m off (error 0.136) than node 27 at
         0.26 m (error 0.052)."""
-        here = self._route_odom.get(node)
-        if here is None:
-            return False
-        # the closures this teach made ending at ``other``, by the node at their other end
-        joined = ((a if b == other else b, e) for (a, b), e in self._closure_errors.items()
-                  if other in (a, b))  # fmt: skip
-        return any(
-            m in self._route_odom and m != node and e <= error
-            and math.dist(here[:2], self._route_odom[m][:2]) > self.params.closure_place_gap
-            for m, e in joined
-        )  # fmt: skip
+        return bool(self._farther_closures(node, other, error, worse=False))
 
     def _route_gap(self, other: int) -> float:
         """The farthest [m] the new node's odometry may be from ``other``'s (this route) for a

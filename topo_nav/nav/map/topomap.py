@@ -477,6 +477,17 @@ class TopoMap:
         rows = self._rows(f"SELECT {EDGE_COLS} FROM edges ORDER BY src, dst")
         return [Edge.from_row(r) for r in rows]
 
+    def remove_edge(self, a: int, b: int) -> Edge:
+        """Delete the edge between ``a`` and ``b`` (either order) and return it as it was.
+
+        Raises:
+            InputError: no such edge.
+        """
+        e = self.edge(a, b)
+        with self._db(write=True) as con:
+            con.execute("DELETE FROM edges WHERE src = ? AND dst = ?", (e.a, e.b))
+        return e
+
     def set_blocked(self, a: int, b: int, flag: bool = True) -> Edge:
         """Mark an edge blocked (left out of every plan) or clear the mark."""
         lo, hi = v.edge_pair(a, b)
