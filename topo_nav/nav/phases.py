@@ -16,7 +16,9 @@ Phases (:class:`Phase`) and their transitions:
 - ``WAIT``: stand still ``relocalize_wait`` (a person in front of the camera moves on) ->
   ``LOCALIZE``.
 - ``RELOCALIZE``: after a failure, the node near the last one homed on (within 3 hops) whose
-  keyframe matches best -> plan -> ``FOLLOW``, or none -> ``LOCALIZE``.
+  keyframe matches best, unless the same look's global localization finds one beyond them
+  that matches clearly better (a kidnapping whose view faded) -> plan -> ``FOLLOW``, or none
+  -> ``LOCALIZE``.
 - ``FOLLOW``: home along the planned path node by node (recorded as 'follow', and 'converge' on
   the goal); a node is passed by :func:`~topo_nav.nav.steering.node_passed` or at once across a
   loop closure; a view with too few inliers coasts at half speed for ``coast_cycles`` (recorded

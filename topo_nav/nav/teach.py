@@ -19,16 +19,21 @@ vector of the previous one points home and enough features match to home on it.
 With odometry the spacing is bounded: no keyframe closer than ``keyframe_min_distance`` to the
 last one (near features -- a tussock beside the camera -- change the view every few centimetres;
 the navigator homes on the farther ones) unless the view is about to lose it (fewer than twice
-``compare.min_inliers`` inliers), and always one after ``keyframe_max_distance``. A forced
-view (a route's end) closer than ``keyframe_min_distance`` to an unlabelled last keyframe moves
-into that node instead of making another: a goal 3 cm past an intermediate node made the robot
-drive through that node late and overshoot (office, camera effects: 0.45 m past the goal).
+``compare.min_inliers`` inliers), and always one after ``keyframe_max_distance``, or as soon as
+the path driven since the last one strays ``keyframe_chord_error`` from the straight line
+between them (the repeat homes straight from node to node: a bend between two is a corner it
+cuts). A forced view (a route's end) closer than ``keyframe_min_distance`` to an unlabelled
+last keyframe moves into that node instead of making another: a goal 3 cm past an intermediate
+node made the robot drive through that node late and overshoot (office, camera effects: 0.45 m
+past the goal).
 
 Loop closure: each new node is localized by appearance (:class:`topo_nav.nav.localize.Localizer`)
 among the nodes it is not already near -- the nodes of other routes and the nodes of its own
 route more than ``closure_min_route_distance`` back -- and joined to the best one by a
 ``loop_closure`` edge when it is confirmed by at least ``closure_min_inliers`` inliers.
-Routes that cross or share a corridor so become one graph.
+Routes that cross or share a corridor so become one graph. A place is joined once, from the
+node of the route nearest it (the smallest scale error): a farther node is not joined to it,
+and a farther closure made before is taken out of the map.
 
 Every node is written in its own transaction (``TopoMap.add_node``): a teach killed at any moment
 leaves a valid map of the nodes written so far.
@@ -453,8 +458,8 @@ class Teacher:
 
         random:5's route turns back on itself; with a keyframe at its bend, node 12 on the
         way back joined node 5 0.60 m off (error 0.128), then node 14 joined node 5 at 0.24 m
-        (error 0.091). Both were kept, and the kidnapped repeat gave up after 31 re-plans
-        within 0.02 m of the goal."""
+        (error 0.091), and both were kept: :meth:`_joined_nearer` refuses only a later node
+        that is farther."""
         for m, _ in self._farther_closures(node, other, error, worse=True):
             self.map.remove_edge(m, other)
             del self._closure_errors[(m, other) if (m, other) in self._closure_errors
