@@ -99,11 +99,17 @@ def test_a_vanished_view_makes_the_anchor_suspect_a_fading_one_does_not():
     jumped = replace(s, phase=Phase.LOCALIZE, reason="the view jumped against node 3 (moved?)")
     let_go = anchor.follow_up(s, jumped, _at(2.0, v3=_view(40)), ctx)
     assert let_go.anchor.suspect
-    # and then the next localization is the new anchor, counted as a reset
-    s2 = anchor.follow_up(let_go, replace(let_go, phase=Phase.FOLLOW, path=(3, 4), k=0),
-                          _at(2.0), ctx)  # fmt: skip
+    # and then the next localization is the new anchor; at node 3, 2.0 m from node 1 by the
+    # map, with the odometry 2.0 m from the old anchor, it moves nothing: not counted
+    planned = replace(let_go, phase=Phase.FOLLOW, path=(3, 4), k=0)
+    same = anchor.follow_up(let_go, planned, _at(2.0), ctx).anchor
+    assert (same.node, same.x, same.resets, same.suspect) == (3, 2.0, 0, False)
+    # 7.0 m by odometry (off by 5.0 > 2.5 + 0.1 x 2): carried off, counted as a reset; so is
+    # a new anchor on another route (nothing to compare)
+    s2 = anchor.follow_up(let_go, planned, _at(7.0), ctx)
     assert s2.anchor.node == 3 and s2.anchor.path == 0.0 and s2.anchor.resets == 1
     assert not s2.anchor.suspect
+    assert anchor.follow_up(let_go, replace(planned, path=(10,)), _at(2.0), ctx).anchor.resets == 1
     # once a run: the next jump keeps the anchor (lost among look-alikes, not kidnapped again)
     again = replace(s2, phase=Phase.LOCALIZE, reason="the view jumped against node 4 (moved?)")
     assert not anchor.follow_up(s2, again, _at(2.0, v4=_view(40)), ctx).anchor.suspect

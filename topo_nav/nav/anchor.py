@@ -22,8 +22,9 @@ its compass jumps; lost among look-alikes, the views fade. After a vanished or j
 next localization is a new anchor -- once (:data:`MAX_RESETS`): a kidnapping is rare, and a
 robot whose view jumps again and again is lost among look-alikes, not carried off each time.
 In that random5 run the compass jumped four times, each time against a look-alike, and the
-last new anchor was the goal's look-alike itself. A robot without odometry, or a goal on
-another route than the anchor, is not checked.
+last new anchor was the goal's look-alike itself. A new anchor where the old one puts it (one
+route, the distances agreeing as for an arrival) moves nothing and is not counted. A robot
+without odometry, or a goal on another route than the anchor, is not checked.
 
 Until then the anchor is weighed at every node passed as well (:func:`pass_doubt`): a
 kidnapping the views missed shows as nodes passed where the wheels never went. A vanished
@@ -85,18 +86,23 @@ def follow_up(before: NavState, after: NavState, obs: Observation, ctx: NavConte
     planned = before.phase in (Phase.LOCALIZE, Phase.RELOCALIZE) and after.path and (
         after.phase is Phase.FOLLOW)
     if planned and (a.node is None or a.suspect):
-        a = Anchor(after.path[0], float(obs.odometry[0]), float(obs.odometry[1]), 0.0,
+        # a new anchor where the old one puts it moves nothing and is not counted: random:22
+        # re-localized at its start node after a jump 1.6 s in, and when it was kidnapped at
+        # 15 s the reset was spent; it docked at its goal again and again, "not at the goal"
+        # by the start's anchor, and gave up 0.04 m from it
+        new = after.path[0]
+        moved = a.suspect and _gap(a, new, obs.odometry, ctx) != "agrees"
+        a = Anchor(new, float(obs.odometry[0]), float(obs.odometry[1]), 0.0,
                    (float(obs.odometry[0]), float(obs.odometry[1])),
-                   a.resets + int(a.suspect))  # fmt: skip
+                   a.resets + int(moved))  # fmt: skip
     return replace(after, anchor=a)
 
 
-def _doubt(s: NavState, node: int, obs: Observation, ctx: NavContext) -> tuple[float, float] | None:
-    """``(went, expected)`` [m] when the odometry from the anchor disagrees with the map's from
-    the anchor node to ``node``; None when they agree or nothing is checked (no odometry, no
-    anchor, another route, a node without a pose)."""
-    a = s.anchor
-    if obs.odometry is None or a.node is None:
+def _gap(a: Anchor, node: int, odo, ctx: NavContext) -> tuple[float, float] | str | None:
+    """``(went, expected)`` [m] when the odometry ``odo`` from the anchor ``a`` disagrees with
+    the map's from the anchor node to ``node``; ``"agrees"`` when they agree; None when nothing
+    is checked (no odometry, no anchor, another route, a node without a pose)."""
+    if odo is None or a.node is None:
         return None
     g, n = ctx.graph.nodes[node], ctx.graph.nodes[a.node]
     if g.get("route") is None or g.get("route") != n.get("route"):
@@ -104,10 +110,18 @@ def _doubt(s: NavState, node: int, obs: Observation, ctx: NavContext) -> tuple[f
     if any(k not in d for d in (g, n) for k in ("x", "y")):
         return None
     expected = math.hypot(g["x"] - n["x"], g["y"] - n["y"])
-    went = math.hypot(float(obs.odometry[0]) - a.x, float(obs.odometry[1]) - a.y)
+    went = math.hypot(float(odo[0]) - a.x, float(odo[1]) - a.y)
     if abs(went - expected) <= SLACK + DRIFT * a.path:
-        return None
+        return "agrees"
     return went, expected
+
+
+def _doubt(s: NavState, node: int, obs: Observation, ctx: NavContext) -> tuple[float, float] | None:
+    """``(went, expected)`` [m] when the odometry from the anchor disagrees with the map's from
+    the anchor node to ``node``; None when they agree or nothing is checked (no odometry, no
+    anchor, another route, a node without a pose)."""
+    gap = _gap(s.anchor, node, obs.odometry, ctx)
+    return gap if isinstance(gap, tuple) else None
 
 
 def arrival_doubt(s: NavState, obs: Observation, ctx: NavContext) -> str | None:
