@@ -126,6 +126,21 @@ def test_relocalize_takes_the_best_near_node_with_enough_inliers():
     assert cmd.target is None and s.phase is Phase.LOCALIZE
 
 
+def test_a_stale_frame_s_shortlist_is_no_new_evidence_for_the_sequence():
+    # two weak looks agreeing at node 3 would localize together (topo_nav/nav/sequence.py);
+    # the second one the same image again says nothing new
+    ctx = _ctx()
+    look = ((3, 15), (10, 14), (1, 5))
+    s = NavState(phase=Phase.LOCALIZE)
+    s1, _ = step(s, Observation(candidates=look), ctx)
+    assert s1.phase is Phase.LOCALIZE and s1.sequence.looks == 1
+    s1 = replace(s1, sequence=s1.sequence.drove(0.5))  # it homed on a candidate since
+    fresh, _ = step(s1, Observation(candidates=look), ctx)
+    stale, _ = step(s1, Observation(candidates=look, stale=True), ctx)
+    assert stale.sequence == s1.sequence
+    assert fresh.sequence.looks == 2 or fresh.phase is not Phase.LOCALIZE
+
+
 def test_relocalize_takes_a_far_node_global_localization_finds_clearly_better():
     # a chain on from node 4 to node 8, 6 hops from node 2: beyond the near nodes
     g = _graph()
@@ -149,6 +164,12 @@ def test_relocalize_takes_a_far_node_global_localization_finds_clearly_better():
     # a failed global look's candidate (its view among the near ones) is not a near node
     obs = Observation({**dict(near), 8: _view(40)}, None, candidate=8, candidates=((8, 40),))
     assert step(NavState(phase=Phase.RELOCALIZE, last_target=2), obs, ctx)[1].target == 3
+    # a global fix in another part of the map (no path to the goal): the near node
+    g2 = g.copy()
+    g2.add_edge(20, 21, cost=0.5, kind="route")
+    obs = Observation(dict(near), 20, candidates=((20, 86),))
+    _, cmd2 = step(NavState(phase=Phase.RELOCALIZE, last_target=2), obs, NavContext(g2, 4, P))
+    assert cmd2.target == 3
     # no near node with enough inliers: the global fix, whatever its count
     obs = Observation({2: _view(10)}, 8, candidates=((8, 25),))
     assert step(NavState(phase=Phase.RELOCALIZE, last_target=2), obs, ctx)[1].target == 8

@@ -366,6 +366,21 @@ def test_a_place_is_joined_once_from_its_nearest_node(tmp_path):
     assert closures == {(1 + first, same.node), (1 + first, other.node)}
 
 
+def test_a_closure_made_from_a_place_is_not_one_onto_it(tmp_path):
+    # one route past one place three times: node 5 joined node 1 (its view against node 1's
+    # keyframe, error 0.12); node 9, 0.6 m from node 1, now joins node 5. The closure 5-1 is
+    # made *from* node 5: it says nothing of how near node 9 is to node 5, and stays
+    with TopoMap.create(tmp_path / "m.db") as m:
+        t = Teacher(m)
+        t._route_odom = {1: (0.0, 0.0, 0.0), 5: (0.3, 0.0, 0.0), 9: (0.6, 0.0, 0.0)}
+        t._closure_errors = {(5, 1): 0.12}
+        assert t._farther_closures(9, 5) == []
+        assert not t._joined_nearer(9, 5, 0.2)
+        # a closure onto node 1 from node 5 is one: node 9 is 0.6 m from node 5 by odometry
+        t._route_odom[9] = (0.9, 0.0, 0.0)
+        assert t._farther_closures(9, 1) == [(5, 0.12)]
+
+
 def _faint(pano: np.ndarray, gain: float) -> np.ndarray:
     """The panorama with its contrast scaled by ``gain`` round mid-grey (a plain wall)."""
     return np.clip((pano.astype(np.float64) - 128.0) * gain + 128.0, 0, 255).astype(np.uint8)

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Literal
 
 from topo_nav.nav.phases import JUMPED, Anchor, NavContext, NavState, Observation, Phase
 
@@ -75,8 +76,9 @@ def _vanished(before: NavState, obs: Observation, ctx: NavContext) -> bool:
 
 def follow_up(before: NavState, after: NavState, obs: Observation, ctx: NavContext) -> NavState:
     """The anchor after one step from ``before`` to ``after``: the odometry path grows; a view
-    that vanished or jumped makes it suspect (once a run); a localization with none, or with a
-    suspect one, takes a new one."""
+    that vanished or jumped makes it suspect (while the run's resets last); a localization with
+    none, or with a suspect one, takes a new one, a reset unless it lies where the old one puts
+    it."""
     if obs.odometry is None:
         return after
     a = _moved(after.anchor, obs.odometry)
@@ -98,7 +100,8 @@ def follow_up(before: NavState, after: NavState, obs: Observation, ctx: NavConte
     return replace(after, anchor=a)
 
 
-def _gap(a: Anchor, node: int, odo, ctx: NavContext) -> tuple[float, float] | str | None:
+def _gap(a: Anchor, node: int, odo: tuple[float, float, float] | None,
+         ctx: NavContext) -> tuple[float, float] | Literal["agrees"] | None:  # fmt: skip
     """``(went, expected)`` [m] when the odometry ``odo`` from the anchor ``a`` disagrees with
     the map's from the anchor node to ``node``; ``"agrees"`` when they agree; None when nothing
     is checked (no odometry, no anchor, another route, a node without a pose)."""

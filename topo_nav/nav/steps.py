@@ -171,7 +171,8 @@ def _relocalize(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     for node in near:  # not the failed global look's candidate, which views has too
         if node in obs.views and obs.views[node].inliers > best_inliers:
             best, best_inliers = node, obs.views[node].inliers
-    if obs.localized is not None and obs.localized not in near:
+    if (obs.localized is not None and obs.localized not in near
+            and nx.has_path(ctx.graph, obs.localized, ctx.goal)):  # (a map of two parts)
         far = dict(obs.candidates).get(obs.localized, 0)
         if best is None or far - best_inliers >= loc.min_confidence * far:
             best = obs.localized

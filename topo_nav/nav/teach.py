@@ -436,18 +436,18 @@ class Teacher:
         self._drop_farther(node, loc.node, error)
         return (loc.node,)
 
-    def _farther_closures(self, node: int, other: int, error: float, worse: bool) -> list:
-        """The closures this teach made onto ``other`` from another node of this route more than
-        ``closure_place_gap`` from ``node`` by odometry, whose scale error is above ``error``
-        (``worse``) or at most it: ``(their node, their error)``."""
+    def _farther_closures(self, node: int, other: int) -> list[tuple[int, float]]:
+        """The closures this teach made onto ``other`` (its keyframe the one matched) from another
+        node of this route more than ``closure_place_gap`` from ``node`` by odometry:
+        ``(their node, their scale error)``. A closure made *from* ``other`` onto an older
+        node is not one: its error is ``other``'s view against that node's keyframe, which
+        says nothing of how near ``node`` is to ``other``."""
         here = self._route_odom.get(node)
         if here is None:
             return []
-        joined = ((a if b == other else b, e) for (a, b), e in self._closure_errors.items()
-                  if other in (a, b))  # fmt: skip
         return [
-            (m, e) for m, e in joined
-            if m in self._route_odom and m != node and (e > error) == worse
+            (m, e) for (m, onto), e in self._closure_errors.items()
+            if onto == other and m in self._route_odom and m != node
             and math.dist(here[:2], self._route_odom[m][:2]) > self.params.closure_place_gap
         ]  # fmt: skip
 
@@ -460,10 +460,10 @@ class Teacher:
         way back joined node 5 0.60 m off (error 0.128), then node 14 joined node 5 at 0.24 m
         (error 0.091), and both were kept: :meth:`_joined_nearer` refuses only a later node
         that is farther."""
-        for m, _ in self._farther_closures(node, other, error, worse=True):
-            self.map.remove_edge(m, other)
-            del self._closure_errors[(m, other) if (m, other) in self._closure_errors
-                                     else (other, m)]  # fmt: skip
+        for m, e in self._farther_closures(node, other):
+            if e > error:
+                self.map.remove_edge(m, other)
+                del self._closure_errors[m, other]
 
     def _joined_nearer(self, node: int, other: int, error: float) -> bool:
         """Whether ``other`` is already joined by a loop closure to a node of this route that
@@ -478,7 +478,7 @@ class Teacher:
         place and cut the corner (lateral RMSE 0.14 m). The inliers do not tell: random:7's
         node 26 matched node 17 with more of them 0.51 m off (error 0.136) than node 27 at
         0.26 m (error 0.052)."""
-        return bool(self._farther_closures(node, other, error, worse=False))
+        return any(e <= error for _, e in self._farther_closures(node, other))
 
     def _route_gap(self, other: int) -> float:
         """The farthest [m] the new node's odometry may be from ``other``'s (this route) for a
