@@ -100,7 +100,8 @@ def test_a_vanished_view_makes_the_anchor_suspect_a_fading_one_does_not():
     let_go = anchor.follow_up(s, jumped, _at(2.0, v3=_view(40)), ctx)
     assert let_go.anchor.suspect
     # and then the next localization is the new anchor; at node 3, 2.0 m from node 1 by the
-    # map, with the odometry 2.0 m from the old anchor, it moves nothing: not counted
+    # map, with the odometry 2.0 m from the old anchor, it is where the old one puts it:
+    # taken, not counted
     planned = replace(let_go, phase=Phase.FOLLOW, path=(3, 4), k=0)
     same = anchor.follow_up(let_go, planned, _at(2.0), ctx).anchor
     assert (same.node, same.x, same.resets, same.suspect) == (3, 2.0, 0, False)

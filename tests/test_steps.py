@@ -138,7 +138,7 @@ def test_a_stale_frame_s_shortlist_is_no_new_evidence_for_the_sequence():
     fresh, _ = step(s1, Observation(candidates=look), ctx)
     stale, _ = step(s1, Observation(candidates=look, stale=True), ctx)
     assert stale.sequence == s1.sequence
-    assert fresh.sequence.looks == 2 or fresh.phase is not Phase.LOCALIZE
+    assert fresh.phase is Phase.LOCALIZE and fresh.sequence.looks == 2
 
 
 def test_relocalize_takes_a_far_node_global_localization_finds_clearly_better():

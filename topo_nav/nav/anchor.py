@@ -23,7 +23,7 @@ next localization is a new anchor -- once (:data:`MAX_RESETS`): a kidnapping is 
 robot whose view jumps again and again is lost among look-alikes, not carried off each time.
 In that random5 run the compass jumped four times, each time against a look-alike, and the
 last new anchor was the goal's look-alike itself. A new anchor where the old one puts it (one
-route, the distances agreeing as for an arrival) moves nothing and is not counted. A robot
+route, the distances agreeing as for an arrival) is not counted: it is no jump. A robot
 without odometry, or a goal on another route than the anchor, is not checked.
 
 Until then the anchor is weighed at every node passed as well (:func:`pass_doubt`): a
@@ -88,7 +88,7 @@ def follow_up(before: NavState, after: NavState, obs: Observation, ctx: NavConte
     planned = before.phase in (Phase.LOCALIZE, Phase.RELOCALIZE) and after.path and (
         after.phase is Phase.FOLLOW)
     if planned and (a.node is None or a.suspect):
-        # a new anchor where the old one puts it moves nothing and is not counted: random:22
+        # a new anchor where the old one puts it is no jump and is not counted: random:22
         # re-localized at its start node after a jump 1.6 s in, and when it was kidnapped at
         # 15 s the reset was spent; it docked at its goal again and again, "not at the goal"
         # by the start's anchor, and gave up 0.04 m from it
