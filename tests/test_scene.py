@@ -16,7 +16,7 @@ import pytest
 
 from topo_nav.homing.features import Features
 from topo_nav.homing.panorama import wrap_angle
-from topo_nav.nav.scene import parallax_strength
+from topo_nav.nav.scene import ERROR_FLOOR, SceneScale, parallax_strength
 
 
 def _view(marks: np.ndarray, x: float, y: float, desc: np.ndarray) -> Features:
@@ -59,3 +59,40 @@ def test_no_distance_or_no_match_is_unknown():
     assert parallax_strength(a, b, 0.0) is None
     _, other = _edge(20.0, 1.0, seed=1)  # other descriptors: nothing matches
     assert parallax_strength(a, other, 1.0) is None
+
+
+# ------------------------------------------------------------------ the error's floor
+
+#: field:6's goal: 0.0132 of scale error and 0.077 of offset per metre (factors 0.1, clamped
+#: from 0.088, and 0.077 / 0.17 = 0.453).
+FIELD6 = SceneScale(0.0132, 0.077)
+
+
+@pytest.mark.parametrize(
+    ("scale", "expected"),
+    [
+        (SceneScale(), 0.07),  # no odometry distances: the threshold as tuned
+        (SceneScale(0.30, 0.35), 0.07),  # a room: factor 1
+        (SceneScale(0.06, 0.08), 0.028),  # field:3's 0.06 / 0.15 = 0.4: tightened, 0.028
+        (FIELD6, 0.02),  # 0.07 x 0.1 = 0.007, under the floor of 0.02
+    ],
+)
+def test_a_threshold_weighed_with_the_parallax_stops_at_the_error_floor(scale, expected):
+    assert scale.near_error(0.07) == pytest.approx(expected)
+    assert scale.floored(0.07) is (expected == ERROR_FLOOR)
+
+
+def test_the_floor_never_raises_a_threshold_above_itself():
+    # 0.012 x 0.1 = 0.0012; the floor 0.02 is above 0.012 itself: 0.012, untightened
+    assert FIELD6.near_error(0.012) == pytest.approx(0.012)
+
+
+def test_the_approach_is_by_the_parallax_where_the_error_is_floored():
+    offset = np.array([0.03, 0.04])  # length 0.05
+    # a room: the error over its factor 1
+    assert SceneScale(0.30, 0.35).approach(0.2, offset, 0.07) == pytest.approx(0.2)
+    # field:3, not floored: 0.02 / 0.4 = 0.05
+    assert SceneScale(0.06, 0.08).approach(0.02, offset, 0.07) == pytest.approx(0.05)
+    # field:6: 0.05 / 0.453 x 0.15 / 0.17 = 0.0974, whatever the error says
+    assert FIELD6.approach(0.02, offset, 0.07) == pytest.approx(0.05 / (0.077 / 0.17) * 0.15 / 0.17)
+    assert FIELD6.approach(0.5, offset, 0.07) == FIELD6.approach(0.0, offset, 0.07)

@@ -20,6 +20,7 @@ import pytest
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
 from topo_nav.nav.phases import Command, Look, NavContext, NavState, Observation, Phase, Track
+from topo_nav.nav.scene import SceneScale
 from topo_nav.nav.steps import needs, step
 
 P = NavParams()
@@ -293,6 +294,41 @@ def test_goal_reached_on_along_below_zero_once_the_error_was_near():
     # it was 0.05 earlier on this approach: reached -> dock (bearing steering), no command
     s2, cmd = step(replace(s, best=0.05), obs, ctx)
     assert cmd is None and s2.phase is Phase.DOCK and s2.visited == (4,)
+
+
+def test_in_a_field_the_goal_behind_stops_on_an_error_at_the_floor_not_under_it():
+    # field:6's goal: 0.0132 of scale error per metre, factor 0.1 (clamped): goal_near_error
+    # tightened to 0.07 x 0.1 = 0.007, which no view of the place measures (0.01-0.03 at the
+    # goal itself); weighed with the along-route sign it stops at ERROR_FLOOR 0.02 instead
+    ctx = replace(_ctx(), scale=SceneScale(0.0132, 0.077))
+    s = _following(k=3, track=Track(along=-0.5, cycles=2, driven=1.0))
+    behind = _obs((4, _view(60, along=-1.0, error=0.015)))
+    s1, cmd = step(replace(s, best=0.015), behind, ctx)
+    assert cmd is None and s1.phase is Phase.DOCK and s1.visited == (4,)
+    # ... if the parallax offset says near too: under STALL_OFFSET 2 x dock_offset 0.025 x
+    # 0.453 = 0.0226. At 0.027 (field:10 set down 0.5 m past its goal) it converges on
+    far = _obs((4, _view(60, along=-1.0, error=0.015, offset=(0.027, 0.0))))
+    s1b, cmd = step(replace(s, best=0.015), far, ctx)
+    assert s1b.phase is Phase.FOLLOW and cmd.label == "converge"
+    # in a room, where the error is not floored, the offset is not asked (field:6's numbers
+    # with factor 1: 0.015 < 0.07)
+    s1c, cmd = step(replace(s, best=0.015), far, _ctx())
+    assert cmd is None and s1c.phase is Phase.DOCK
+    # the same views with the goal still ahead: the error alone does not stop (goal_error
+    # 0.012 x 0.1, and settling, stay tightened), it converges on
+    ahead = _obs((4, _view(60, along=1.0, error=0.015, offset=(-0.03, -0.04))))
+    s2, cmd = step(replace(s, track=Track(along=0.5, cycles=2, driven=1.0), best=0.015), ahead,
+                   ctx)  # fmt: skip
+    assert s2.phase is Phase.FOLLOW and cmd.label == "converge"
+    # slowing in by the offset, 0.05 long: 0.05 / (0.077 / 0.17) x 0.15 / 0.17 = 0.0974 in
+    # the error's units, times approach_gain 2.5 m/s: 0.244 m/s (by the error over its
+    # factor, 0.15, it would be cruise, 0.25, to the last centimetre)
+    assert cmd.v == pytest.approx(2.5 * 0.05 / (0.077 / 0.17) * 0.15 / 0.17, rel=1e-3)
+    # in the rooms of the tuning (factor 1) the error decides the approach: 2.5 x 0.015 m/s,
+    # or min_speed if that is more
+    _, cmd = step(replace(s, track=Track(along=0.5, cycles=2, driven=1.0), best=0.015), ahead,
+                  _ctx())  # fmt: skip
+    assert cmd.v == pytest.approx(max(2.5 * 0.015, P.follow.min_speed))
 
 
 def test_goal_settles_when_the_error_stalls_below_settle_error():

@@ -176,3 +176,21 @@ def test_docking_progress_is_what_a_cycle_of_creeping_can_show(per_m, expected):
     # 0.45/m 2.25e-3, above the 1e-3 kept as the most asked
     ctx = replace(_ctx(), scale=SceneScale(0.1, per_m))
     assert dock_progress(ctx) == pytest.approx(expected)
+
+
+def test_in_a_field_docking_ends_on_an_error_at_the_floor():
+    # field:6's goal (factors 0.1 and 0.453): dock_offset 0.025 x 0.453 = 0.0113, and the
+    # scale error's limit goal_near_error 0.07 x 0.1 = 0.007 held up at ERROR_FLOOR 0.02. An
+    # offset of 0.005 and an error of 0.015 on two views in a row: docked (under 0.007 it
+    # would have waited for a view no view of the place gives)
+    ctx = replace(_ctx(), scale=SceneScale(0.0132, 0.077))
+    near = _obs((4, _view(60, offset=(0.005, 0.0), error=0.015)))
+    s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
+    s, _ = step(s, near, ctx)
+    assert s.phase is Phase.DOCK
+    s, cmd = step(s, near, ctx)
+    assert cmd is None and s.phase is Phase.ALIGN
+    # an error of 0.025, above the floor, still keeps it docking
+    s = NavState(phase=Phase.DOCK, path=(1, 2, 3, 4), k=3)
+    s, _ = _run(s, _obs((4, _view(60, offset=(0.005, 0.0), error=0.025))), ctx, 5)
+    assert s.phase is Phase.DOCK

@@ -104,7 +104,7 @@ def dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
     aligning = replace(s, phase=Phase.ALIGN, count=0, lost=0, turn_left=None)
     limit = g.dock_offset * ctx.scale.offset_factor
-    e_limit = g.goal_near_error * ctx.scale.error_factor
+    e_limit = ctx.scale.near_error(g.goal_near_error)
     last = math.inf if s.dock_mean is None else float(np.hypot(*s.dock_mean))
     if s.count >= round(g.dock_time / p.dt):
         if last > STALL_OFFSET * limit or s.dock_error >= e_limit:

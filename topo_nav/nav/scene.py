@@ -31,8 +31,8 @@ from topo_nav.homing.features import Features
 from topo_nav.nav.keyframe import CompareParams, compare_views
 
 __all__ = [
-    "REFERENCE_ERROR_PER_M", "REFERENCE_OFFSET_PER_M", "SceneScale", "parallax_strength",
-    "scene_scale",
+    "ERROR_FLOOR", "REFERENCE_ERROR_PER_M", "REFERENCE_OFFSET_PER_M", "SceneScale",
+    "parallax_strength", "scene_scale",
 ]
 
 #: Scale error per metre between neighbouring keyframes at the low end of the bundled office,
@@ -44,6 +44,16 @@ REFERENCE_ERROR_PER_M = 0.15
 #: Bearing-parallax offset per metre likewise (office medians 0.38 and 0.33, lower deciles
 #: 0.20 and 0.17).
 REFERENCE_OFFSET_PER_M = 0.17
+#: The scale error a view of the goal's own place measures anyway: views 0-5 cm from a goal,
+#: turned by a few degrees, measure 0.01-0.03 (medians in field:3, 4, 6 and 7, in the teach
+#: run's light and in low sun; 0.004-0.02 in random:1's room). A threshold tightened below it
+#: asks for a view no view gives: in field:6 the error grows by 0.013 per metre, the factor
+#: is 0.1, and the robot under low sun passed its goal with the along-route sign clean and the
+#: error never under 0.007 (it drove on for 13 m). A threshold that is weighed together with
+#: the parallax (the along-route sign, the docking offset) is not tightened below this
+#: (:meth:`SceneScale.near_error`); one the error decides alone (the goal stop, the settling)
+#: is: the parallax must say where the goal is.
+ERROR_FLOOR = 0.02
 #: Route edges (nearest first) the median is taken over.
 EDGES = 4
 #: Least factor: a threshold is tightened at most this much (a degenerate comparison must not
@@ -68,6 +78,29 @@ class SceneScale:
     def error_factor(self) -> float:
         """Factor on thresholds of the scale error: ``error_per_m / 0.15``, in [0.1, 1]."""
         return _factor(self.error_per_m, REFERENCE_ERROR_PER_M)
+
+    def near_error(self, threshold: float) -> float:
+        """``threshold`` (a scale error) times :attr:`error_factor`, but not below
+        :data:`ERROR_FLOOR` (nor above ``threshold``): for thresholds weighed with the
+        parallax."""
+        return max(threshold * self.error_factor, min(threshold, ERROR_FLOOR))
+
+    def floored(self, threshold: float) -> bool:
+        """Whether :meth:`near_error` holds ``threshold`` up at :data:`ERROR_FLOOR`: the
+        scale error cannot tell the last decimetres to this goal."""
+        return threshold * self.error_factor < min(threshold, ERROR_FLOOR)
+
+    def approach(self, error: float, offset: np.ndarray, threshold: float) -> float:
+        """How far the goal is, to slow into it by: the scale ``error`` over
+        :attr:`error_factor` (a scale error at the reference rate); where the error is
+        :meth:`floored` at ``threshold``, the parallax ``offset``'s length over
+        :attr:`offset_factor` in the same units (times the reference rates' ratio). In
+        field:6 the error over its factor of 0.1 stayed above 0.1 at the goal: the robot came
+        in at cruise speed and stopped 0.1 m past it."""
+        if not self.floored(threshold):
+            return error / self.error_factor
+        ratio = REFERENCE_ERROR_PER_M / REFERENCE_OFFSET_PER_M
+        return float(np.hypot(*offset)) / self.offset_factor * ratio
 
     @property
     def offset_factor(self) -> float:

@@ -30,6 +30,7 @@ from topo_nav.nav.arrival import (
     check_nodes,
     not_arrived,
 )
+from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.phases import Look, NavContext, NavState, Observation, Phase
 from topo_nav.nav.stepkit import (
     Step,
@@ -259,7 +260,9 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     s = replace(s, track=track)
     if last and track.cycles >= f.min_node_cycles and (
         closure
-        or (track.along < g.goal_along and min(cmp.error, s.best) < g.goal_near_error * fe)
+        or (track.along < g.goal_along
+            and min(cmp.error, s.best) < ctx.scale.near_error(g.goal_near_error)
+            and _near_by_offset(cmp, ctx))
         or error < g.goal_error * fe
     ):
         return at_goal(s, ctx), None
@@ -277,7 +280,8 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
                                - (math.pi if back else 0.0)))  # fmt: skip
     speed = f.cruise
     if last:
-        speed = float(np.clip(f.approach_gain * cmp.error / fe, f.min_speed, f.cruise))
+        near = ctx.scale.approach(cmp.error, cmp.offset, g.goal_near_error)
+        speed = float(np.clip(f.approach_gain * near, f.min_speed, f.cruise))
     elif (nxt is not cmp and nxt.usable  # (nxt is cmp on the cycle a node is passed)
           and abs(wrap_angle(cmp.rotation - nxt.rotation)) > f.corner_angle):
         # the route turns sharply at this node (the two keyframes' headings differ by the
@@ -293,6 +297,20 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         if s.best < g.settle_error * fe and s.since >= g.settle_cycles:
             s = at_goal(s, ctx)
     return s, cmd
+
+
+def _near_by_offset(cmp: ViewComparison, ctx: NavContext) -> bool:
+    """Where the scale error cannot tell the last decimetres (its threshold held up at
+    :data:`~topo_nav.nav.scene.ERROR_FLOOR`), the goal behind is near only if the parallax
+    offset says so too: within :data:`~topo_nav.nav.arrival.STALL_OFFSET` times docking's
+    limit. field:10 kidnapped was set down 0.5 m past its goal, its error 0.017 (under the
+    floor of 0.02), its offset 0.027 (0.0071 the limit): it docked from there and stopped 0.27 m
+    off, "reached"."""
+    g = ctx.params.goal
+    if not ctx.scale.floored(g.goal_near_error):
+        return True
+    limit = g.dock_offset * ctx.scale.offset_factor
+    return float(np.hypot(*cmp.offset)) < arrival.STALL_OFFSET * limit
 
 
 def _settle(s: NavState, error: float, ctx: NavContext) -> NavState:
