@@ -96,3 +96,5 @@ def test_the_approach_is_by_the_parallax_where_the_error_is_floored():
     # field:6: 0.05 / 0.453 x 0.15 / 0.17 = 0.0974, whatever the error says
     assert FIELD6.approach(0.02, offset, 0.07) == pytest.approx(0.05 / (0.077 / 0.17) * 0.15 / 0.17)
     assert FIELD6.approach(0.5, offset, 0.07) == FIELD6.approach(0.0, offset, 0.07)
+    # no offset (another homing law steers): the error over its factor, 0.02 / 0.1
+    assert FIELD6.approach(0.02, np.zeros(2), 0.07) == pytest.approx(0.2)

@@ -96,8 +96,9 @@ class SceneScale:
         :meth:`floored` at ``threshold``, the parallax ``offset``'s length over
         :attr:`offset_factor` in the same units (times the reference rates' ratio). In
         field:6 the error over its factor of 0.1 stayed above 0.1 at the goal: the robot came
-        in at cruise speed and stopped 0.1 m past it."""
-        if not self.floored(threshold):
+        in at cruise speed and stopped 0.1 m past it. An all-zero offset is none (a homing law
+        other than the bearings steers): the error's, as elsewhere."""
+        if not self.floored(threshold) or not np.any(offset):
             return error / self.error_factor
         ratio = REFERENCE_ERROR_PER_M / REFERENCE_OFFSET_PER_M
         return float(np.hypot(*offset)) / self.offset_factor * ratio
