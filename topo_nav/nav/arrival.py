@@ -27,7 +27,7 @@ from topo_nav.nav.stepkit import Step, act, fail
 
 __all__ = [
     "DOCK_PROGRESS", "DOCK_VIEWS", "STALL_ERROR", "STALL_OFFSET", "align", "align_cycles",
-    "arrival_rival", "check", "check_nodes", "dock", "dock_progress", "not_arrived",
+    "arrival_rival", "check", "check_nodes", "dock", "dock_limit", "dock_progress", "not_arrived",
 ]
 
 
@@ -103,7 +103,7 @@ def dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     the scene."""
     p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
     aligning = replace(s, phase=Phase.ALIGN, count=0, lost=0, turn_left=None)
-    limit = g.dock_offset * ctx.scale.offset_factor
+    limit = dock_limit(ctx)
     e_limit = ctx.scale.near_error(g.goal_near_error)
     last = math.inf if s.dock_mean is None else float(np.hypot(*s.dock_mean))
     if s.count >= round(g.dock_time / p.dt):
@@ -158,6 +158,12 @@ def dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
                 dock_mean=(float(mean[0]), float(mean[1])), dock_views=views, dock_best=best,
                 dock_since=since,
                 dock_v=v, dock_error=cmp.error, lost=0)  # fmt: skip
+
+
+def dock_limit(ctx: NavContext) -> float:
+    """The docking offset below which the goal is reached: ``dock_offset`` times the scene's
+    offset factor [typical feature distances]."""
+    return ctx.params.goal.dock_offset * ctx.scale.offset_factor
 
 
 def dock_progress(ctx: NavContext) -> float:

@@ -306,11 +306,9 @@ def _near_by_offset(cmp: ViewComparison, ctx: NavContext) -> bool:
     limit. field:10 kidnapped was set down 0.5 m past its goal, its error 0.017 (under the
     floor of 0.02), its offset 0.027 (0.0071 the limit): it docked from there and stopped 0.27 m
     off, "reached"."""
-    g = ctx.params.goal
-    if not ctx.scale.floored(g.goal_near_error):
+    if not ctx.scale.floored(ctx.params.goal.goal_near_error):
         return True
-    limit = g.dock_offset * ctx.scale.offset_factor
-    return float(np.hypot(*cmp.offset)) < arrival.STALL_OFFSET * limit
+    return float(np.hypot(*cmp.offset)) < arrival.STALL_OFFSET * arrival.dock_limit(ctx)
 
 
 def _settle(s: NavState, error: float, ctx: NavContext) -> NavState:
