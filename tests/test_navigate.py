@@ -299,3 +299,34 @@ def test_sector_change_counts_only_the_sector_round_the_bearing():
     assert sector_change(before, after, math.pi / 2) == pytest.approx(20 / 91, abs=0.02)
     assert sector_change(before, after, -math.pi / 2) == 0.0
     assert sector_change(before, after, None) == pytest.approx(20 / 360)
+
+
+def test_a_stale_frame_carries_the_turns_commanded_since_it_was_taken(cell_map):
+    """A frozen camera hands over one frame three times while the robot turns: the compass of
+    the stale frames, carried by ``Observation.turned``, follows the robot's true heading
+    (node 1's keyframe faces east, heading 0); the frame's own compass stays where it was."""
+    from topo_nav.nav.phases import Command, Look
+    from topo_nav.nav.steering import heading_now
+
+    robot = PoselessRobot((0.0, 0.0, 0.0))
+    live = robot.panorama
+    frozen = live()
+    with TopoMap.open(cell_map, readonly=True) as m:
+        nav = Navigator(m, robot, NavParams(match_exposure=False))
+        first = nav.observe(Look((1,)))
+        assert not first.stale and first.turned == 0.0
+        assert abs(first.views[1].rotation) < 0.02
+        robot.panorama = lambda: frozen
+        for omega in (0.5, 0.3):
+            nav._command(Command(0.0, omega), nav.state)
+            obs = nav.observe(Look((1,)))
+            assert obs.stale and obs.views[1].rotation == first.views[1].rotation
+        true = robot.where()[2]
+        assert true == pytest.approx(0.8 * P.dt, abs=1e-6)  # turned 0.16 rad on frozen frames
+        assert obs.turned == pytest.approx(0.8 * P.dt)
+        assert heading_now(obs.views[1].rotation, 0.0, 0.0, obs.turned) == \
+            pytest.approx(true, abs=0.02)  # within a pixel of the 360-px panorama
+        robot.panorama = live
+        fresh = nav.observe(Look((1,)))
+        assert not fresh.stale and fresh.turned == 0.0
+        assert fresh.views[1].rotation == pytest.approx(true, abs=0.02)

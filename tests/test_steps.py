@@ -353,6 +353,21 @@ def test_align_ends_within_heading_tolerance():
     assert (cmd.v, cmd.omega) == (0.0, 0.0) and s.phase is Phase.CHECK
 
 
+def test_align_takes_a_stale_frames_compass_as_old_by_the_turns_since():
+    """field:11 with camera effects: docking turned 0.22 rad, the next frame was the same image
+    again, and its compass (0.043 rad) ended the alignment 16 deg off, "reached"."""
+    ctx = _ctx()
+    s = NavState(phase=Phase.ALIGN, visited=(4,))
+    view = _view(60, rotation=0.02)
+    stale = Observation({4: view}, stale=True, turned=0.22)
+    # the heading is 0.02 + 0.22 = 0.24 rad off: turn back at -align_gain * 0.24 = -0.36
+    s2, cmd = step(s, stale, ctx)
+    assert cmd.omega == pytest.approx(-0.36) and s2.phase is Phase.ALIGN
+    # a still robot's repeated frame (nothing turned since) is as good as a fresh one
+    s3, cmd = step(s, Observation({4: view}, stale=True), ctx)
+    assert cmd.omega == 0.0 and s3.phase is Phase.CHECK
+
+
 def test_align_fails_after_lost_cycles():
     ctx = _ctx()
     s = NavState(phase=Phase.ALIGN, visited=(4,), last_target=4)

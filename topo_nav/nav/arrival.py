@@ -146,7 +146,8 @@ def dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     if (pair < limit and error < e_limit) or (stalled and error < STALL_ERROR * e_limit):
         return aligning, None
     # toward -mean (keyframe frame) in the robot frame (its heading: the compass)
-    ux, uy = toward_keyframe(mean, steering.heading_now(cmp.rotation, s.omega, obs.latency))
+    ux, uy = toward_keyframe(mean, steering.heading_now(cmp.rotation, s.omega, obs.latency,
+                                                           obs.turned))
     angle = math.atan2(uy, ux)
     sign = 1.0
     if abs(angle) > math.pi / 2:  # the goal is behind: back up to it
@@ -215,7 +216,7 @@ def align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
                    turn_left=left)  # fmt: skip
     n = s.goal_views + 1
     s = replace(s, goal_views=n, goal_level=s.goal_level + (cmp.inliers - s.goal_level) / n)
-    rotation = steering.heading_now(cmp.rotation, s.omega, obs.latency)
+    rotation = steering.heading_now(cmp.rotation, s.omega, obs.latency, obs.turned)
     if abs(rotation) < g.heading_tolerance:
         s, cmd = act(s, ctx, "align", goal, cmp, 0.0, 0.0, lost=0, count=s.count + 1,
                      turn_left=rotation)  # fmt: skip

@@ -73,7 +73,8 @@ def keep_fix(before: NavState, after: NavState, obs: Observation, ctx: NavContex
     if after.fix is not None and after.fix[0] == node and view.error >= after.fix[4]:
         return after
     x, y, theta = (float(v) for v in obs.odometry)
-    compass = steering.heading_now(view.rotation, before.omega, obs.latency)  # carried to now
+    compass = steering.heading_now(view.rotation, before.omega, obs.latency,
+                                  obs.turned)  # carried to now
     heading = float(wrap_angle(theta - compass))  # the keyframe's, in the odometry frame
     return replace(after, fix=(node, x, y, heading, float(view.error)))
 

@@ -208,6 +208,7 @@ class Navigator:
         self._floor_camera = robot.floor_camera() if isinstance(robot, FloorView) else None
         self.frames = 0  # panoramas processed
         self._last_crc: int | None = None  # of the last panorama: a stale frame repeats it
+        self._turned = 0.0  # turns commanded since the last fresh panorama [rad]
         self._snapshot: np.ndarray | None = None  # grey panorama of the last snapshot look
         # what carries over from one goto to the next: time, cycles, bumps in a row, last turn
         self.state = NavState()
@@ -307,6 +308,8 @@ class Navigator:
         # a dropped or frozen frame: the very same image again (zlib.crc32 of 300 KB: ~0.1 ms)
         crc = zlib.crc32(np.ascontiguousarray(pano).data)
         stale, self._last_crc = crc == self._last_crc, crc
+        if not stale:
+            self._turned = 0.0
         latency = float(self._latency.latency) if self._latency is not None else 0.0
         image = pano
         if self.params.match_exposure:  # to the node homed on, else the map's (localizing)
@@ -333,8 +336,8 @@ class Navigator:
                 candidate = loc.node
                 views[candidate] = compare_views(feats, self.keyframe(candidate),
                                                  self.params.compare)  # fmt: skip
-        return Observation(views, localized, collided, bearing, latency, stale, change,
-                           candidate, candidates, odometry, floor)  # fmt: skip
+        return Observation(views, localized, collided, bearing, latency, stale, self._turned,
+                           change, candidate, candidates, odometry, floor)  # fmt: skip
 
     def arrival_rival(self, goal: int) -> int | None:
         """The arrival check at ``goal`` from the current view: a node that matches clearly
@@ -353,6 +356,7 @@ class Navigator:
         if not cmd.wait:
             return
         self.robot.step(self.params.dt)
+        self._turned += cmd.omega * self.params.dt
         if self.on_cycle is not None:
             view: ViewComparison | None = cmd.view
             done, length = s.progress()

@@ -486,6 +486,10 @@ class Observation:
         latency: age of the frame the views come from [s].
         stale: the panorama is the same image as the last one (a dropped or frozen frame: a
             real sensor's noise makes two frames differ); its views say nothing new.
+        turned: the turns commanded since the frame was taken, over the cycles a stale frame
+            has been repeated through [rad] (0 for a fresh frame): its compass is that much
+            old (field:11 with camera effects: docking turned 0.22 rad, the frame repeated,
+            and the alignment took its compass for the new heading, "reached" 16 deg off).
         change: with a snapshot, the fraction of the sector's pixels that changed since the
             last snapshot (None: no snapshot asked, or none before).
         candidate: a global localization that failed: its best node (its view is in
@@ -505,6 +509,7 @@ class Observation:
     bump_bearing: float | None = None
     latency: float = 0.0
     stale: bool = False
+    turned: float = 0.0
     change: float | None = None
     candidate: int | None = None
     candidates: tuple[tuple[int, int], ...] = ()

@@ -116,8 +116,10 @@ def node_passed(
     return along_passes and driven >= min_along, ahead
 
 
-def heading_now(rotation: float, omega: float, latency: float) -> float:
+def heading_now(rotation: float, omega: float, latency: float, turned: float = 0.0) -> float:
     """The compass ``rotation`` [rad] of a frame ``latency`` [s] old carried to now with the
     turn rate ``omega`` [rad/s] commanded since (a camera thread hands over frames one control
-    period old; without this the heading loop lags and overshoots in turns)."""
-    return float(wrap_angle(rotation + omega * latency))
+    period old; without this the heading loop lags and overshoots in turns), and by
+    ``turned`` [rad], the turns commanded over the cycles a stale frame has been repeated
+    through (:attr:`~topo_nav.nav.phases.Observation.turned`)."""
+    return float(wrap_angle(rotation + turned + omega * latency))

@@ -276,8 +276,8 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         return replace(s, phase=Phase.YIELD, yields=s.yields + 1, count=0, view=cmp), None
     if s.t - s.edge_start > s.edge_budget or obs.collided:
         return _edge_failed(s, obs, ctx, strong=cmp.inliers >= 0.25 * track.level)
-    heading = float(wrap_angle(steering.heading_now(cmp.rotation, s.omega, obs.latency)
-                               - (math.pi if back else 0.0)))  # fmt: skip
+    heading = steering.heading_now(cmp.rotation, s.omega, obs.latency, obs.turned)
+    heading = float(wrap_angle(heading - (math.pi if back else 0.0)))
     speed = f.cruise
     if last:
         near = ctx.scale.approach(cmp.error, cmp.offset, g.goal_near_error)
