@@ -43,6 +43,30 @@ def test_connected_map_gives_the_metrics():
     assert out["taught_path"][0] == [0.0, 0.0] and out["taught_path"][-1] == [2.0, 0.0]
 
 
+def test_a_kidnapped_run_is_measured_leg_by_leg_against_the_path_from_where_it_was_set_down():
+    # driven 0.1 m beside 0 -> 1, carried to (2.1, 4.9) near node 3, then 0.1 m beside 3 -> 2
+    m = _Map(POSES, [(0, 1), (1, 2), (2, 3)])
+    driven = np.array([[0.0, 0.1], [0.5, 0.1], [1.0, 0.1], [2.1, 4.9], [2.1, 2.5], [2.1, 0.0]])
+    out = path_metrics(m, (0.0, 0.0), 2, driven, set_down=((2.1, 4.9),))
+    assert out["lateral_rmse"] == pytest.approx(0.1)
+    # joined, the carrying counts as driven (metres off the route 0 -> 2), and so does the
+    # leg down from node 3
+    joined = path_metrics(m, (0.0, 0.0), 2, driven)["lateral_rmse"]
+    assert joined > 1.0
+    # the taught path and nDTW stay the run's start's
+    assert out["taught_path"][0] == [0.0, 0.0] and out["taught_path"][-1] == [2.0, 0.0]
+    assert out["ndtw"] == path_metrics(m, (0.0, 0.0), 2, driven)["ndtw"]
+
+
+def test_a_short_step_is_no_carrying():
+    from sim.sweep.metrics import CARRY_STEP, split_at_carryings
+
+    p = np.array([[0.0, 0.0], [0.05, 0.0], [0.05 + CARRY_STEP + 0.01, 0.0], [3.0, 0.0]])
+    assert [len(leg) for leg in split_at_carryings(p, 1)] == [2, 2]
+    assert [len(leg) for leg in split_at_carryings(p, 2)] == [2, 1, 1]
+    assert [len(leg) for leg in split_at_carryings(p[:2], 1)] == [2]  # no step that long
+
+
 def test_disconnected_map_keeps_the_run_and_says_why():
     # node 3 is on its own (a loop closure that failed): no taught path from 0 to 3
     m = _Map(POSES, [(0, 1), (1, 2)])

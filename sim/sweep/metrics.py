@@ -78,6 +78,29 @@ def lateral_rmse(driven, taught, step: float = STEP) -> float:
     return float(np.sqrt(np.mean(d**2)))
 
 
+def legs_lateral_rmse(legs, step: float = STEP) -> float:
+    """Root mean square distance [m] of driven legs to their taught paths, over the samples of
+    all legs together: ``legs`` is a sequence of ``(driven, taught)`` pairs, each resampled as
+    in :func:`lateral_rmse`. A kidnapped robot drives one leg to the moment it is carried and
+    another from where it is set down, against the taught path from there (the carrying is no
+    driving: joined, the jump would count as a path metres off every route)."""
+    d = np.concatenate([distance_to_polyline(resample(q, step), r) for q, r in legs])
+    return float(np.sqrt(np.mean(d**2)))
+
+
+#: A step between two consecutive true positions longer than this [m] is a carrying, not
+#: driving (a cycle drives at most 0.05 m; a kidnapping sets the robot 2 m or more away).
+CARRY_STEP = 0.5
+
+
+def split_at_carryings(driven, carryings: int) -> list[np.ndarray]:
+    """``driven`` (N, 2) cut before each of its first ``carryings`` steps longer than
+    :data:`CARRY_STEP`, in order: the legs driven between kidnappings."""
+    p = _path(driven, "a driven path")
+    jumps = np.flatnonzero(np.hypot(*np.diff(p, axis=0).T) > CARRY_STEP)[:carryings] + 1
+    return np.split(p, jumps)
+
+
 def dtw(r: np.ndarray, q: np.ndarray) -> float:
     """Dynamic time warping distance between point sequences (N, 2) and (M, 2): the least sum
     of Euclidean point distances [m] over monotone alignments joining first to first and last

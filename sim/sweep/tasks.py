@@ -253,7 +253,8 @@ def _repeat(case: Case, run: Run, taught: TaughtMap, rerun_dir: str | None = Non
                                conditions=run.conditions()), rerun=rrd)
         driven = np.array([p[:2] for p in res.trail])
         with TopoMap.open(path, readonly=True) as m:
-            paths = path_metrics(m, (start or first)[:2], goal, driven)
+            set_down = tuple(tuple(k["to"][:2]) for k in res.kidnaps)
+            paths = path_metrics(m, (start or first)[:2], goal, driven, set_down)
     return {
         "goal_node": goal, "success": bool(res.success), "reason": res.reason,
         "position_error": res.position_error,
@@ -266,9 +267,15 @@ def _repeat(case: Case, run: Run, taught: TaughtMap, rerun_dir: str | None = Non
     }  # fmt: skip
 
 
-def path_metrics(topomap, start_xy: tuple[float, float], goal: int, driven: np.ndarray) -> dict:
+def path_metrics(topomap, start_xy: tuple[float, float], goal: int, driven: np.ndarray,
+                 set_down: tuple[tuple[float, float], ...] = ()) -> dict:
     """``lateral_rmse``, ``ndtw``, ``taught_path``, ``driven_path`` and ``path_note`` of a
     finished run.
+
+    A kidnapped run's lateral RMSE is over its legs
+    (:func:`~sim.sweep.metrics.legs_lateral_rmse`): the driven path cut at each carrying, each
+    leg against the taught path from where it starts (the run's start, then each place the
+    robot was ``set_down``); ``taught_path`` and ``ndtw`` stay those of the run's start.
 
     The taught path is computed apart from the run: when the map has no path from the node
     nearest the start to the goal (a disconnected map, e.g. a loop closure that failed; the
@@ -280,6 +287,7 @@ def path_metrics(topomap, start_xy: tuple[float, float], goal: int, driven: np.n
         start_xy: the run's true start position [m].
         goal: the goal node id.
         driven: (N, 2) the robot's true positions [m].
+        set_down: (x, y) [m] where each kidnapping set the robot down, in time order.
     """
     from topo_nav.errors import TopoNavError
 
@@ -294,6 +302,13 @@ def path_metrics(topomap, start_xy: tuple[float, float], goal: int, driven: np.n
     if len(driven) == 0:
         out["path_note"] = "no driven path"
         return out
-    out.update(lateral_rmse=metrics.lateral_rmse(driven, reference),
+    legs = metrics.split_at_carryings(driven, len(set_down))
+    pairs = [(legs[0], reference)]
+    for leg, xy in zip(legs[1:], set_down, strict=False):
+        try:
+            pairs.append((leg, taught_path(topomap, xy, goal)))
+        except TopoNavError:  # no taught path from there: against the start's
+            pairs.append((leg, reference))
+    out.update(lateral_rmse=metrics.legs_lateral_rmse(pairs),
                ndtw=metrics.ndtw(reference, driven))  # fmt: skip
     return out
