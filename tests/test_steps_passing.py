@@ -119,13 +119,31 @@ def test_a_node_is_not_passed_onto_a_view_whose_compass_is_off_the_route():
 def test_two_lost_views_in_a_row_pass_one_node_then_wait():
     # path 1-2-3-4, edges 0.5 m: min_driven 0.25 m into node 3. Node 2's view lost, node 3's
     # usable: passed at once. Node 3's view lost the very next cycle, node 4's usable: not
-    # passed before 0.125 m driven (half of it): a lost view, coasting on node 3
+    # passed before 0.125 m driven (half of it): a lost view, coasting on node 3. (Views of 20
+    # inliers: a weak level, under VANISH_LEVEL x min_inliers = 30, from which a view fades.)
     ctx = _ctx()
-    s, _ = step(_following(k=1), _obs((2, _view(5, usable=False)), (3, _view(40))), ctx)
-    assert s.path[s.k] == 3 and s.track.lost_pass
-    s2, cmd = step(s, _obs((3, _view(5, usable=False)), (4, _view(40))), ctx)
+    s, _ = step(_following(k=1), _obs((2, _view(5, usable=False)), (3, _view(20))), ctx)
+    assert s.path[s.k] == 3 and s.track.lost_pass and s.track.level == 20
+    s2, cmd = step(s, _obs((3, _view(5, usable=False)), (4, _view(20))), ctx)
     assert s2.path[s2.k] == 3 and s2.lost == 1 and cmd.v >= 0.0
     # once 0.125 m has been driven homing on node 3, the same views pass it
     s3, _ = step(replace(s, track=replace(s.track, driven=0.13)),
-                 _obs((3, _view(5, usable=False)), (4, _view(40))), ctx)  # fmt: skip
+                 _obs((3, _view(5, usable=False)), (4, _view(20))), ctx)  # fmt: skip
     assert s3.path[s3.k] == 4
+
+
+def test_a_view_that_vanishes_from_a_strong_level_passes_its_node_only_if_lost_again():
+    # random:22 with camera effects, turning at a corner: node 7's views went 32, 5, 42, 9, 34
+    # inliers (blur every other frame); passing it on the 9 cut the corner into a box
+    ctx = _ctx()
+    lost = _obs((2, _view(9, usable=False)), (3, _view(15)))
+    for level, passes in ((34.5, False), (29.0, True)):  # 2.5 x min_inliers 12 = 30
+        s = _following(k=1, track=Track(level=level, driven=0.3, cycles=5))
+        s1, cmd = step(s, lost, ctx)
+        assert (s1.path[s1.k] == 3) is passes, level
+    # not passed on the first lost view: coasting on node 2; the second in a row passes it
+    assert s1.path[s1.k] == 3
+    s1, cmd = step(_following(k=1, track=Track(level=34.5, driven=0.3, cycles=5)), lost, ctx)
+    assert s1.path[s1.k] == 2 and s1.lost == 1 and cmd.label == "lost"
+    s2, _ = step(s1, lost, ctx)
+    assert s2.path[s2.k] == 3

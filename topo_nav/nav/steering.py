@@ -17,7 +17,7 @@ from topo_nav.homing.panorama import wrap_angle
 from topo_nav.nav.keyframe import ViewComparison
 from topo_nav.nav.params import NavParams
 
-__all__ = ["follow_command", "heading_now", "node_passed"]
+__all__ = ["VANISH_LEVEL", "follow_command", "heading_now", "node_passed"]
 
 
 def follow_command(
@@ -46,6 +46,11 @@ def follow_command(
     return turn_and_drive(err, speed, f.k_heading, f.turn_in_place, params.drive.omega_max)
 
 
+#: A lost view against a node whose running inlier level is at least this many times
+#: ``min_inliers`` has vanished, not faded (:func:`node_passed`).
+VANISH_LEVEL = 2.5
+
+
 def node_passed(
     current: ViewComparison,
     nxt: ViewComparison,
@@ -58,6 +63,7 @@ def node_passed(
     lost_pass: bool = False,
     min_along: float = 0.0,
     by_inliers: bool = True,
+    vanished: bool = False,
 ) -> tuple[bool, int]:
     """The arrival criterion of an intermediate node: is node ``k`` behind, home on ``k + 1``?
 
@@ -74,12 +80,18 @@ def node_passed(
     homing on ``k`` (the navigator asks for half the edge into ``k``: with poor views both
     rules can fire on noise, and passing nodes faster than the robot moves runs it off the
     route; counting distance, not time, a turn on the spot at a corner does not count).
-    A lost view passes at once, but not twice in a row (``lost_pass``: the node before was
-    passed so) before half ``min_driven``: in two_rooms with people the views against four
-    nodes in a row were lost one after the other, each next one matched by chance, and the
-    robot, passing one a cycle, was 2 m short of the goal homing on it (and stopped there,
-    "reached"). Half, not all: a robot cutting a corner crosses the corner node's place in
-    less than half an edge.
+    A lost view passes at once (unless it ``vanished``: see below), but not twice in a row
+    (``lost_pass``: the node before was passed so) before half ``min_driven``: in two_rooms with
+    people the views against four nodes in a row were lost one after the other, each next one
+    matched by chance, and the robot, passing one a cycle, was 2 m short of the goal homing on
+    it (and stopped there, "reached"). Half, not all: a robot cutting a corner crosses the
+    corner node's place in less than half an edge. A view that vanished (the first lost one
+    after a strong running level) does not pass: that is a glitch, not the robot leaving the
+    node's place (random:22 with camera effects: at a corner, turning, the views against node 7
+    went 32, 5, 42, 9, 34 inliers, blurred every other frame; on the 9 the robot passed it, cut
+    the corner, met a box and re-planned twice). A view that fades from a weak level still
+    passes at once (in low sun waiting there shifted every later pass: office gave up after 30
+    re-plans).
 
     Args:
         current: the view against node ``k``.
@@ -98,6 +110,8 @@ def node_passed(
         by_inliers: the inlier rule may pass ``k`` (not across a loop closure: ``k + 1`` is
             ``k``'s place seen from another route, and which of the two matches more says
             nothing about whether the robot is there yet).
+        vanished: the view against ``k`` is the first lost one after a running level of at
+            least :data:`VANISH_LEVEL` times ``min_inliers``: it does not pass ``k``.
 
     Returns:
         ``(passed, ahead)`` with the updated count.
@@ -106,7 +120,7 @@ def node_passed(
     if not nxt.usable:
         return False, 0
     if not current.usable:
-        return not lost_pass or driven >= 0.5 * min_driven, 0
+        return not vanished and (not lost_pass or driven >= 0.5 * min_driven), 0
     ahead = ahead + 1 if nxt.inliers > current.inliers else 0
     if driven < min_driven:
         return False, ahead

@@ -209,9 +209,10 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
         # (from before it, homing on the other route's node cuts the corner the two make:
         # random:5's spur, 0.5 m inside it)
         closure = ctx.edge(path[k], path[k + 1]).get("kind") == "loop_closure"
+        vanished = s.lost == 0 and track.level >= steering.VANISH_LEVEL * p.compare.min_inliers
         passed, ahead = steering.node_passed(cmp, nxt, track.along, track.cycles, track.ahead, p,
                                     track.driven, wait, track.lost_pass, wait_along,
-                                    by_inliers=not closure)  # fmt: skip
+                                    by_inliers=not closure, vanished=vanished)  # fmt: skip
         track = replace(track, ahead=ahead)
         if passed or (closure and (k == 0 or k + 1 == len(path) - 1) and nxt.usable):
             # node k is behind: home on k + 1 from this very view
