@@ -139,10 +139,9 @@ def test_a_view_that_vanishes_from_a_strong_level_passes_its_node_only_if_lost_a
     lost = _obs((2, _view(9, usable=False)), (3, _view(15)))
     for level, passes in ((34.5, False), (29.0, True)):  # 2.5 x min_inliers 12 = 30
         s = _following(k=1, track=Track(level=level, driven=0.3, cycles=5))
-        s1, cmd = step(s, lost, ctx)
+        s1, _ = step(s, lost, ctx)
         assert (s1.path[s1.k] == 3) is passes, level
     # not passed on the first lost view: coasting on node 2; the second in a row passes it
-    assert s1.path[s1.k] == 3
     s1, cmd = step(_following(k=1, track=Track(level=34.5, driven=0.3, cycles=5)), lost, ctx)
     assert s1.path[s1.k] == 2 and s1.lost == 1 and cmd.label == "lost"
     s2, _ = step(s1, lost, ctx)

@@ -74,8 +74,7 @@ def lateral_rmse(driven, taught, step: float = STEP) -> float:
     the taught polyline (nearest point of any segment) is taken; a parallel path offset by d
     has RMSE d.
     """
-    d = distance_to_polyline(resample(driven, step), taught)
-    return float(np.sqrt(np.mean(d**2)))
+    return legs_lateral_rmse([(driven, taught)], step)
 
 
 def legs_lateral_rmse(legs, step: float = STEP) -> float:
