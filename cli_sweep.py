@@ -65,19 +65,23 @@ def _row(g: dict[str, Any]) -> list[str]:
     rate = "" if g["success_rate"] is None else f" {g['success_rate']:.0%}"
     return [f"{g['successes']}/{g['runs']}{rate}", f"{g['false_successes']}/{g['unclaimed']}",
             cell(g["mean_spl"], ".2f"), cell(g["median_position_error"], ".3f"),
-            cell(g["median_lateral_rmse"], ".3f"), str(g["errors"]),
+            cell(g["median_lateral_rmse"], ".3f"),
+            f"{cell(g['median_follow_lateral_rmse'], '.3f')} ({g['off_path']})", str(g["errors"]),
             f"{g['expected_failures']}/{g['unexpectedly_passed']}"]
 
 
 def _print_summary(summary: dict[str, Any], files: dict[str, Path]) -> None:
+    from sim.sweep.report import LATERAL_TARGET
+
     console = Console()
     o = summary["overall"]
     table = Table(title=escape(f"sweep {summary['suite']} ({summary['code_version'] or '-'})"),
                   box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)
     for heading in ("family", "condition"):
         table.add_column(heading, overflow="fold")
+    following = f"following lat. [m]\n(runs > {LATERAL_TARGET:.2f})"
     for heading in ("passed", "false/\nunclaimed", "mean\nSPL", "final\nerror [m]",
-                    "lateral\nRMSE [m]", "errors", "expected\nfail/pass"):
+                    "lateral\nRMSE [m]", following, "errors", "expected\nfail/pass"):
         table.add_column(escape(heading), justify="right", no_wrap=True)
     for g in summary["summary"]:
         table.add_row(escape(g["family"]), escape(g["condition"]), *_row(g))

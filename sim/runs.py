@@ -291,6 +291,8 @@ class GotoResult:
         nodes_visited, replans, sim_time [s], wall_time [s], cycles.
         trail: the true poses (x [m], y [m], theta [rad]) driven, at the start and after every
             control cycle (not in :meth:`to_json`).
+        phases: each cycle's label (``Cycle.phase``: 'follow', 'dock', 'detour', ...), in
+            order: ``trail[i + 1]`` is where cycle ``i`` ended (not in :meth:`to_json`).
         cycle_rate: panoramas the navigator processed per second of wall time, render and
             everything else of the run included [Hz] (cycles that only back off or wait are
             cheaper and not counted as frames, their time is).
@@ -321,6 +323,7 @@ class GotoResult:
     cycles: int
     cycle_rate: float
     trail: tuple[Pose, ...] = ()
+    phases: tuple[str, ...] = ()
     false_success: bool = False
     bumps: int = 0
     kidnaps: tuple[dict, ...] = ()
@@ -328,7 +331,7 @@ class GotoResult:
 
     def to_json(self) -> dict:
         d = dict(vars(self))
-        del d["trail"]
+        del d["trail"], d["phases"]
         d["heading_error_deg"] = math.degrees(self.heading_error)
         d["nodes_visited"] = list(self.nodes_visited)
         d["blocked"] = [list(e) for e in self.blocked]
@@ -414,10 +417,12 @@ def goto(
             stage = Stage(robot, cond, nodes_xy, o.seed)
             rows: list[tuple] = []
             trail = [robot.ground_truth_pose()]
+            labels: list[str] = []
 
             def on_cycle(c: Cycle) -> None:
                 gt = robot.ground_truth_pose()
                 trail.append(gt)
+                labels.append(c.phase)
                 rows.append((round(c.t, 3), *(round(v, 4) for v in gt), c.target, c.phase,
                              c.matches, c.inliers, round(c.v, 4), round(c.omega, 4),
                              round(c.error, 4), round(c.rotation, 4)))
@@ -450,6 +455,7 @@ def goto(
         spl=spl, nodes_visited=res.visited, replans=res.replans, blocked=res.blocked,
         sim_time=res.time, wall_time=time.perf_counter() - wall0, cycles=res.cycles,
         cycle_rate=res.frames / max(res.wall_time, 1e-9), trail=tuple(trail),
+        phases=tuple(labels),
         false_success=res.reached and not success, bumps=stage.bumps,
         kidnaps=tuple(stage.kidnaps), conditions=cond.to_json(),
     )  # fmt: skip

@@ -42,9 +42,10 @@ cloudpickle.register_pickle_by_value(sys.modules[__name__])
 RECORD_KEYS = {
     "id", "case", "run", "world", "family", "condition", "target", "seed", "people",
     "expected_fail", "expect_reason", "status", "success", "reason", "position_error",
-    "heading_error_deg", "spl", "lateral_rmse", "ndtw", "replans", "nodes_visited", "sim_time",
-    "path_length", "shortest", "worker", "wall_time", "teach_wall_time", "overhead", "key",
-    "code_version", "traceback", "attempts", "taught_path", "driven_path",
+    "heading_error_deg", "spl", "lateral_rmse", "follow_lateral_rmse", "ndtw", "replans",
+    "nodes_visited", "sim_time", "path_length", "shortest", "worker", "wall_time",
+    "teach_wall_time", "overhead", "key", "code_version", "traceback", "attempts",
+    "taught_path", "driven_path",
 }  # fmt: skip
 
 
@@ -237,6 +238,7 @@ def test_smoke_sweep_on_two_workers(tmp_path):
         assert rec["success"], rec["reason"]
         assert rec["attempts"] == 1
         assert 0 <= rec["lateral_rmse"] < 0.3
+        assert rec["follow_lateral_rmse"] == pytest.approx(rec["lateral_rmse"])  # no obstacle
         assert 0 < rec["ndtw"] <= 1
         # Dask's own timings: the task's compute holds the run; the overhead holds the transfer
         # and lies within the sweep's own wall time (a duration, not a clock reading). How large

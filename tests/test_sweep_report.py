@@ -59,9 +59,12 @@ def records():
     office/people: 1 error and 1 success; corridor/static: 1 expected failure that fails and
     1 expected failure that succeeds (counted apart)."""
     return [
-        record("a", "r0", position_error=0.1, spl=0.9, lateral_rmse=0.02),
-        record("a", "r1", position_error=0.4, spl=0.6, lateral_rmse=0.08),
-        record("b", "r0", success=False, position_error=0.7, spl=0.0, lateral_rmse=0.5),
+        record("a", "r0", position_error=0.1, spl=0.9, lateral_rmse=0.02,
+               follow_lateral_rmse=0.02),
+        record("a", "r1", position_error=0.4, spl=0.6, lateral_rmse=0.08,
+               follow_lateral_rmse=0.12),
+        record("b", "r0", success=False, position_error=0.7, spl=0.0, lateral_rmse=0.5,
+               follow_lateral_rmse=0.3),
         record("c", "r0", condition="people", status="error", worker="tcp://127.0.0.1:40002"),
         record("c", "r1", condition="people", worker="tcp://127.0.0.1:40002"),
         record("d", "r0", family="corridor", success=False, expected_fail=True),
@@ -93,6 +96,8 @@ def test_summary_by_family_and_condition(records):
     assert s["mean_spl"] == pytest.approx((0.9 + 0.6 + 0.0) / 3)
     assert s["median_position_error"] == pytest.approx(0.4)
     assert s["median_lateral_rmse"] == pytest.approx(0.08)
+    assert s["median_follow_lateral_rmse"] == pytest.approx(0.12)
+    assert s["off_path"] == 2  # 0.12 and 0.3 are above 0.10 m; 0.02 is not
     p = _group(summary, "office", "people")
     assert (p["runs"], p["successes"], p["errors"], p["success_rate"]) == (2, 1, 1, 0.5)
     assert p["median_position_error"] == pytest.approx(0.1)  # the error has none
@@ -192,7 +197,7 @@ def test_report_md_lists_tables_and_failed_runs(records, tmp_path):
                  baseline=[{"id": "a/r0", "success": True}, {"id": "b/r0", "success": True}])
     md = (tmp_path / "report.md").read_text()
     assert "| family | condition | runs | passed | success rate |" in md
-    assert "| office | static | 3 | 2 | 67% | 0.50 | 0.400 | 0.080 | 0 | 0 | 0 |" in md
+    assert "| office | static | 3 | 2 | 67% | 0.50 | 0.400 | 0.080 | 0.120 | 2 | 0 | 0 | 0 |" in md
     assert "## Failed and errored runs (2)" in md
     assert "- `b/r0` failed: lost, 0.700 m from target" in md
     assert "- `c/r0` error: raised RuntimeError: boom (RuntimeError: boom)" in md

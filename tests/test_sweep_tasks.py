@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sim.sweep.tasks import path_metrics, taught_path
-from topo_nav.errors import DegenerateInputError
+from topo_nav.errors import DegenerateInputError, InputError
 
 
 class _Map:
@@ -91,3 +91,35 @@ def test_a_record_carries_the_runs_conditions_before_it_runs():
     # not run yet: no verdict of the navigator, no kidnapping done
     assert (rec["reached"], rec["false_success"], rec["bumps"], rec["kidnaps"]) == (
         None, None, None, [])
+
+
+def test_following_leaves_the_obstacle_phases_out():
+    # 0.1 m beside 0 -> 1, a detour 1 m out round an obstacle, then 0.1 m beside 1 -> 2
+    m = _Map(POSES, [(0, 1), (1, 2), (2, 3)])
+    driven = np.array([[0.0, 0.1], [0.5, 0.1], [0.8, 0.1], [0.9, 1.0], [1.2, 1.0], [1.4, 0.1],
+                       [2.0, 0.1]])  # fmt: skip
+    labels = ["follow", "follow", "back_off", "detour", "detour", "follow"]
+    out = path_metrics(m, (0.0, 0.0), 2, driven, labels=labels)
+    assert out["follow_lateral_rmse"] == pytest.approx(0.1)
+    assert out["lateral_rmse"] > 0.3  # the detour counts in the whole path's figure
+    assert path_metrics(m, (0.0, 0.0), 2, driven)["follow_lateral_rmse"] is None  # no labels
+
+
+def test_following_is_cut_at_a_carrying_too():
+    # the kidnapped run of the test above, followed throughout: following is its legs
+    m = _Map(POSES, [(0, 1), (1, 2), (2, 3)])
+    driven = np.array([[0.0, 0.1], [0.5, 0.1], [1.0, 0.1], [2.1, 4.9], [2.1, 2.5], [2.1, 0.0]])
+    out = path_metrics(m, (0.0, 0.0), 2, driven, set_down=((2.1, 4.9),), labels=["follow"] * 5)
+    assert out["follow_lateral_rmse"] == pytest.approx(0.1)
+
+
+def test_following_pieces_are_the_runs_of_points_outside_the_obstacle_phases():
+    from sim.sweep.metrics import following_pieces
+
+    p = np.zeros((6, 2))
+    assert following_pieces(p, ["dock", "back_off", "detour", "follow", "align"]) == [(0, 2),
+                                                                                       (4, 6)]
+    assert following_pieces(p, ["detour"] * 5) == []
+    assert following_pieces(p, ["retrace", "follow", "follow", "follow", "recheck"]) == [(2, 5)]
+    with pytest.raises(InputError, match="expected 5 cycle labels for 6 positions, got 4"):
+        following_pieces(p, ["follow"] * 4)

@@ -92,12 +92,43 @@ def legs_lateral_rmse(legs, step: float = STEP) -> float:
 CARRY_STEP = 0.5
 
 
+def carrying_cuts(driven, carryings: int) -> np.ndarray:
+    """Indices of ``driven`` (N, 2) after each of its first ``carryings`` steps longer than
+    :data:`CARRY_STEP`, in order: where the legs driven between kidnappings start."""
+    p = _path(driven, "a driven path")
+    return np.flatnonzero(np.hypot(*np.diff(p, axis=0).T) > CARRY_STEP)[:carryings] + 1
+
+
 def split_at_carryings(driven, carryings: int) -> list[np.ndarray]:
     """``driven`` (N, 2) cut before each of its first ``carryings`` steps longer than
     :data:`CARRY_STEP`, in order: the legs driven between kidnappings."""
+    return np.split(_path(driven, "a driven path"), carrying_cuts(driven, carryings))
+
+
+#: Cycle labels (``Cycle.phase``) of the obstacle phases: backing off a bump, the detour round
+#: a static obstacle, the re-check of a blocked edge and the retrace of the way come. They leave
+#: the taught path by design; the rest (localize, follow, converge, lost, carry, yield, dock,
+#: align) is following (the way back to the route after a detour included).
+AWAY_LABELS = frozenset({"back_off", "detour", "recheck", "retrace"})
+
+
+def following_pieces(driven, labels) -> list[tuple[int, int]]:
+    """``(first, end)`` index ranges of ``driven`` (N, 2), in order, where the robot follows:
+    the maximal runs of points whose cycle label is not in :data:`AWAY_LABELS`.
+
+    Args:
+        driven: (N, 2) positions, the start and then one per control cycle [m].
+        labels: N - 1 cycle labels, the label of the cycle that ended at each point after the
+            first (the first point takes the first cycle's label).
+    """
     p = _path(driven, "a driven path")
-    jumps = np.flatnonzero(np.hypot(*np.diff(p, axis=0).T) > CARRY_STEP)[:carryings] + 1
-    return np.split(p, jumps)
+    if len(labels) != len(p) - 1:
+        raise InputError(f"expected {len(p) - 1} cycle labels for {len(p)} positions, "
+                         f"got {len(labels)}")  # fmt: skip
+    labels = list(labels)
+    away = np.array([lab in AWAY_LABELS for lab in (labels[:1] or [""]) + labels])
+    edges = np.flatnonzero(np.diff(np.concatenate(([True], away, [True])).astype(np.int8)))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
 def dtw(r: np.ndarray, q: np.ndarray) -> float:

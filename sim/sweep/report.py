@@ -43,6 +43,10 @@ VERDICTS = (PASSED, FAILED, ERROR, EXPECTED, UNEXPECTED_PASS)
 
 Record = dict[str, Any]
 
+#: The issue's bound on a run's lateral RMSE against its taught path [m]; ``off_path`` counts
+#: the runs whose following (``follow_lateral_rmse``, the obstacle phases left out) exceeds it.
+LATERAL_TARGET = 0.10
+
 
 def verdict(record: Record) -> str:
     """One of :data:`VERDICTS` for a record (see the module docstring)."""
@@ -97,6 +101,8 @@ def _counts(entries: Sequence[Record]) -> dict[str, Any]:
         "mean_spl": _mean(_spl(e) for e in counted),
         "median_position_error": _median(e.get("position_error") for e in counted),
         "median_lateral_rmse": _median(e.get("lateral_rmse") for e in counted),
+        "median_follow_lateral_rmse": _median(e.get("follow_lateral_rmse") for e in counted),
+        "off_path": sum(1 for e in counted if (e.get("follow_lateral_rmse") or 0) > LATERAL_TARGET),
         "expected_failures": sum(1 for e in entries if verdict(e) == EXPECTED),
         "unexpectedly_passed": sum(1 for e in entries if verdict(e) == UNEXPECTED_PASS),
         **_condition_counts(counted),
@@ -128,9 +134,10 @@ def summarize(records: Sequence[Record]) -> list[Record]:
     """One row per (world family, condition), sorted: :func:`_counts` with the two names.
 
     ``runs``, ``successes``, ``success_rate``, ``failures``, ``errors``, ``mean_spl`` (an error
-    counts as SPL 0, as a failed episode) and the medians (``median_position_error`` [m],
-    ``median_lateral_rmse`` [m], over the runs that have them, i.e. not errors) count runs not
-    expected to fail; ``expected_failures`` and
+    counts as SPL 0, as a failed episode), the medians (``median_position_error`` [m],
+    ``median_lateral_rmse`` and ``median_follow_lateral_rmse`` [m], over the runs that have
+    them, i.e. not errors) and ``off_path`` (runs following more than :data:`LATERAL_TARGET`
+    off the taught path) count runs not expected to fail; ``expected_failures`` and
     ``unexpectedly_passed`` count the others. ``success_rate`` is None when every run of the
     group is expected to fail.
     """
@@ -237,7 +244,10 @@ def exit_code(records: Sequence[Record], baseline: Record | None = None) -> int:
 COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("runs", "runs", "d"), ("passed", "successes", "d"), ("success rate", "success_rate", "%"),
     ("mean SPL", "mean_spl", ".2f"), ("median final error [m]", "median_position_error", ".3f"),
-    ("median lateral RMSE [m]", "median_lateral_rmse", ".3f"), ("errors", "errors", "d"),
+    ("median lateral RMSE [m]", "median_lateral_rmse", ".3f"),
+    ("median following lateral RMSE [m]", "median_follow_lateral_rmse", ".3f"),
+    (f"following lateral RMSE > {LATERAL_TARGET:.2f} m", "off_path", "d"),
+    ("errors", "errors", "d"),
     ("expected failures", "expected_failures", "d"),
     ("unexpectedly passed", "unexpectedly_passed", "d"),
     ("false successes", "false_successes", "d"), ("unclaimed", "unclaimed", "d"),

@@ -14,7 +14,7 @@ import sqlite3
 import tempfile
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -210,8 +210,8 @@ def base_record(case: Case, run: Run, key: str, version: str) -> dict:
         "seed": run.seed, "people": run.people, "expected_fail": expect is not None,
         "expect_reason": expect, "status": "error", "success": False, "reason": "",
         "position_error": None, "heading_error_deg": None, "spl": None, "lateral_rmse": None,
-        "ndtw": None, "replans": None, "nodes_visited": None, "sim_time": None,
-        "path_length": None, "shortest": None, "worker": None, "wall_time": 0.0,
+        "follow_lateral_rmse": None, "ndtw": None, "replans": None, "nodes_visited": None,
+        "sim_time": None, "path_length": None, "shortest": None, "worker": None, "wall_time": 0.0,
         "teach_wall_time": None, "overhead": None, "compute_time": None,
         "transfer_time": None, "path_note": None, "key": key, "code_version": version,
         "traceback": None, "attempts": 1, "taught_path": [], "driven_path": [],
@@ -254,7 +254,7 @@ def _repeat(case: Case, run: Run, taught: TaughtMap, rerun_dir: str | None = Non
         driven = np.array([p[:2] for p in res.trail])
         with TopoMap.open(path, readonly=True) as m:
             set_down = tuple(tuple(k["to"][:2]) for k in res.kidnaps)
-            paths = path_metrics(m, (start or first)[:2], goal, driven, set_down)
+            paths = path_metrics(m, (start or first)[:2], goal, driven, set_down, res.phases)
     return {
         "goal_node": goal, "success": bool(res.success), "reason": res.reason,
         "position_error": res.position_error,
@@ -268,31 +268,35 @@ def _repeat(case: Case, run: Run, taught: TaughtMap, rerun_dir: str | None = Non
 
 
 def path_metrics(topomap, start_xy: tuple[float, float], goal: int, driven: np.ndarray,
-                 set_down: tuple[tuple[float, float], ...] = ()) -> dict:
-    """``lateral_rmse``, ``ndtw``, ``taught_path``, ``driven_path`` and ``path_note`` of a
-    finished run.
+                 set_down: tuple[tuple[float, float], ...] = (),
+                 labels: Sequence[str] | None = None) -> dict:  # fmt: skip
+    """``lateral_rmse``, ``follow_lateral_rmse``, ``ndtw``, ``taught_path``, ``driven_path``
+    and ``path_note`` of a finished run.
 
     A kidnapped run's lateral RMSE is over its legs
     (:func:`~sim.sweep.metrics.legs_lateral_rmse`): the driven path cut at each carrying, each
     leg against the taught path from where it starts (the run's start, then each place the
     robot was ``set_down``); ``taught_path`` and ``ndtw`` stay those of the run's start.
+    ``follow_lateral_rmse`` is the same over the stretches the robot follows, the obstacle
+    phases left out (:func:`~sim.sweep.metrics.following_pieces`); None without ``labels``.
 
     The taught path is computed apart from the run: when the map has no path from the node
     nearest the start to the goal (a disconnected map, e.g. a loop closure that failed; the
-    navigator then stops with its own "no path" reason), ``lateral_rmse`` and ``ndtw`` are
-    None, ``taught_path`` is empty and ``path_note`` says why; the run's own result stands.
+    navigator then stops with its own "no path" reason), the path figures are None,
+    ``taught_path`` is empty and ``path_note`` says why; the run's own result stands.
 
     Args:
         topomap: the taught map, open.
         start_xy: the run's true start position [m].
         goal: the goal node id.
-        driven: (N, 2) the robot's true positions [m].
+        driven: (N, 2) the robot's true positions [m], the start and one per cycle.
         set_down: (x, y) [m] where each kidnapping set the robot down, in time order.
+        labels: the N - 1 cycles' labels (``Cycle.phase``), in order.
     """
     from topo_nav.errors import TopoNavError
 
-    out = {"lateral_rmse": None, "ndtw": None, "taught_path": [],
-           "driven_path": metrics.thin(driven), "path_note": None}  # fmt: skip
+    out = {"lateral_rmse": None, "follow_lateral_rmse": None, "ndtw": None,
+           "taught_path": [], "driven_path": metrics.thin(driven), "path_note": None}  # fmt: skip
     try:
         reference = taught_path(topomap, start_xy, goal)
     except TopoNavError as exc:
@@ -302,13 +306,19 @@ def path_metrics(topomap, start_xy: tuple[float, float], goal: int, driven: np.n
     if len(driven) == 0:
         out["path_note"] = "no driven path"
         return out
-    legs = metrics.split_at_carryings(driven, len(set_down))
-    pairs = [(legs[0], reference)]
-    for leg, xy in zip(legs[1:], set_down, strict=False):
+    cuts = metrics.carrying_cuts(driven, len(set_down))
+    refs = [reference]
+    for xy in set_down[: len(cuts)]:
         try:
-            pairs.append((leg, taught_path(topomap, xy, goal)))
+            refs.append(taught_path(topomap, xy, goal))
         except TopoNavError:  # no taught path from there: against the start's
-            pairs.append((leg, reference))
-    out.update(lateral_rmse=metrics.legs_lateral_rmse(pairs),
+            refs.append(reference)
+    legs = list(zip([0, *cuts], [*cuts, len(driven)], refs, strict=True))
+    out.update(lateral_rmse=metrics.legs_lateral_rmse([(driven[a:b], r) for a, b, r in legs]),
                ndtw=metrics.ndtw(reference, driven))  # fmt: skip
+    if labels is not None:
+        pieces = metrics.following_pieces(driven, labels)
+        follow = [(driven[max(a, i) : min(b, j)], r) for a, b, r in legs for i, j in pieces
+                  if max(a, i) < min(b, j)]  # fmt: skip
+        out["follow_lateral_rmse"] = metrics.legs_lateral_rmse(follow) if follow else None
     return out
