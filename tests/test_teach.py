@@ -211,6 +211,22 @@ def test_a_bend_between_keyframes_writes_one_where_the_path_leaves_their_line(tm
         assert len(m) == 1
 
 
+def test_standing_still_while_teaching_keeps_one_point_of_the_chord(tmp_path):
+    # the chord test keeps the odometry positions since the last keyframe; a robot standing
+    # for 500 frames (a pause while teaching, a bag recorded at rest) is one position, not 500
+    # (each frame's chord test reads them all), and then the bend is found as it would be
+    pano = synthetic_panorama(360, 64, seed=5)
+    with TopoMap.create(tmp_path / "m.db") as m:
+        t = Teacher(m, TeachParams(keyframe_chord_error=0.1))
+        t.observe(pano, (0.0, 0.0, 0.0), force=True)
+        for _ in range(500):
+            t.observe(pano, (0.5, 0.0, 0.0))
+        assert t._since == [(0.0, 0.0), (0.5, 0.0)]
+        for k in range(1, 11):
+            t.observe(pano, (0.5 + 0.05 * k, 0.05 * k, 0.0))  # 0.25 m off by (1.0, 0.5)
+        assert len(m) == 2
+
+
 def test_the_inlier_threshold_follows_what_the_keyframe_can_match(tmp_path):
     with TopoMap.create(tmp_path / "c.db") as m:
         t = Teacher(m, TeachParams(keyframe_inliers=45, keyframe_inlier_fraction=0.35))

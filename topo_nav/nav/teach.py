@@ -388,7 +388,9 @@ class Teacher:
             )
         if odom_pose is not None:
             self._last_odom = odom_pose
-            self._since.append((float(odom_pose[0]), float(odom_pose[1])))
+            xy = (float(odom_pose[0]), float(odom_pose[1]))
+            if not self._since or self._since[-1] != xy:  # standing adds nothing to the chord
+                self._since.append(xy)
 
     def _keyframe(self, node: int) -> Features:
         if node not in self._features:
