@@ -79,7 +79,7 @@ def _print_summary(summary: dict[str, Any], files: dict[str, Path]) -> None:
                   box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)
     for heading in ("family", "condition"):
         table.add_column(heading, overflow="fold")
-    following = f"following lat. [m]\n(runs > {LATERAL_TARGET:.2f})"
+    following = f"following\nRMSE [m]\n(n > {LATERAL_TARGET:.2f})"
     for heading in ("passed", "false/\nunclaimed", "mean\nSPL", "final\nerror [m]",
                     "lateral\nRMSE [m]", following, "errors", "expected\nfail/pass"):
         table.add_column(escape(heading), justify="right", no_wrap=True)

@@ -204,6 +204,10 @@ def test_report_md_lists_tables_and_failed_runs(records, tmp_path):
     assert "## Unexpectedly passed (1)" in md and "`d/r1`" in md
     assert "**Newly failing** (1): `b/r0`" in md
     assert "| tcp://127.0.0.1:40002 | 2 |" in md
+    # a/r1 (0.12) and b/r0 (0.3) follow more than 0.10 m off the taught path; a/r0 (0.02) not
+    assert "## Following more than 0.10 m off the taught path (2)" in md
+    assert "- `a/r1` passed: following lateral RMSE 0.120 m (whole path 0.080 m)" in md
+    assert "`a/r0` passed: following" not in md
 
 
 def test_junit_parses_and_counts(records, tmp_path):

@@ -298,7 +298,8 @@ def _ids(title: str, ids: Sequence[str]) -> list[str]:
 
 def report_markdown(report: Record) -> str:
     """``report.md``: the summary by family x condition, the overall figures, the workers, the
-    baseline comparison, and the failed, errored and expected-to-fail runs with their reasons."""
+    baseline comparison, the failed, errored and expected-to-fail runs with their reasons, and
+    the runs that follow more than :data:`LATERAL_TARGET` off the taught path."""
     o = report["overall"]
     lines = [f"# Sweep {report['suite']}", "",
              f"Code version {report['code_version'] or '-'}, written {report['created']}, "
@@ -327,6 +328,13 @@ def report_markdown(report: Record) -> str:
         if runs or verdicts[0] == FAILED:
             items = [_run_line(e) for e in runs] or ["none"]
             lines += [f"## {title} ({len(runs)})", "", *items, ""]
+    off = [e for e in report["runs"] if not e.get("expected_fail")
+           and (e.get("follow_lateral_rmse") or 0) > LATERAL_TARGET]  # fmt: skip
+    if off:  # the target of issue 11, judged on following (the obstacle phases left out)
+        lines += [f"## Following more than {LATERAL_TARGET:.2f} m off the taught path ({len(off)})",
+                  "", *(f"- `{e['id']}` {e['verdict']}: following lateral RMSE "
+                        f"{e['follow_lateral_rmse']:.3f} m (whole path "
+                        f"{cell(e.get('lateral_rmse'), '.3f')} m)" for e in off), ""]  # fmt: skip
     unclaimed = [e for e in report["runs"] if e["verdict"] == PASSED and _unclaimed(e)]
     if unclaimed:  # passed on ground truth, but a robot that says so has not arrived for its user
         lines += [f"## Passed, not claimed ({len(unclaimed)})", "",
