@@ -330,3 +330,27 @@ def test_a_stale_frame_carries_the_turns_commanded_since_it_was_taken(cell_map):
         fresh = nav.observe(Look((1,)))
         assert not fresh.stale and fresh.turned == 0.0
         assert fresh.views[1].rotation == pytest.approx(true, abs=0.02)
+
+
+def test_the_robots_own_last_view_tells_a_carrying_from_a_turn(cell_map):
+    """Observation.succession compares each fresh frame with the last: a commanded turn of
+    0.1 rad shows as 0.1 rad of view and of turn, no jump; the robot picked up and set down
+    0.3 m on and 1 rad round (no command: the wheels turned nothing) shows 1 rad of view
+    against 0 of turn, a jump. The true turns are the fake robot's poses."""
+    from topo_nav.nav.phases import Command, Look
+    from topo_nav.nav.robot import Pose
+
+    robot = PoselessRobot((0.0, 0.0, 0.0))
+    with TopoMap.open(cell_map, readonly=True) as m:
+        nav = Navigator(m, robot, NavParams(match_exposure=False))
+        assert nav.observe(Look((1,))).succession is None  # the first frame has no last
+        nav._command(Command(0.0, 0.5), nav.state)
+        turned = nav.observe(Look((1,))).succession
+        assert turned.turn == pytest.approx(0.5 * P.dt)  # as commanded (no odometry)
+        assert turned.rotation == pytest.approx(robot.where()[2], abs=0.02)
+        assert turned.usable and not turned.jumped(nav.params)
+        x, y, th = robot.where()
+        robot._fake._pose = Pose(x + 0.3, y, th + 1.0)
+        carried = nav.observe(Look((1,))).succession
+        assert carried.turn == 0.0 and carried.rotation == pytest.approx(1.0, abs=0.05)
+        assert carried.usable and carried.jumped(nav.params)

@@ -209,6 +209,8 @@ class Navigator:
         self.frames = 0  # panoramas processed
         self._last_crc: int | None = None  # of the last panorama: a stale frame repeats it
         self._turned = 0.0  # turns commanded since the last fresh panorama [rad]
+        # the last fresh panorama's features, odometry and time (Observation.succession)
+        self._fresh: tuple[Features, tuple[float, float, float] | None, float] | None = None
         self._snapshot: np.ndarray | None = None  # grey panorama of the last snapshot look
         # what carries over from one goto to the next: time, cycles, bumps in a row, last turn
         self.state = NavState()
@@ -308,6 +310,7 @@ class Navigator:
         # a dropped or frozen frame: the very same image again (zlib.crc32 of 300 KB: ~0.1 ms)
         crc = zlib.crc32(np.ascontiguousarray(pano).data)
         stale, self._last_crc = crc == self._last_crc, crc
+        commanded = self._turned  # since the last fresh frame
         if not stale:
             self._turned = 0.0
         latency = float(self._latency.latency) if self._latency is not None else 0.0
@@ -321,6 +324,10 @@ class Navigator:
                                   self.params.compare.features, reference)  # fmt: skip
         if self.on_view is not None:
             self.on_view(pano, feats)
+        succession = None
+        if not stale:
+            succession = self._succession(feats, odometry, commanded)
+            self._fresh = (feats, odometry, self.state.t)
         views = {n: compare_views(feats, self.keyframe(n), self.params.compare)
                  for n in look.nodes}  # fmt: skip
         for n, v in views.items():
@@ -337,7 +344,19 @@ class Navigator:
                 views[candidate] = compare_views(feats, self.keyframe(candidate),
                                                  self.params.compare)  # fmt: skip
         return Observation(views, localized, collided, bearing, latency, stale, self._turned,
-                           change, candidate, candidates, odometry, floor)  # fmt: skip
+                           change, candidate, candidates, odometry, floor, succession)  # fmt: skip
+
+    def _succession(self, feats: Features, odometry: tuple[float, float, float] | None,
+                    commanded: float) -> phases.Succession | None:  # fmt: skip
+        """This fresh frame's features against the last fresh frame's, and the turn since: by
+        odometry, or ``commanded`` [rad] without it (None for the first frame)."""
+        if self._fresh is None:
+            return None
+        last, odo, t = self._fresh
+        turn = commanded if odometry is None or odo is None else \
+            float(wrap_angle(odometry[2] - odo[2]))
+        cmp = compare_views(feats, last, self.params.compare)
+        return phases.Succession(cmp.rotation, cmp.inliers, cmp.usable, turn, self.state.t - t)
 
     def arrival_rival(self, goal: int) -> int | None:
         """The arrival check at ``goal`` from the current view: a node that matches clearly

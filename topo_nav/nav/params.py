@@ -181,6 +181,15 @@ class RecoveryParams:
         collapse_cycles: ... for this many views in a row (a person in front of the camera
             hides a sector, not most of the scene). Either way the robot stops and localizes
             globally (not near the node it homed on: it is elsewhere).
+        scene_jump_angle: the robot was carried (a kidnapping) when its view, against its
+            own last one a control period before, turned by more than this beyond the turn
+            of its odometry (of its commands without odometry) [rad]: a glance at the
+            robot's own last view, so look-alike places cannot hide it (warehouse:6 was
+            carried among identical racks: against the node homed on, its compass moved 28
+            deg and it went on to the look-alike of its goal). Between two frames the visual
+            compass and the wheels agreed within 0.089 rad in 4,164 frames without a
+            kidnapping, and differed by 0.44-2.9 rad at each of 6 kidnappings (docs/teach.md,
+            "A kidnapping seen against the robot's own last view").
         static_change: after a bump ahead, less than this fraction of the pixels around the
             bump changed between any two of the pause's snapshots (2 s apart, then at its
             end): a static obstacle, not a person (a robot standing
@@ -216,6 +225,7 @@ class RecoveryParams:
     jump_inliers: Annotated[float, POSITIVE_FRACTION] = 0.7
     collapse_fraction: Annotated[float, FRACTION] = 0.3
     collapse_cycles: Annotated[int, POSITIVE_COUNT] = 5
+    scene_jump_angle: Annotated[float, POSITIVE_ANGLE, "rad"] = 0.35
     static_change: Annotated[float, FRACTION] = 0.05
     detour: bool = True
     detour_max_extra: Annotated[float, NON_NEGATIVE, "m"] = 5.0

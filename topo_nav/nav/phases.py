@@ -474,6 +474,34 @@ class Look:
 
 
 @dataclass(frozen=True)
+class Succession:
+    """The view against the robot's own last fresh view (not the map's): ``rotation`` (the
+    visual compass between the two [rad]), ``inliers``, ``usable`` (at least ``min_inliers``),
+    ``turn`` (the wheels' since, by odometry, else as commanded [rad]) and ``age`` [s]."""
+
+    rotation: float
+    inliers: int
+    usable: bool
+    turn: float
+    age: float
+
+    @property
+    def gap(self) -> float:
+        """How far the view turned beyond the wheels [rad], in [0, pi]."""
+        return abs(math.remainder(self.rotation - self.turn, math.tau))
+
+    def jumped(self, params: NavParams) -> bool:
+        """Carried: ``gap`` over ``scene_jump_angle`` [rad] on usable frames at most
+        :data:`SUCCESSION_AGE` apart (:class:`~topo_nav.nav.params.RecoveryParams`)."""
+        return self.usable and self.age <= SUCCESSION_AGE and \
+            self.gap > params.recovery.scene_jump_angle
+
+
+#: Frames further apart [s] say nothing of a carrying (the robot backed off unlooking between).
+SUCCESSION_AGE = 1.0
+
+
+@dataclass(frozen=True)
 class Observation:
     """What the robot saw and sensed in one cycle (a value; no image).
 
@@ -486,10 +514,9 @@ class Observation:
         latency: age of the frame the views come from [s].
         stale: the panorama is the same image as the last one (a dropped or frozen frame: a
             real sensor's noise makes two frames differ); its views say nothing new.
-        turned: the turns commanded since the frame was taken, over the cycles a stale frame
-            has been repeated through [rad] (0 for a fresh frame): its compass is that much
-            old (field:11 with camera effects: docking turned 0.22 rad, the frame repeated,
-            and the alignment took its compass for the new heading, "reached" 16 deg off).
+        turned: the turns commanded since the frame was taken (0 for a fresh frame) [rad]:
+            its compass is that much old (field:11 with camera effects: the alignment took a
+            repeated frame's compass for the new heading, "reached" 16 deg off).
         change: with a snapshot, the fraction of the sector's pixels that changed since the
             last snapshot (None: no snapshot asked, or none before).
         candidate: a global localization that failed: its best node (its view is in
@@ -501,6 +528,7 @@ class Observation:
         floor: with a floor look, the free floor along each bearing
             (:func:`topo_nav.nav.floor.free_floor`, learned from behind the robot); None
             without one or without a :class:`~topo_nav.nav.robot.FloorView`.
+        succession: a fresh frame against the last (:class:`Succession`); None if stale.
     """
 
     views: Mapping[int, ViewComparison] = field(default_factory=dict)
@@ -515,6 +543,7 @@ class Observation:
     candidates: tuple[tuple[int, int], ...] = ()
     odometry: tuple[float, float, float] | None = None
     floor: FreeFloor | None = field(default=None, compare=False)
+    succession: Succession | None = None
 
 
 @dataclass(frozen=True)

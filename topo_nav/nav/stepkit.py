@@ -30,6 +30,7 @@ __all__ = [
     "behind_hold",
     "budget",
     "carried_lag",
+    "carried_off",
     "chord",
     "compass_agrees",
     "drive_cycles",
@@ -89,6 +90,17 @@ def fail(s: NavState, obs: Observation, ctx: NavContext, reason: str, near: bool
         sign = 1.0 if bearing is not None and math.cos(bearing) < 0 else -1.0  # away from it
         return replace(s, phase=Phase.BACK_OFF, count=0, leg=0, sign=sign), ph.STOP
     return replan(s, ctx), ph.STOP
+
+
+def carried_off(s: NavState, obs: Observation, ctx: NavContext, target: int) -> Step | None:
+    """Fail as on a jumped view when the robot's own last view says it was carried
+    (:meth:`~topo_nav.nav.phases.Succession.jumped`): it is elsewhere, localize globally."""
+    seq = obs.succession
+    if seq is None or not seq.jumped(ctx.params):
+        return None
+    return fail(s, obs, ctx, f"{ph.JUMPED} against node {target}: the view turned "
+                             f"{math.degrees(seq.gap):.0f} deg beyond the wheels since the "
+                             "last frame (moved?)", near=False)  # fmt: skip
 
 
 def replan(s: NavState, ctx: NavContext) -> NavState:

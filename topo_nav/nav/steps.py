@@ -39,6 +39,7 @@ from topo_nav.nav.stepkit import (
     backward,
     budget,
     carried_lag,
+    carried_off,
     compass_agrees,
     fail,
     lag_wait,
@@ -193,6 +194,9 @@ def _follow(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     if out_of_time(s, ctx):
         return fail(s, obs, ctx, "out of time")
     path, k, track = s.path, s.k, s.track
+    moved = carried_off(s, obs, ctx, path[k])
+    if moved is not None:
+        return moved
     fe = ctx.scale.error_factor  # the goal thresholds, relative to how fast the view changes
     cmp = nxt = obs.views[path[k]]
     if k < len(path) - 1:
