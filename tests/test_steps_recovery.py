@@ -76,27 +76,31 @@ def test_a_jump_on_a_strong_view_counts_when_the_next_view_agrees():
 
 
 def test_a_view_turned_beyond_the_wheels_against_the_last_frame_is_a_carrying():
-    # the view of node 2 as strong as ever and its compass where expected: only the robot's
-    # own last frame tells. 0.5 rad of view against 0.05 of wheels is 0.45 > scene_jump_angle
-    # 0.35: carried, localize globally; 0.35 rad of view (0.30 beyond) follows on
+    # the view of node 2 as strong as ever, its compass 0.4 rad from the one expected (under
+    # jump_angle 0.7: no jump by the map alone). The robot's own last frame tells: 0.5 rad of
+    # view against 0.05 of wheels is 0.45 > scene_jump_angle 0.35: carried, localize globally
     from topo_nav.nav.phases import Succession
 
     ctx = _ctx()
-    views = {2: _view(60, rotation=0.0), 3: _view(10, usable=False)}
 
-    def seen(rotation, usable=True, age=P.dt):
+    def seen(rotation, usable=True, age=P.dt, node=0.4):
+        views = {2: _view(60, rotation=node), 3: _view(10, usable=False)}
         return Observation(views, succession=Succession(rotation, 40, usable, 0.05, age))
 
     s, cmd = step(_tracked(), seen(0.5), ctx)
     assert s.phase is Phase.LOCALIZE and s.replans == 1 and s.last_target is None, s
     assert "jumped" in s.reason and "turned 26 deg beyond the wheels" in s.reason
     assert cmd.v == 0.0 and cmd.omega == 0.0
-    for calm in (seen(0.35), seen(0.5, usable=False), seen(0.5, age=1.2), seen(0.05 - math.tau)):
+    # 0.35 rad of view (0.30 beyond the wheels), unusable or 1.2 s-old frames, a wrap of 2 pi:
+    # follows on; and so does a jump between frames while the node's compass holds (0.2 rad
+    # from the one expected: people walking past the camera turn the frames' vote, not the map's)
+    for calm in (seen(0.35), seen(0.5, usable=False), seen(0.5, age=1.2), seen(0.05 - math.tau),
+                 seen(0.5, node=0.2)):  # fmt: skip
         assert step(_tracked(), calm, ctx)[0].phase is Phase.FOLLOW
-    # docking and the final alignment: the same (the robot can be carried off the goal)
-    for phase in (Phase.DOCK, Phase.ALIGN):
-        at = replace(_tracked(), phase=phase, k=2)
-        assert step(at, seen(0.5), ctx)[0].phase is Phase.LOCALIZE, phase
+    # the node's view lost as well: carried
+    lost = Observation({2: _view(5, usable=False), 3: _view(10, usable=False)},
+                       succession=Succession(0.5, 40, True, 0.05, P.dt))  # fmt: skip
+    assert step(_tracked(), lost, ctx)[0].phase is Phase.LOCALIZE
 
 
 def test_inliers_that_collapse_for_five_views_stop():

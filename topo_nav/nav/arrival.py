@@ -23,7 +23,7 @@ from topo_nav.nav import carry, sequence, steering
 from topo_nav.nav import phases as ph
 from topo_nav.nav.keyframe import ViewComparison, toward_keyframe
 from topo_nav.nav.phases import NavContext, NavState, Observation, Phase
-from topo_nav.nav.stepkit import Step, act, carried_off, fail
+from topo_nav.nav.stepkit import Step, act, fail
 
 __all__ = [
     "DOCK_PROGRESS", "DOCK_VIEWS", "STALL_ERROR", "STALL_OFFSET", "align", "align_cycles",
@@ -101,9 +101,6 @@ def dock(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     running mean followed them and backed 0.5 m away from a goal docking had begun 0.14 m
     from ("reached", 0.51 m off). Progress is counted by :func:`dock_progress`, relative to
     the scene."""
-    moved = carried_off(s, obs, ctx, ctx.goal)
-    if moved is not None:
-        return moved
     p, f, g = ctx.params, ctx.params.follow, ctx.params.goal
     aligning = replace(s, phase=Phase.ALIGN, count=0, lost=0, turn_left=None)
     limit = dock_limit(ctx)
@@ -199,9 +196,6 @@ def align(s: NavState, obs: Observation, ctx: NavContext) -> Step:
     why = f"heading alignment at node {goal} failed"
     if s.count >= align_cycles(ctx):
         return fail(s, obs, ctx, why)
-    moved = carried_off(s, obs, ctx, goal)
-    if moved is not None:
-        return moved
     cmp = obs.views[goal]
     omax = ctx.params.drive.omega_max
     if not cmp.usable:

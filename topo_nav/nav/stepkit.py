@@ -94,9 +94,16 @@ def fail(s: NavState, obs: Observation, ctx: NavContext, reason: str, near: bool
 
 def carried_off(s: NavState, obs: Observation, ctx: NavContext, target: int) -> Step | None:
     """Fail as on a jumped view when the robot's own last view says it was carried
-    (:meth:`~topo_nav.nav.phases.Succession.jumped`): it is elsewhere, localize globally."""
-    seq = obs.succession
+    (:meth:`~topo_nav.nav.phases.Succession.jumped`) and the view of ``target``, the node
+    homed on, agrees: lost, or its compass ``scene_jump_angle`` from the one expected. People
+    walking close past the camera turned the vote between two frames by up to 0.36 rad
+    (standard random1_people), not the vote against the keyframe: there something moved in
+    the view, not the robot."""
+    seq, cmp, expected = obs.succession, obs.views.get(target), s.track.compass
     if seq is None or not seq.jumped(ctx.params):
+        return None
+    if cmp is not None and cmp.usable and expected is not None and abs(
+            wrap_angle(cmp.rotation - expected)) <= ctx.params.recovery.scene_jump_angle:
         return None
     return fail(s, obs, ctx, f"{ph.JUMPED} against node {target}: the view turned "
                              f"{math.degrees(seq.gap):.0f} deg beyond the wheels since the "
